@@ -17,7 +17,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "map": ("dmarm_gym.experiments.mapping", "explore a floor for N traverses and save the map"),
     "train": ("dmarm_gym.training.train", "train a behaviour-switching policy with stable-baselines3"),
     "eval": ("dmarm_gym.training.evaluate", "compare policies on the same map and seeds"),
-    "navigate": ("dmarm_gym.navigation.cli", "plan on the topological map and drive to a named place"),
+    "navigate": ("dmarm_gym.agents.navigate", "plan on the topological map and drive to a named place"),
     "reproduce": ("dmarm_gym.experiments.reproduce", "run the paper's experiments, write results and plots"),
 }
 
