@@ -1,0 +1,614 @@
+"""DM-ARM: working -> episodic -> semantic SOARIN layers, replay, labels, map export, save/load."""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+import os
+import tempfile
+import zipfile
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import networkx as nx
+import numpy as np
+
+from dmarm_gym.memory.soarin import SOARIN, LayerParams
+
+FORMAT_NAME = "dmarm-gym-memory"
+FORMAT_VERSION = 1
+LAYERS = ("working", "episodic", "semantic")
+VARIANTS = ("soarin", "gamma-gwr")
+
+
+@dataclass
+class StepResult:
+    """What one :meth:`DMARM.step` saw and did.
+
+    BMU ids are the neurons that represent the input after the step (the new neuron when the
+    layer inserted); activations are ``exp(-T_b)`` of the best match found before learning.
+    ``label``/``confidence``/``label_belief`` are the semantic prediction made before this
+    step's learning. ``location`` is the stored location of the episodic BMU (or ``None``).
+    """
+
+    wm_bmu: int
+    em_bmu: int
+    sm_bmu: int
+    wm_activation: float
+    em_activation: float
+    sm_activation: float
+    wm_inserted: bool
+    em_inserted: bool
+    sm_inserted: bool
+    label: str | None
+    confidence: float
+    label_belief: np.ndarray
+    location: np.ndarray | None
+    quantisation_error: float
+    removed: dict[str, list[int]] = field(default_factory=dict)
+
+
+def _layer_defaults(variant: str) -> dict[str, dict[str, Any]]:
+    """Per-layer parameter defaults of a variant (see docs/model.md for the choice)."""
+    if variant == "gamma-gwr":
+        wm = LayerParams.gamma_gwr(a_T=0.99, use_regularity=False)
+        em = LayerParams.gamma_gwr(a_T=0.99)
+        sm = LayerParams.gamma_gwr(a_T=0.98)
+    else:
+        wm = LayerParams(a_T=0.99, threshold_rule="r1", a_reset=0.985)
+        em = LayerParams(a_T=0.99, threshold_rule="r1", a_reset=0.985, use_regularity=True)
+        sm = LayerParams(a_T=0.98, threshold_rule="r1", a_reset=0.975, use_regularity=True,
+                         cosine=True, psi=0.001)
+    return {"working": wm.to_dict(), "episodic": em.to_dict(), "semantic": sm.to_dict()}
+
+
+def _check_dim(x: Any, dim: int, name: str = "x") -> np.ndarray:
+    if isinstance(x, (str, bytes)) or x is None:
+        raise TypeError(f"{name} must be an array of {dim} floats, got {type(x).__name__}")
+    try:
+        a = np.asarray(x, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"{name} must be an array of {dim} floats: {exc}") from None
+    if a.shape != (dim,):
+        raise ValueError(f"{name} must have shape ({dim},), got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be finite (found NaN or inf)")
+    return a
+
+
+class DMARM:
+    """Declarative Memory Adaptive Recurrent Model (WML -> EML -> SML).
+
+    :param input_dim: length of the feature vectors (expected roughly in ``[0, 1]``).
+    :param labels: fixed vocabulary of place labels.
+    :param config: dict merged over :meth:`default_config` (unknown keys raise ``ValueError``).
+    :param variant: ``"soarin"`` (DM-ARM) or ``"gamma-gwr"`` (the same code as the paper's
+        baseline: fixed thresholds, GWR habituation, plain Gamma distance, no ``psi``).
+    :param seed: seed of the internal ``numpy.random.Generator`` (replay order).
+    """
+
+    def __init__(self, input_dim: int, labels: Sequence[str] = (), config: dict | None = None,
+                 variant: str = "soarin", seed: int | None = None) -> None:
+        if isinstance(input_dim, bool) or not isinstance(input_dim, (int, np.integer)) or input_dim < 1:
+            raise ValueError(f"input_dim must be a positive integer, got {input_dim!r}")
+        if variant not in VARIANTS:
+            raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
+        if isinstance(labels, str):
+            raise TypeError("labels must be a sequence of strings, not a single string")
+        labels = tuple(labels)
+        for lab in labels:
+            if not isinstance(lab, str):
+                raise TypeError(f"labels must be strings, got {type(lab).__name__} {lab!r}")
+        if len(set(labels)) != len(labels):
+            raise ValueError(f"labels must be unique, got {labels}")
+        self.input_dim = int(input_dim)
+        self.labels: tuple[str, ...] = labels
+        self._label_index = {lab: i for i, lab in enumerate(labels)}
+        self.variant = variant
+        self.config = self._merge_config(config, variant)
+        self.rng = np.random.default_rng(seed)
+        cap = int(self.config["capacity"])
+        self.wm = SOARIN(self.input_dim, LayerParams.from_dict(self.config["working"]), cap)
+        self.em = SOARIN(self.input_dim, LayerParams.from_dict(self.config["episodic"]), cap,
+                         temporal=True)
+        self.sm = SOARIN(self.input_dim, LayerParams.from_dict(self.config["semantic"]), cap)
+        self.em.register_extra("loc", (2,), 0.0)
+        self.em.register_extra("loc_n", (), 0.0)
+        self.sm.register_extra("votes", (max(len(labels), 1),), 0.0)
+        self.n_steps = 0
+
+    # ------------------------------------------------------------------ config
+    @staticmethod
+    def default_config(variant: str = "soarin") -> dict[str, Any]:
+        """Default configuration of a variant (a fresh dict)."""
+        if variant not in VARIANTS:
+            raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
+        cfg: dict[str, Any] = _layer_defaults(variant)
+        cfg.update({
+            "belief_k": 3,          # labelled semantic neurons read for the label belief
+            "location_cap": 20,     # running-mean count cap of stored locations
+            "replay_length": None,  # None: K_sm + K_em + 1 (eqs. 13-14)
+            "capacity": 64,         # initial rows per layer (grows by doubling)
+        })
+        return cfg
+
+    @classmethod
+    def _merge_config(cls, config: dict | None, variant: str) -> dict[str, Any]:
+        cfg = cls.default_config(variant)
+        if config is None:
+            return cfg
+        if not isinstance(config, dict):
+            raise TypeError(f"config must be a dict, got {type(config).__name__}")
+        unknown = sorted(set(config) - set(cfg))
+        if unknown:
+            raise ValueError(f"unknown config key(s) {unknown}; known: {sorted(cfg)}")
+        for k, v in config.items():
+            if k in LAYERS:
+                if not isinstance(v, dict):
+                    raise TypeError(f"config[{k!r}] must be a dict, got {type(v).__name__}")
+                bad = sorted(set(v) - set(cfg[k]))
+                if bad:
+                    raise ValueError(f"unknown config key(s) {bad} in config[{k!r}]; known: {sorted(cfg[k])}")
+                cfg[k].update(v)
+            else:
+                cfg[k] = v
+        for k in LAYERS:  # validates
+            LayerParams.from_dict(cfg[k])
+        bk = cfg["belief_k"]
+        if isinstance(bk, bool) or not isinstance(bk, (int, np.integer)) or bk < 1:
+            raise ValueError(f"config['belief_k'] must be an integer >= 1, got {bk!r}")
+        lc = cfg["location_cap"]
+        if isinstance(lc, bool) or not isinstance(lc, (int, np.integer)) or lc < 1:
+            raise ValueError(f"config['location_cap'] must be an integer >= 1, got {lc!r}")
+        rl = cfg["replay_length"]
+        if rl is not None and (isinstance(rl, bool) or not isinstance(rl, (int, np.integer)) or rl < 1):
+            raise ValueError(f"config['replay_length'] must be None or an integer >= 1, got {rl!r}")
+        cap = cfg["capacity"]
+        if isinstance(cap, bool) or not isinstance(cap, (int, np.integer)) or cap < 2:
+            raise ValueError(f"config['capacity'] must be an integer >= 2, got {cap!r}")
+        return cfg
+
+    # ------------------------------------------------------------------ helpers
+    def _label_id(self, label: Any) -> int:
+        if label is None:
+            return -1
+        if not isinstance(label, str):
+            raise TypeError(f"label must be None or a str, got {type(label).__name__} {label!r}")
+        try:
+            return self._label_index[label]
+        except KeyError:
+            raise ValueError(f"unknown label {label!r}; known labels: {list(self.labels)}") from None
+
+    def _check_pose(self, pose: Any) -> np.ndarray | None:
+        if pose is None:
+            return None
+        try:
+            p = np.asarray(pose, dtype=float)
+        except (TypeError, ValueError):
+            raise TypeError(f"pose must be None or (x, y[, theta]) floats, got {pose!r}") from None
+        if p.ndim != 1 or p.shape[0] not in (2, 3):
+            raise ValueError(f"pose must be (x, y) or (x, y, theta), got shape {p.shape}")
+        if not np.all(np.isfinite(p)):
+            raise ValueError("pose must be finite (found NaN or inf)")
+        return p[:2].copy()
+
+    def _belief(self, T: np.ndarray | None) -> np.ndarray:
+        """Label belief from the labelled semantic neurons nearest to the input.
+
+        Neurons that never received a label are skipped, so they cannot dominate; the
+        ``belief_k`` nearest labelled ones vote with their normalised label rows, weighted by
+        activation ``exp(-T)`` relative to the best of them.
+        """
+        L = len(self.labels)
+        out = np.zeros(L)
+        if T is None or L == 0:
+            return out
+        votes = self.sm.extra("votes")[:, :L]
+        tot = votes.sum(axis=1)
+        lab = np.flatnonzero(tot > 0)
+        if lab.size == 0:
+            return out
+        Tl = T[lab]
+        k = min(int(self.config["belief_k"]), lab.size)
+        near = np.argpartition(Tl, k - 1)[:k] if k < lab.size else np.arange(lab.size)
+        w = np.exp(-(Tl[near] - Tl[near].min()) * 50.0)
+        rows = lab[near]
+        out = (w[:, None] * votes[rows] / tot[rows, None]).sum(axis=0)
+        return out / out.sum()
+
+    def _bmu_label(self, row: int) -> int:
+        if row < 0 or not self.labels:
+            return -1
+        v = self.sm.extra("votes")[row, : len(self.labels)]
+        return int(np.argmax(v)) if v.sum() > 0 else -1
+
+    # ------------------------------------------------------------------ API
+    @property
+    def n_neurons(self) -> dict[str, int]:
+        """Neurons per layer."""
+        return {"working": self.wm.n, "episodic": self.em.n, "semantic": self.sm.n}
+
+    def reset_context(self) -> None:
+        """New traverse: clear the gamma contexts and previous BMUs of all layers (map kept)."""
+        for layer in (self.wm, self.em, self.sm):
+            layer.reset_context()
+
+    def step(self, x: Any, label: str | None = None, pose: Any = None, learn: bool = True) -> StepResult:
+        """Process one feature vector through WML -> EML -> SML.
+
+        :param x: ``(input_dim,)`` finite features.
+        :param label: ``None`` (the usual case) or one of :attr:`labels`.
+        :param pose: ``None`` or the true pose ``(x, y[, theta])`` (updates stored locations).
+        :param learn: ``False`` freezes the map (only contexts / previous BMUs advance).
+        """
+        x = _check_dim(x, self.input_dim)
+        li = self._label_id(label)
+        p = self._check_pose(pose)
+        removed: dict[str, list[int]] = {}
+        # working memory
+        wm, em, sm = self.wm, self.em, self.sm
+        mw = wm.match(x)
+        if learn:
+            w_id, w_ins, removed["working"] = wm.adapt(mw)
+        else:
+            w_id, w_ins = wm.observe(mw), False
+        if w_id < 0:
+            return self._empty_result(mw.a_b)
+        x_em = wm.weight(wm.row_of(w_id))
+        # episodic memory
+        me = em.match(x_em)
+        prev_em = em.prev_id
+        if learn:
+            b_loc = None
+            if me.b >= 0 and em.extra("loc_n")[me.b] > 0:
+                b_loc = em.extra("loc")[me.b].copy()
+            e_id, e_ins, removed["episodic"] = em.adapt(me)
+            if e_ins:
+                wm.reset_threshold()  # EML -> WML feedback
+            em.link(prev_em, e_id)
+            row = em.row_of(e_id)
+            loc, loc_n = em.extra("loc"), em.extra("loc_n")
+            if e_ins:
+                if p is not None:
+                    loc[row], loc_n[row] = p, 1.0
+                elif b_loc is not None:
+                    loc[row], loc_n[row] = b_loc, 1.0
+            elif p is not None:
+                c = min(loc_n[row] + 1.0, float(self.config["location_cap"]))
+                loc[row] += (p - loc[row]) / c
+                loc_n[row] = c
+        else:
+            e_id, e_ins = em.observe(me), False
+        e_row = em.row_of(e_id)
+        x_sm = em.weight(e_row)
+        qe = float(np.linalg.norm(x - x_sm))
+        location = em.extra("loc")[e_row].copy() if em.extra("loc_n")[e_row] > 0 else None
+        # semantic memory
+        ms = sm.match(x_sm)
+        belief = self._belief(ms.T)
+        if learn:
+            pred = self._bmu_label(ms.b)
+            allow = li < 0 or pred != li
+            rate = sm.params.psi if (li >= 0 and pred == li) else 1.0
+            s_id, s_ins, removed["semantic"] = sm.adapt(ms, allow_insert=allow, rate=rate)
+            if li >= 0:
+                v = sm.extra("votes")[sm.row_of(s_id)]
+                v -= 0.1
+                np.maximum(v, 0.0, out=v)
+                v[li] += 1.0
+        else:
+            s_id, s_ins = sm.observe(ms), False
+        if learn:
+            self.n_steps += 1
+        if belief.sum() > 0:
+            bi = int(np.argmax(belief))
+            lab_out, conf = self.labels[bi], float(belief[bi])
+        else:
+            lab_out, conf = None, 0.0
+        return StepResult(w_id, e_id, s_id, mw.a_b, me.a_b, ms.a_b, w_ins, e_ins, s_ins,
+                          lab_out, conf, belief, location, qe, removed)
+
+    def _empty_result(self, a: float) -> StepResult:
+        return StepResult(-1, -1, -1, a, 0.0, 0.0, False, False, False, None, 0.0,
+                          np.zeros(len(self.labels)), None, math.inf, {})
+
+    def replay_sequence(self, start: int, length: int | None = None) -> list[int]:
+        """Episodic ids ``u(0)=start, u(i)=argmax_n P[u(i-1), n]`` (eqs. 12-14).
+
+        The sequence ends early at a neuron without outgoing temporal links.
+        """
+        if int(start) not in self.em._row:
+            raise ValueError(f"start {start!r} is not a live episodic neuron id")
+        L = length if length is not None else self._replay_length()
+        seq = [int(start)]
+        while len(seq) < L:
+            nxt = self.em.next_of(seq[-1])
+            if nxt < 0:
+                break
+            seq.append(nxt)
+        return seq
+
+    def _replay_length(self) -> int:
+        rl = self.config["replay_length"]
+        return int(rl) if rl is not None else self.sm.K + self.em.K + 1
+
+    def replay(self, sweeps: int = 1) -> int:
+        """Rest-time consolidation: replay sequences from every episodic neuron train EML and SML.
+
+        Each sequence's first element only primes the contexts (frozen); the rest are learned
+        with no labels, poses or temporal-link updates. Contexts are cleared afterwards.
+
+        :return: number of sequences replayed.
+        """
+        if isinstance(sweeps, bool) or not isinstance(sweeps, (int, np.integer)) or sweeps < 0:
+            raise ValueError(f"sweeps must be an integer >= 0, got {sweeps!r}")
+        count = 0
+        em, sm = self.em, self.sm
+        for _ in range(int(sweeps)):
+            starts = em.ids[self.rng.permutation(em.n)]
+            for j in starts:
+                if int(j) not in em._row:
+                    continue
+                seq = self.replay_sequence(int(j))
+                if len(seq) < 2:
+                    continue
+                X = [em.weight(em.row_of(u)) for u in seq]
+                em.reset_context()
+                sm.reset_context()
+                for t, xe in enumerate(X):
+                    me = em.match(xe)
+                    if t == 0:
+                        e_id = em.observe(me)
+                    else:
+                        b_loc = em.extra("loc")[me.b].copy() if em.extra("loc_n")[me.b] > 0 else None
+                        e_id, e_ins, _ = em.adapt(me)
+                        if e_ins and b_loc is not None:
+                            r = em.row_of(e_id)
+                            em.extra("loc")[r], em.extra("loc_n")[r] = b_loc, 1.0
+                    ms = sm.match(em.weight(em.row_of(e_id)))
+                    if t == 0:
+                        sm.observe(ms)
+                    else:
+                        sm.adapt(ms)
+                count += 1
+        self.reset_context()
+        return count
+
+    # ------------------------------------------------------------------ sklearn style
+    def partial_fit(self, X: Any, labels: Iterable[str | None] | None = None,
+                    poses: Any = None) -> DMARM:
+        """Learn from a sequence of samples (rows of ``X``) in order; return ``self``."""
+        X = self._check_X(X)
+        labs = [None] * len(X) if labels is None else list(labels)
+        if len(labs) != len(X):
+            raise ValueError(f"labels has {len(labs)} entries for {len(X)} samples")
+        for lab in labs:
+            self._label_id(lab)
+        P = [None] * len(X) if poses is None else list(poses)
+        if len(P) != len(X):
+            raise ValueError(f"poses has {len(P)} entries for {len(X)} samples")
+        for xi, lab, pi in zip(X, labs, P, strict=True):
+            self.step(xi, label=lab, pose=pi, learn=True)
+        return self
+
+    def _check_X(self, X: Any) -> np.ndarray:
+        try:
+            A = np.asarray(X, dtype=float)
+        except (TypeError, ValueError):
+            raise TypeError("X must be a 2-D array of floats") from None
+        if A.ndim != 2 or A.shape[1] != self.input_dim:
+            raise ValueError(f"X must have shape (n, {self.input_dim}), got {A.shape}")
+        if not np.all(np.isfinite(A)):
+            raise ValueError("X must be finite (found NaN or inf)")
+        return A
+
+    def predict(self, X: Any) -> list[str | None]:
+        """Place labels of a consecutive sequence ``X`` (frozen; contexts restored afterwards)."""
+        X = self._check_X(X)
+        saved = [(layer.context.copy(), layer.prev_id) for layer in (self.wm, self.em, self.sm)]
+        try:
+            return [self.step(x, learn=False).label for x in X]
+        finally:
+            for layer, (c, pid) in zip((self.wm, self.em, self.sm), saved, strict=True):
+                layer.context, layer.prev_id = c, pid
+
+    def score(self, X: Any, labels: Sequence[str]) -> float:
+        """Place-label accuracy of :meth:`predict` on ``X`` (no learning)."""
+        labels = list(labels)
+        for lab in labels:
+            if lab is None:
+                raise ValueError("score needs a label for every sample (found None)")
+            self._label_id(lab)
+        pred = self.predict(X)
+        if len(pred) != len(labels):
+            raise ValueError(f"labels has {len(labels)} entries for {len(pred)} samples")
+        return float(np.mean([p == t for p, t in zip(pred, labels, strict=True)])) if pred else 0.0
+
+    # ------------------------------------------------------------------ map export
+    def to_networkx(self) -> nx.Graph:
+        """Episodic map: nodes with ``pos``, ``label``, ``confidence``, ``region``; topology and
+        temporal edges (``kind``, ``weight`` in metres or 1.0, temporal ``count``)."""
+        g = nx.Graph()
+        em, sm = self.em, self.sm
+        ids = em.ids
+        loc, loc_n = em.extra("loc"), em.extra("loc_n")
+        W = em.weights
+        region = np.full(em.n, -1, dtype=np.int64)
+        lab_of = [None] * em.n
+        conf = np.zeros(em.n)
+        if sm.n and em.n:
+            Ws = sm.weights
+            D = ((W ** 2).sum(1)[:, None] - 2.0 * W @ Ws.T + (Ws ** 2).sum(1)[None, :])
+            region = sm.ids[np.argmin(D, axis=1)]
+            if self.labels:
+                votes = sm.extra("votes")[:, : len(self.labels)]
+                tot = votes.sum(1)
+                lab = np.flatnonzero(tot > 0)
+                if lab.size:
+                    j = lab[np.argmin(D[:, lab], axis=1)]
+                    nv = votes[j] / tot[j, None]
+                    best = np.argmax(nv, axis=1)
+                    conf = nv[np.arange(em.n), best]
+                    lab_of = [self.labels[b] for b in best]
+        for r, nid in enumerate(ids):
+            pos = (float(loc[r, 0]), float(loc[r, 1])) if loc_n[r] > 0 else None
+            g.add_node(int(nid), pos=pos, label=lab_of[r], confidence=float(conf[r]),
+                       region=int(region[r]))
+
+        def dist(a: int, b: int) -> float:
+            pa, pb = g.nodes[a]["pos"], g.nodes[b]["pos"]
+            if pa is None or pb is None:
+                return 1.0
+            return float(math.hypot(pa[0] - pb[0], pa[1] - pb[1]))
+
+        for a, b, _age in em.edges():
+            g.add_edge(a, b, kind="topology", weight=dist(a, b), count=0)
+        for a, b, c in em.temporal_links():
+            if a == b:
+                continue
+            if g.has_edge(a, b):
+                e = g.edges[a, b]
+                e["count"] += c
+                if e["kind"] == "topology":
+                    e["kind"] = "both"
+            else:
+                g.add_edge(a, b, kind="temporal", weight=dist(a, b), count=c)
+        return g
+
+    # ------------------------------------------------------------------ save / load
+    def _layer_state(self, name: str, layer: SOARIN) -> tuple[dict, dict[str, np.ndarray]]:
+        n = layer.n
+        hdr = {"n": n, "next_id": layer.next_id, "rho": layer.rho, "prev_id": layer.prev_id,
+               "adj_order": [int(k) for k in layer.adj]}
+        arrays = {
+            f"{name}__S": layer._S[:n].copy(),
+            f"{name}__r": layer._r[:n].copy(),
+            f"{name}__ids": layer._ids[:n].copy(),
+            f"{name}__context": layer.context.copy(),
+            f"{name}__edges": np.array([(a, b, age) for a, nb in layer.adj.items() for b, age in nb.items()],
+                                       dtype=np.int64).reshape(-1, 3),
+            f"{name}__tlinks": np.array(layer.temporal_links(), dtype=np.int64).reshape(-1, 3),
+        }
+        for k, (a, _) in layer._extras.items():
+            arrays[f"{name}__x_{k}"] = a[:n].copy()
+        return hdr, arrays
+
+    def save(self, path: str | os.PathLike) -> None:
+        """Write the whole memory to one ``.npz`` file atomically (temp file + ``os.replace``)."""
+        path = os.fspath(path)
+        header: dict[str, Any] = {
+            "format": FORMAT_NAME, "version": FORMAT_VERSION, "input_dim": self.input_dim,
+            "labels": list(self.labels), "variant": self.variant, "config": self.config,
+            "rng": self.rng.bit_generator.state, "n_steps": self.n_steps, "layers": {},
+        }
+        arrays: dict[str, np.ndarray] = {}
+        for name, layer in zip(LAYERS, (self.wm, self.em, self.sm), strict=True):
+            h, a = self._layer_state(name, layer)
+            header["layers"][name] = h
+            arrays.update(a)
+        arrays["header"] = np.array(json.dumps(header, default=int))
+        d = os.path.dirname(os.path.abspath(path))
+        fd, tmp = tempfile.mkstemp(prefix=".dmarm-", suffix=".tmp", dir=d)
+        try:
+            with os.fdopen(fd, "wb") as f:
+                np.savez(f, **arrays)
+                f.flush()
+                os.fsync(f.fileno())
+            os.replace(tmp, path)
+        except BaseException:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+            raise
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> DMARM:
+        """Read a file written by :meth:`save`; validates format, version and shapes."""
+        path = os.fspath(path)
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                data = {k: z[k] for k in z.files}
+        except FileNotFoundError:
+            raise
+        except (zipfile.BadZipFile, ValueError, OSError, EOFError, KeyError) as exc:
+            raise ValueError(f"{path!r} is not a readable {FORMAT_NAME} file: {exc}") from None
+        if not isinstance(data, dict) or "header" not in data:
+            raise ValueError(f"{path!r} is not a {FORMAT_NAME} file (no header)")
+        try:
+            header = json.loads(str(data["header"]))
+        except (json.JSONDecodeError, TypeError) as exc:
+            raise ValueError(f"{path!r}: corrupt header: {exc}") from None
+        if not isinstance(header, dict) or header.get("format") != FORMAT_NAME:
+            raise ValueError(f"{path!r} is not a {FORMAT_NAME} file (format="
+                             f"{header.get('format') if isinstance(header, dict) else None!r})")
+        if header.get("version") != FORMAT_VERSION:
+            raise ValueError(f"{path!r}: unsupported {FORMAT_NAME} version {header.get('version')!r} "
+                             f"(this code reads version {FORMAT_VERSION})")
+        try:
+            mem = cls(header["input_dim"], labels=header["labels"], config=header["config"],
+                      variant=header["variant"])
+            mem.rng.bit_generator.state = header["rng"]
+            mem.n_steps = int(header["n_steps"])
+            for name, layer in zip(LAYERS, (mem.wm, mem.em, mem.sm), strict=True):
+                mem._restore_layer(name, layer, header["layers"][name], data)
+        except (KeyError, TypeError) as exc:
+            raise ValueError(f"{path!r}: corrupt or incomplete {FORMAT_NAME} file: {exc!r}") from None
+        return mem
+
+    @staticmethod
+    def _restore_layer(name: str, layer: SOARIN, h: dict, data: dict[str, np.ndarray]) -> None:
+        n = int(h["n"])
+        D = (layer.K + 1) * layer.dim
+
+        def arr(key: str, shape: tuple[int, ...], dtype: type = float) -> np.ndarray:
+            a = data[f"{name}__{key}"]
+            if a.shape != shape:
+                raise ValueError(f"{name}.{key}: expected shape {shape}, got {a.shape}")
+            if dtype is float and not np.all(np.isfinite(a)):
+                raise ValueError(f"{name}.{key}: non-finite values")
+            return a.astype(dtype)
+
+        S = arr("S", (n, D))
+        r = arr("r", (n,))
+        ids = arr("ids", (n,), np.int64)
+        ctx = arr("context", (layer.K, layer.dim))
+        edges = data[f"{name}__edges"]
+        tl = data[f"{name}__tlinks"]
+        if edges.ndim != 2 or edges.shape[1] != 3 or tl.ndim != 2 or tl.shape[1] != 3:
+            raise ValueError(f"{name}: edges/tlinks must have shape (m, 3)")
+        if len(set(ids.tolist())) != n or (n and (ids.min() < 0 or ids.max() >= int(h["next_id"]))):
+            raise ValueError(f"{name}: invalid neuron ids")
+        while layer.capacity < n:
+            layer._grow()
+        layer._S[:n] = S
+        layer._r[:n] = r
+        layer._ids[:n] = ids
+        layer.n = n
+        layer._row = {int(i): k for k, i in enumerate(ids)}
+        layer._set_norms(np.arange(n)) if n else None
+        for k, (a, _) in layer._extras.items():
+            a[:n] = arr(f"x_{k}", (n, *a.shape[1:]))
+        live = set(layer._row)
+        order = [int(k) for k in h["adj_order"]]
+        if set(order) != live:
+            raise ValueError(f"{name}: edge table does not match the neurons")
+        layer.adj = {k: {} for k in order}
+        for a, b, age in edges.tolist():
+            if a not in live or b not in live:
+                raise ValueError(f"{name}: edge references a missing neuron")
+            layer.adj[a][b] = age
+        layer.t_out, layer.t_in = {}, {}
+        for a, b, c in tl.tolist():
+            if a not in live or b not in live or c < 1:
+                raise ValueError(f"{name}: temporal link references a missing neuron")
+            layer.t_out.setdefault(a, {})[b] = c
+            layer.t_in.setdefault(b, set()).add(a)
+        layer.next_id = int(h["next_id"])
+        layer.rho = float(h["rho"])
+        layer.context = ctx
+        layer.prev_id = int(h["prev_id"])
+
+    def copy(self) -> DMARM:
+        """Deep copy of the memory."""
+        return copy.deepcopy(self)

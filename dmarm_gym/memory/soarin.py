@@ -1,0 +1,520 @@
+"""One SOARIN layer (eqs. 1-10 of the DM-ARM paper) and its Gamma-GWR configuration.
+
+Storage: the weight and the K contexts of a neuron form one row of a preallocated
+``(capacity, (K+1)*d)`` array, each block pre-scaled by ``sqrt(alpha_i / d)`` so that the
+distance of eq. 2 (averaged over the input dimensions, see ``docs/model.md``) is
+``||q||^2 - 2 q.S_j + ||S_j||^2`` for the scaled query ``q``: one mat-vec per BMU search.
+Rows are kept compact (a removal moves the last row into the hole); users see stable
+neuron ids (``ids``), never row numbers. Capacity grows by doubling.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import asdict, dataclass, fields
+from typing import Any
+
+import numpy as np
+
+THRESHOLD_RULES = ("fixed", "literal", "r1", "r2")
+
+
+@dataclass(frozen=True)
+class LayerParams:
+    """Parameters of one SOARIN layer.
+
+    :param K: number of gamma context vectors (``K >= 0``).
+    :param beta: context mixing factor of eq. 3, in ``[0, 1]``.
+    :param alphas: weights ``alpha_0..alpha_K`` of eq. 2 (positive); ``None`` gives the
+        published Gamma-GWR weights ``exp(-i) / sum_h exp(-h)``.
+    :param a_T: baseline activation threshold (``a = exp(-T)``, ``T`` averaged over dims).
+    :param threshold_rule: reading of eq. 9: ``"fixed"`` (Gamma-GWR), ``"literal"``,
+        ``"r1"`` (tracking threshold, lower reset after insertion) or ``"r2"`` (second chance).
+    :param a_reset: value the threshold resets to after an insertion under ``"r1"``
+        (``None``: ``a_T``).
+    :param margin: R2 margin: a candidate mismatch inserts only if ``a_b < rho' - margin``.
+    :param use_regularity: also require ``r_b < r_T`` to insert (GWR habituation condition).
+    :param r_T: regularity (habituation) threshold for insertion.
+    :param gamma_b: learning rate of the BMU (eqs. 7-8).
+    :param gamma_n: learning rate of the BMU's topological neighbours.
+    :param tau_b: regularity decay rate of the BMU (eq. 10).
+    :param tau_n: regularity decay rate of the neighbours.
+    :param kappa: ``lambda`` of eq. 10 (``> 1``; regularity decays towards ``1 - 1/kappa``).
+    :param max_age: edges older than this are removed.
+    :param cosine: use the cosine-modulated distance of eqs. 15-16 (semantic layer).
+    :param psi: learning factor applied when a labelled input is predicted correctly (eqs. 18-19).
+    """
+
+    K: int = 2
+    beta: float = 0.7
+    alphas: tuple[float, ...] | None = None
+    a_T: float = 0.99
+    threshold_rule: str = "r1"
+    a_reset: float | None = None
+    margin: float = 0.0
+    use_regularity: bool = False
+    r_T: float = 0.1
+    gamma_b: float = 0.1
+    gamma_n: float = 0.01
+    tau_b: float = 0.3
+    tau_n: float = 0.1
+    kappa: float = 1.05
+    max_age: int = 50
+    cosine: bool = False
+    psi: float = 1.0
+
+    def __post_init__(self) -> None:
+        if isinstance(self.K, bool) or not isinstance(self.K, (int, np.integer)) or self.K < 0:
+            raise ValueError(f"K must be an integer >= 0, got {self.K!r}")
+        for name in ("beta", "a_T", "r_T", "gamma_b", "gamma_n", "tau_b", "tau_n", "psi"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
+                raise TypeError(f"{name} must be a number, got {type(v).__name__}")
+            if not (0.0 <= float(v) <= 1.0) or not math.isfinite(float(v)):
+                raise ValueError(f"{name} must be in [0, 1], got {v!r}")
+        if self.a_reset is not None and not (0.0 <= float(self.a_reset) <= 1.0):
+            raise ValueError(f"a_reset must be None or in [0, 1], got {self.a_reset!r}")
+        if not (math.isfinite(float(self.margin)) and 0.0 <= float(self.margin) < 1.0):
+            raise ValueError(f"margin must be in [0, 1), got {self.margin!r}")
+        if not (math.isfinite(float(self.kappa)) and float(self.kappa) > 1.0):
+            raise ValueError(f"kappa must be > 1, got {self.kappa!r}")
+        if isinstance(self.max_age, bool) or not isinstance(self.max_age, (int, np.integer)) or self.max_age < 1:
+            raise ValueError(f"max_age must be an integer >= 1, got {self.max_age!r}")
+        if self.threshold_rule not in THRESHOLD_RULES:
+            raise ValueError(f"threshold_rule must be one of {THRESHOLD_RULES}, got {self.threshold_rule!r}")
+        if self.alphas is not None:
+            a = np.asarray(self.alphas, dtype=float)
+            if a.shape != (self.K + 1,):
+                raise ValueError(f"alphas must have K+1={self.K + 1} entries, got {a.shape}")
+            if not np.all(np.isfinite(a)) or np.any(a <= 0):
+                raise ValueError(f"alphas must be finite and > 0, got {self.alphas!r}")
+            object.__setattr__(self, "alphas", tuple(float(v) for v in a))
+
+    @property
+    def alpha(self) -> np.ndarray:
+        """The ``K+1`` distance weights ``alpha_0..alpha_K``."""
+        if self.alphas is not None:
+            return np.asarray(self.alphas, dtype=float)
+        e = np.exp(-np.arange(self.K + 1, dtype=float))
+        return e / e.sum()
+
+    @property
+    def reset_value(self) -> float:
+        """Threshold value after an insertion or an external reset."""
+        if self.threshold_rule == "r1" and self.a_reset is not None:
+            return float(self.a_reset)
+        return float(self.a_T)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-dict form (JSON-friendly)."""
+        d = asdict(self)
+        if d["alphas"] is not None:
+            d["alphas"] = list(d["alphas"])
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> LayerParams:
+        """Build from a dict; unknown keys raise ``ValueError``."""
+        if not isinstance(d, dict):
+            raise TypeError(f"layer parameters must be a dict, got {type(d).__name__}")
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(d) - known)
+        if unknown:
+            raise ValueError(f"unknown layer parameter(s) {unknown}; known: {sorted(known)}")
+        d = dict(d)
+        if d.get("alphas") is not None:
+            d["alphas"] = tuple(d["alphas"])
+        return cls(**d)
+
+    @classmethod
+    def gamma_gwr(cls, **overrides: Any) -> LayerParams:
+        """Preset of the plain Gamma-GWR baseline [11]: fixed threshold, GWR habituation rule."""
+        base = dict(threshold_rule="fixed", use_regularity=True, cosine=False, psi=1.0)
+        base.update(overrides)
+        return cls(**base)
+
+
+@dataclass
+class Match:
+    """Result of a BMU search (no state changed).
+
+    :param b: row of the BMU (-1 if the layer is empty); ``s`` the second BMU (-1 if none).
+    :param T_b: distance of the BMU; ``a_b = exp(-T_b)``.
+    :param q: scaled query row; ``context``: raw ``(K, d)`` global context used.
+    :param T: distances to all live rows (``None`` if empty).
+    """
+
+    b: int
+    s: int
+    T_b: float
+    a_b: float
+    q: np.ndarray
+    context: np.ndarray
+    T: np.ndarray | None
+
+
+class SOARIN:
+    """A self-organising adaptive recurrent incremental network layer.
+
+    :param dim: input dimension ``d``.
+    :param params: layer parameters.
+    :param capacity: initial row capacity (grows by doubling).
+    :param temporal: keep directed temporal links (eq. 11) between consecutive winners.
+    """
+
+    def __init__(self, dim: int, params: LayerParams | None = None, capacity: int = 64,
+                 temporal: bool = False) -> None:
+        if isinstance(dim, bool) or not isinstance(dim, (int, np.integer)) or dim < 1:
+            raise ValueError(f"dim must be a positive integer, got {dim!r}")
+        self.dim = int(dim)
+        self.params = params if params is not None else LayerParams()
+        if not isinstance(self.params, LayerParams):
+            raise TypeError(f"params must be LayerParams, got {type(self.params).__name__}")
+        K, d = self.params.K, self.dim
+        self.K = K
+        self._blocks = K + 1
+        alpha = self.params.alpha
+        self._scale_block = np.sqrt(alpha / d)                     # (K+1,)
+        self._scale = np.repeat(self._scale_block, d)               # ((K+1)d,)
+        cap = max(int(capacity), 2)
+        self._S = np.zeros((cap, self._blocks * d))
+        self._bn = np.zeros((cap, self._blocks))                    # squared block norms
+        self._sq = np.zeros(cap)                                   # squared row norms
+        self._r = np.ones(cap)                                     # regularity
+        self._ids = np.full(cap, -1, dtype=np.int64)
+        self._row: dict[int, int] = {}
+        self._extras: dict[str, tuple[np.ndarray, float]] = {}
+        self.n = 0
+        self.next_id = 0
+        self.adj: dict[int, dict[int, int]] = {}
+        self.temporal = bool(temporal)
+        self.t_out: dict[int, dict[int, int]] = {}
+        self.t_in: dict[int, set[int]] = {}
+        self.rho = float(self.params.a_T)
+        self.context = np.zeros((K, d))
+        self.prev_id = -1
+
+    # ------------------------------------------------------------------ storage
+    def register_extra(self, name: str, tail: tuple[int, ...] = (), fill: float = 0.0) -> None:
+        """Add a per-neuron array ``(capacity, *tail)`` kept consistent through removals."""
+        self._extras[name] = (np.full((self._S.shape[0], *tail), fill, dtype=float), float(fill))
+
+    def extra(self, name: str) -> np.ndarray:
+        """Live view ``(n, *tail)`` of a per-neuron extra array."""
+        return self._extras[name][0][: self.n]
+
+    def _grow(self) -> None:
+        cap = self._S.shape[0] * 2
+
+        def grown(a: np.ndarray, fill: float) -> np.ndarray:
+            out = np.full((cap, *a.shape[1:]), fill, dtype=a.dtype)
+            out[: a.shape[0]] = a
+            return out
+
+        self._S = grown(self._S, 0.0)
+        self._bn = grown(self._bn, 0.0)
+        self._sq = grown(self._sq, 0.0)
+        self._r = grown(self._r, 1.0)
+        self._ids = grown(self._ids, -1)
+        for k, (a, fill) in list(self._extras.items()):
+            self._extras[k] = (grown(a, fill), fill)
+
+    @property
+    def capacity(self) -> int:
+        """Number of preallocated rows."""
+        return int(self._S.shape[0])
+
+    @property
+    def ids(self) -> np.ndarray:
+        """Stable ids of the live neurons, in row order (copy)."""
+        return self._ids[: self.n].copy()
+
+    def row_of(self, nid: int) -> int:
+        """Row of a neuron id (``KeyError`` if not alive)."""
+        return self._row[int(nid)]
+
+    def id_of(self, row: int) -> int:
+        """Stable id of a live row (-1 for -1)."""
+        return -1 if row < 0 else int(self._ids[row])
+
+    @property
+    def regularity(self) -> np.ndarray:
+        """Regularity counters ``r_j`` of the live neurons (copy)."""
+        return self._r[: self.n].copy()
+
+    def vectors(self, row: int) -> np.ndarray:
+        """Raw ``(K+1, d)`` weight and contexts of one row."""
+        return self._S[row].reshape(self._blocks, self.dim) / self._scale_block[:, None]
+
+    def weight(self, row: int) -> np.ndarray:
+        """Raw weight ``w`` of one row."""
+        return self._S[row, : self.dim] / self._scale_block[0]
+
+    @property
+    def weights(self) -> np.ndarray:
+        """Raw weights ``(n, d)`` of the live neurons."""
+        return self._S[: self.n, : self.dim] / self._scale_block[0]
+
+    @property
+    def contexts(self) -> np.ndarray:
+        """Raw contexts ``(n, K, d)`` of the live neurons."""
+        v = self._S[: self.n].reshape(self.n, self._blocks, self.dim) / self._scale_block[None, :, None]
+        return v[:, 1:]
+
+    def _set_norms(self, rows: np.ndarray | int) -> None:
+        rows = np.atleast_1d(rows)
+        blk = self._S[rows].reshape(len(rows), self._blocks, self.dim)
+        self._bn[rows] = np.einsum("rkd,rkd->rk", blk, blk)
+        self._sq[rows] = self._bn[rows].sum(axis=1)
+
+    def add_neuron(self, vectors: np.ndarray, regularity: float = 1.0) -> int:
+        """Append a neuron from raw ``(K+1, d)`` vectors; return its new stable id."""
+        v = np.asarray(vectors, dtype=float)
+        if v.shape != (self._blocks, self.dim):
+            raise ValueError(f"vectors must have shape {(self._blocks, self.dim)}, got {v.shape}")
+        if not np.all(np.isfinite(v)):
+            raise ValueError("vectors must be finite")
+        return self._append((v * self._scale_block[:, None]).ravel(), regularity)
+
+    def _append(self, scaled_row: np.ndarray, regularity: float = 1.0) -> int:
+        if self.n == self._S.shape[0]:
+            self._grow()
+        row = self.n
+        self._S[row] = scaled_row
+        self._set_norms(row)
+        self._r[row] = regularity
+        nid = self.next_id
+        self.next_id += 1
+        self._ids[row] = nid
+        self._row[nid] = row
+        for a, fill in self._extras.values():
+            a[row] = fill
+        self.adj[nid] = {}
+        self.n += 1
+        return nid
+
+    def add_edge(self, a: int, b: int, age: int = 0) -> None:
+        """Create (or reset the age of) the undirected edge between ids ``a`` and ``b``."""
+        if a == b:
+            return
+        self.adj[a][b] = age
+        self.adj[b][a] = age
+
+    def remove_edge(self, a: int, b: int) -> None:
+        """Remove the edge between ids ``a`` and ``b`` if present."""
+        self.adj[a].pop(b, None)
+        self.adj[b].pop(a, None)
+
+    def remove_neuron(self, nid: int) -> None:
+        """Remove neuron ``nid`` with its edges and temporal links (row order compacts)."""
+        nid = int(nid)
+        row = self._row.pop(nid)
+        for m in self.adj.pop(nid):
+            self.adj[m].pop(nid, None)
+        if self.temporal:
+            for m in self.t_out.pop(nid, {}):
+                self.t_in[m].discard(nid)
+            for m in self.t_in.pop(nid, set()):
+                self.t_out[m].pop(nid, None)
+        last = self.n - 1
+        if row != last:
+            self._S[row] = self._S[last]
+            self._bn[row] = self._bn[last]
+            self._sq[row] = self._sq[last]
+            self._r[row] = self._r[last]
+            moved = int(self._ids[last])
+            self._ids[row] = moved
+            self._row[moved] = row
+            for a, _ in self._extras.values():
+                a[row] = a[last]
+        self._ids[last] = -1
+        self.n -= 1
+        if self.prev_id == nid:
+            self.prev_id = -1
+
+    def link(self, prev: int, nxt: int) -> None:
+        """Reinforce the directed temporal link ``prev -> nxt`` by one (eq. 11)."""
+        if prev < 0 or nxt < 0 or prev not in self._row or nxt not in self._row:
+            return
+        out = self.t_out.setdefault(prev, {})
+        out[nxt] = out.get(nxt, 0) + 1
+        self.t_in.setdefault(nxt, set()).add(prev)
+
+    def next_of(self, nid: int) -> int:
+        """Most frequent successor of ``nid`` (eq. 12), -1 if none (ties: smallest id)."""
+        out = self.t_out.get(int(nid))
+        if not out:
+            return -1
+        best = max(out.values())
+        return min(k for k, v in out.items() if v == best)
+
+    # ------------------------------------------------------------------ learning
+    def reset_context(self) -> None:
+        """Clear the gamma context and the previous winner (keeps the map)."""
+        self.context = np.zeros((self.K, self.dim))
+        self.prev_id = -1
+
+    def reset_threshold(self) -> None:
+        """Reset the adaptive threshold to its baseline (mismatch / EML feedback)."""
+        self.rho = self.params.reset_value
+
+    def _context_after(self, row: int) -> np.ndarray:
+        """Eq. 3: the context the next step sees if ``row`` is the winner now."""
+        if self.K == 0:
+            return self.context
+        v = self.vectors(row)
+        beta = self.params.beta
+        return beta * v[0][None, :] + (1.0 - beta) * v[:-1]
+
+    def match(self, x: np.ndarray) -> Match:
+        """Find the BMU and second BMU of input ``x`` under the current context (eqs. 1-2)."""
+        q = np.concatenate((x, self.context.ravel())) * self._scale if self.K else x * self._scale
+        n = self.n
+        if n == 0:
+            return Match(-1, -1, math.inf, 0.0, q, self.context, None)
+        S = self._S[:n]
+        if self.params.cosine:
+            T = self._cosine_distance(q)
+        else:
+            T = self._sq[:n] - 2.0 * (S @ q) + float(q @ q)
+            np.maximum(T, 0.0, out=T)
+        if n == 1:
+            b, s = 0, -1
+        else:
+            two = np.argpartition(T, 1)[:2]
+            b, s = (int(two[0]), int(two[1])) if T[two[0]] <= T[two[1]] else (int(two[1]), int(two[0]))
+        T_b = float(T[b])
+        return Match(b, s, T_b, math.exp(-T_b), q, self.context, T)
+
+    def _cosine_distance(self, q: np.ndarray) -> np.ndarray:
+        """Eq. 16 as read in docs/model.md: Gamma distance times ``exp(-mean cosine)``."""
+        n, B, d = self.n, self._blocks, self.dim
+        qb = q.reshape(B, d)
+        Q = np.zeros((B * d, B))
+        for i in range(B):
+            Q[i * d:(i + 1) * d, i] = qb[i]
+        dots = self._S[:n] @ Q                                     # (n, B)
+        qn = np.einsum("kd,kd->k", qb, qb)                         # (B,)
+        dist = np.maximum(self._bn[:n] - 2.0 * dots + qn, 0.0).sum(axis=1)
+        denom = np.sqrt(self._bn[:n] * qn)
+        cos = np.divide(dots, denom, out=np.zeros_like(dots), where=denom > 1e-24)
+        return dist * np.exp(-cos.mean(axis=1))
+
+    def adapt(self, m: Match, allow_insert: bool = True, rate: float = 1.0) -> tuple[int, bool, list[int]]:
+        """Learn from a match: insert (eqs. 5-6) or update (eqs. 7-8), edges, regularity, eq. 9.
+
+        :param m: the match returned by :meth:`match` for this input (same state).
+        :param allow_insert: extra insertion condition from outside (e.g. label mismatch).
+        :param rate: extra factor on the learning rates (``psi`` of eqs. 18-19).
+        :return: (winner id, inserted, removed ids). The winner is the new neuron on insertion.
+        """
+        p = self.params
+        q = m.q
+        if self.n < 2:  # initialisation: the first two inputs become neurons
+            b_id = self.id_of(m.b)
+            nid = self._append(q.copy())
+            if b_id >= 0:
+                self.add_edge(nid, b_id)
+            self._finish(self._row[nid])
+            return nid, True, []
+        b, s = m.b, m.s
+        b_id, s_id = int(self._ids[b]), int(self._ids[s])
+        a_b, r_b = m.a_b, float(self._r[b])
+        novel = a_b < self.rho
+        if novel and p.threshold_rule == "r2":
+            novel = a_b < (1.0 - r_b) * a_b + r_b * self.rho - p.margin
+        insert = novel and allow_insert and (not p.use_regularity or r_b < p.r_T)
+        nbrs = list(self.adj[b_id])
+        if insert:
+            nid = self._append(0.5 * (q + self._S[b]))
+            self.remove_edge(b_id, s_id)
+            winner = nid
+        else:
+            nid = -1
+            winner = b_id
+            g = p.gamma_b * rate * r_b
+            self._S[b] += g * (q - self._S[b])
+            if nbrs and p.gamma_n > 0:
+                rows = np.fromiter((self._row[k] for k in nbrs), dtype=np.int64, count=len(nbrs))
+                gn = (p.gamma_n * rate) * self._r[rows]
+                self._S[rows] += gn[:, None] * (q[None, :] - self._S[rows])
+                self._set_norms(np.append(rows, b))
+            else:
+                self._set_norms(b)
+        # regularity (eq. 10) of the BMU and its neighbours
+        self._r[b] += p.tau_b * (p.kappa * (1.0 - self._r[b]) - 1.0)
+        if nbrs:
+            rows = np.fromiter((self._row[k] for k in nbrs), dtype=np.int64, count=len(nbrs))
+            self._r[rows] += p.tau_n * (p.kappa * (1.0 - self._r[rows]) - 1.0)
+        # threshold (eq. 9 reading)
+        if insert:
+            self.rho = p.reset_value
+        elif p.threshold_rule == "literal":
+            self.rho = (1.0 - r_b) * a_b + r_b * self.rho
+        elif p.threshold_rule == "r1":
+            self.rho = min(p.a_T, (1.0 - r_b) * a_b + r_b * self.rho)
+        # edges: age the BMU's edges, connect b-s (or N-b, N-s), prune
+        eb = self.adj[b_id]
+        for k in eb:
+            eb[k] += 1
+            self.adj[k][b_id] = eb[k]
+        if insert:
+            self.add_edge(nid, b_id)
+            self.add_edge(nid, s_id)
+        else:
+            self.add_edge(b_id, s_id)
+        removed: list[int] = []
+        old = [k for k, age in eb.items() if age > p.max_age]
+        for k in old:
+            self.remove_edge(b_id, k)
+            if not self.adj[k]:
+                self.remove_neuron(k)
+                removed.append(k)
+        self._finish(self._row[winner])
+        return winner, insert, removed
+
+    def _finish(self, winner_row: int) -> None:
+        self.context = self._context_after(winner_row)
+        self.prev_id = int(self._ids[winner_row])
+
+    def observe(self, m: Match) -> int:
+        """Frozen step: advance the context from the BMU without learning; return its id."""
+        if m.b < 0:
+            return -1
+        self.context = self._context_after(m.b)
+        self.prev_id = int(self._ids[m.b])
+        return self.prev_id
+
+    def step(self, x: np.ndarray, learn: bool = True) -> tuple[int, float, bool]:
+        """Convenience: match and (optionally) learn one input; return (winner id, a_b, inserted)."""
+        x = np.asarray(x, dtype=float)
+        if x.shape != (self.dim,):
+            raise ValueError(f"x must have shape ({self.dim},), got {x.shape}")
+        if not np.all(np.isfinite(x)):
+            raise ValueError("x must be finite (no NaN/inf)")
+        m = self.match(x)
+        if not learn:
+            return self.observe(m), m.a_b, False
+        w, ins, _ = self.adapt(m)
+        return w, m.a_b, ins
+
+    def edges(self) -> list[tuple[int, int, int]]:
+        """Undirected edges as ``(id_a, id_b, age)`` with ``id_a < id_b``."""
+        return [(a, b, age) for a, nb in self.adj.items() for b, age in nb.items() if a < b]
+
+    def temporal_links(self) -> list[tuple[int, int, int]]:
+        """Directed temporal links as ``(prev_id, next_id, count)``."""
+        return [(a, b, c) for a, out in self.t_out.items() for b, c in out.items()]
+
+    def nbytes(self) -> int:
+        """Bytes held by this layer: allocated arrays plus edge/link containers (``sys.getsizeof``)."""
+        arr = self._S.nbytes + self._bn.nbytes + self._sq.nbytes + self._r.nbytes + self._ids.nbytes
+        arr += sum(a.nbytes for a, _ in self._extras.values())
+        cont = sys.getsizeof(self._row) + sys.getsizeof(self.adj) + sys.getsizeof(self.t_out)
+        cont += sys.getsizeof(self.t_in)
+        cont += sum(sys.getsizeof(v) for v in self.adj.values())
+        cont += sum(sys.getsizeof(v) for v in self.t_out.values())
+        cont += sum(sys.getsizeof(v) for v in self.t_in.values())
+        n_int = len(self._row) + sum(len(v) for v in self.t_out.values())  # int objects > 256
+        return int(arr + cont + 28 * n_int)
