@@ -1,0 +1,256 @@
+"""Train a behaviour-switching policy (PPO, A2C or DQN) on a frozen semantic map.
+
+The map file (from ``dmarm map`` or ``DMARM.save``) is loaded into every env and frozen, so
+the learned policy sees the same map as the fuzzy switcher it is compared with. The run
+directory gets TensorBoard logs (``tb/``), checkpoints (``checkpoints/``), periodic evaluation
+(``eval/``, best model in ``best_model.zip``), the final model (``model.zip``) and ``run.json``.
+Defaults per algorithm live in ``dmarm_gym/training/algos.json``; ``--set key=value``
+overrides one model parameter (value parsed as JSON).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+from dmarm_gym.training.envs import DEFAULT_ENV_ID, env_config_for, parse_env_config
+
+ALGOS: tuple[str, ...] = ("ppo", "a2c", "dqn")
+
+
+@dataclass
+class TrainResult:
+    """What :func:`train` produced.
+
+    :param run_dir: the run directory.
+    :param model_path: the final model (``model.zip``).
+    :param timesteps: env steps actually trained.
+    :param wall_time: seconds spent in ``model.learn``.
+    :param steps_per_second: ``timesteps / wall_time``.
+    """
+
+    run_dir: str
+    model_path: str
+    timesteps: int
+    wall_time: float
+    steps_per_second: float
+
+
+def _progress_callback(total: int) -> Any:
+    """A tqdm progress bar callback (SB3's own needs ``rich``, which is optional)."""
+    from stable_baselines3.common.callbacks import BaseCallback
+    from tqdm.auto import tqdm
+
+    class TqdmCallback(BaseCallback):
+        def _on_training_start(self) -> None:
+            self.bar = tqdm(total=total, unit="step", desc="train", dynamic_ncols=True)
+
+        def _on_step(self) -> bool:
+            self.bar.update(self.training_env.num_envs)
+            return True
+
+        def _on_training_end(self) -> None:
+            self.bar.close()
+
+    return TqdmCallback()
+
+
+def _atomic_save(model: Any, path: Path) -> None:
+    tmp = path.with_name(path.stem + ".tmp.zip")
+    model.save(str(tmp))
+    os.replace(tmp, path)
+
+
+def train(
+    algo: str,
+    timesteps: int,
+    map_path: str | os.PathLike | None,
+    seed: int = 0,
+    run_dir: str | os.PathLike = "runs/ppo",
+    env_id: str = DEFAULT_ENV_ID,
+    env_config: Mapping[str, Any] | None = None,
+    use_memory_obs: bool | None = None,
+    overrides: Mapping[str, Any] | None = None,
+    eval_freq: int = 10_000,
+    eval_episodes: int = 5,
+    checkpoint_freq: int = 50_000,
+    progress: bool = True,
+    tensorboard: bool = True,
+    verbose: int = 0,
+) -> TrainResult:
+    """Train ``algo`` for ``timesteps`` env steps and save everything under ``run_dir``.
+
+    :param algo: ``"ppo"``, ``"a2c"`` or ``"dqn"``.
+    :param timesteps: total env steps (summed over the vectorised copies), >= 1.
+    :param map_path: frozen map file for the DM-ARM envs, or None (other envs, or the env's
+        own memory config in ``env_config``).
+    :param seed: seeds the model, the training envs (``seed + i``) and the eval env.
+    :param env_config: extra env config (``DMARMOffice-v0`` keys, see docs/env.md).
+    :param use_memory_obs: False trains the no-map ablation (sets the env key).
+    :param overrides: ``{"n_envs": .., "vec_env": .., "model": {...}}`` over ``algos.json``.
+    :param eval_freq: evaluate every this many env steps (0: never).
+    :param eval_episodes: episodes per periodic evaluation.
+    :param checkpoint_freq: save a checkpoint every this many env steps (0: never).
+    :raises ValueError: on bad arguments, unknown config keys or a missing map file.
+    """
+    if algo not in ALGOS:
+        raise ValueError(f"unknown algorithm {algo!r}; known: {', '.join(ALGOS)}")
+    for name, value, low in (
+        ("timesteps", timesteps, 1),
+        ("eval_freq", eval_freq, 0),
+        ("eval_episodes", eval_episodes, 1),
+        ("checkpoint_freq", checkpoint_freq, 0),
+    ):
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise TypeError(f"{name} must be an int, got {type(value).__name__}")
+        if value < low:
+            raise ValueError(f"{name} must be >= {low}, got {value}")
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
+        raise ValueError(f"seed must be a non-negative int or None, got {seed!r}")
+
+    from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
+
+    from dmarm_gym.training.algos import make_model, merge_config
+    from dmarm_gym.training.envs import make_vec_env
+
+    cfg = merge_config(algo, overrides)
+    env_cfg = env_config_for(map_path, env_config, use_memory_obs)
+    out = Path(run_dir)
+    out.mkdir(parents=True, exist_ok=True)
+
+    n_envs = int(cfg["n_envs"])
+    venv = make_vec_env(env_id, env_cfg, n_envs, seed, cfg["vec_env"], monitor_dir=str(out / "monitor"))
+    callbacks: list[Any] = []
+    eval_env = None
+    try:
+        if eval_freq:
+            eval_seed = None if seed is None else seed + 10_000
+            eval_env = make_vec_env(env_id, env_cfg, 1, eval_seed, "dummy")
+            callbacks.append(
+                EvalCallback(
+                    eval_env,
+                    n_eval_episodes=eval_episodes,
+                    eval_freq=max(eval_freq // n_envs, 1),
+                    log_path=str(out / "eval"),
+                    best_model_save_path=str(out),
+                    deterministic=True,
+                    verbose=0,
+                )
+            )
+        if checkpoint_freq:
+            callbacks.append(
+                CheckpointCallback(
+                    save_freq=max(checkpoint_freq // n_envs, 1),
+                    save_path=str(out / "checkpoints"),
+                    name_prefix=algo,
+                )
+            )
+        if progress:
+            callbacks.append(_progress_callback(timesteps))
+        model = make_model(
+            algo,
+            venv,
+            cfg["model"],
+            seed=seed,
+            tensorboard_log=str(out / "tb") if tensorboard else None,
+            verbose=verbose,
+        )
+        start = time.perf_counter()
+        model.learn(total_timesteps=timesteps, callback=callbacks, tb_log_name=algo, progress_bar=False)
+        wall = time.perf_counter() - start
+        model_path = out / "model.zip"
+        _atomic_save(model, model_path)
+    finally:
+        venv.close()
+        if eval_env is not None:
+            eval_env.close()
+
+    done = int(model.num_timesteps)
+    result = TrainResult(str(out), str(model_path), done, wall, done / wall if wall > 0 else float("nan"))
+    record = {
+        "algo": algo,
+        "seed": seed,
+        "env_id": env_id,
+        "map": None if map_path is None else str(map_path),
+        "env_config": env_cfg,
+        "config": cfg,
+        "requested_timesteps": timesteps,
+        **asdict(result),
+    }
+    tmp = out / "run.json.tmp"
+    tmp.write_text(json.dumps(record, indent=2, default=str), encoding="utf-8")
+    os.replace(tmp, out / "run.json")
+    return result
+
+
+def _parse_set(items: list[str]) -> dict[str, Any]:
+    model: dict[str, Any] = {}
+    for item in items:
+        key, sep, raw = item.partition("=")
+        if not sep or not key.strip():
+            raise ValueError(f"--set expects KEY=VALUE, got {item!r}")
+        try:
+            model[key.strip()] = json.loads(raw)
+        except json.JSONDecodeError:
+            model[key.strip()] = raw
+    return model
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Register the ``dmarm train`` options."""
+    parser.add_argument("--algo", choices=ALGOS, default="ppo", help="SB3 algorithm (default: ppo)")
+    parser.add_argument("--timesteps", type=int, default=200_000, help="env steps to train (default: 200000)")
+    parser.add_argument("--map", required=True, metavar="FILE", help="frozen map file (dmarm map / DMARM.save)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of model and envs (default: 0)")
+    parser.add_argument("--out", default=None, metavar="DIR", help="run directory (default: runs/ALGO-sSEED)")
+    parser.add_argument("--env", default=DEFAULT_ENV_ID, help=f"Gymnasium env id (default: {DEFAULT_ENV_ID})")
+    parser.add_argument("--env-config", default=None, metavar="JSON", help="env config: JSON object or file")
+    parser.add_argument("--no-memory-obs", action="store_true", help="ablation: hide the semantic map from the policy")
+    parser.add_argument("--n-envs", type=int, default=None, help="vectorised env copies (default: algos.json)")
+    parser.add_argument("--vec-env", choices=("dummy", "subproc"), default=None, help="vectorisation (default: algos.json)")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override one model parameter (JSON value)")
+    parser.add_argument("--eval-freq", type=int, default=10_000, help="evaluate every N steps, 0 = never (default: 10000)")
+    parser.add_argument("--eval-episodes", type=int, default=5, help="episodes per evaluation (default: 5)")
+    parser.add_argument("--checkpoint-freq", type=int, default=50_000, help="checkpoint every N steps, 0 = never (default: 50000)")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument("--verbose", type=int, default=0, help="SB3 verbosity (default: 0)")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``dmarm train``; return the exit code."""
+    overrides: dict[str, Any] = {}
+    if args.n_envs is not None:
+        overrides["n_envs"] = args.n_envs
+    if args.vec_env is not None:
+        overrides["vec_env"] = args.vec_env
+    model = _parse_set(args.set)
+    if model:
+        overrides["model"] = model
+    run_dir = args.out or f"runs/{args.algo}-s{args.seed}"
+    result = train(
+        args.algo,
+        args.timesteps,
+        args.map,
+        seed=args.seed,
+        run_dir=run_dir,
+        env_id=args.env,
+        env_config=parse_env_config(args.env_config),
+        use_memory_obs=False if args.no_memory_obs else None,
+        overrides=overrides,
+        eval_freq=args.eval_freq,
+        eval_episodes=args.eval_episodes,
+        checkpoint_freq=args.checkpoint_freq,
+        progress=not args.no_progress,
+        verbose=args.verbose,
+    )
+    print(
+        f"trained {args.algo} for {result.timesteps} steps in {result.wall_time:.1f} s "
+        f"({result.steps_per_second:.0f} steps/s); model: {result.model_path}"
+    )
+    return 0
