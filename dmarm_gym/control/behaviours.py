@@ -1,0 +1,133 @@
+"""Behaviour modes and their fast fuzzy evaluation: ``Behaviours.command``."""
+
+from __future__ import annotations
+
+import math
+from enum import IntEnum
+from numbers import Integral, Real
+
+import numpy as np
+
+from dmarm_gym.control import rulebases
+from dmarm_gym.control.fuzzy import LookupTable, RuleBase
+from dmarm_gym.control.sensing import SectorSummary, check_scan, wall_estimate
+
+
+class Mode(IntEnum):
+    """Moving behaviours of the paper."""
+
+    AVOID = 0  #: obstacle avoidance (slow, careful)
+    WALL = 1   #: wall following
+    FAST = 2   #: fast-speed moving
+
+
+#: Grid refinement per rule base (extra points between MF breakpoints, per input).
+TABLE_REFINE: dict[str, dict[str, int]] = {
+    "avoid": {"goal_distance": 0, "left": 2, "right": 2},
+    "fast": {"goal_distance": 0, "left": 2, "right": 2},
+    "wall": {"goal_distance": 0},
+}
+
+_RULEBASES = {Mode.AVOID: rulebases.avoid_rulebase, Mode.WALL: rulebases.wall_rulebase,
+              Mode.FAST: rulebases.fast_rulebase}
+_TABLES: dict[Mode, LookupTable] = {}   # built lazily, once per process
+
+
+def rulebase(mode: Mode | int) -> RuleBase:
+    """The rule base of ``mode`` (a fresh object)."""
+    return _RULEBASES[_check_mode(mode)]()
+
+
+def lookup_table(mode: Mode | int) -> LookupTable:
+    """The process-wide lookup table of ``mode`` (built on first use, ~1 s)."""
+    mode = _check_mode(mode)
+    if mode not in _TABLES:
+        rb = _RULEBASES[mode]()
+        _TABLES[mode] = LookupTable(rb, refine=TABLE_REFINE[rb.name])
+    return _TABLES[mode]
+
+
+def _check_mode(mode: object) -> Mode:
+    if isinstance(mode, bool) or not isinstance(mode, Integral):
+        raise TypeError(f"mode must be a Mode or int, got {type(mode).__name__}")
+    try:
+        return Mode(int(mode))
+    except ValueError:
+        raise ValueError(f"mode must be one of {[m.value for m in Mode]}, got {mode!r}") from None
+
+
+def _check_real(name: str, x: object) -> float:
+    if isinstance(x, bool) or not isinstance(x, (Real, np.floating, np.integer)):
+        raise TypeError(f"{name} must be a real number, got {type(x).__name__}")
+    x = float(x)
+    if not math.isfinite(x):
+        raise ValueError(f"{name} must be finite, got {x}")
+    return x
+
+
+class Behaviours:
+    """Fuzzy obstacle avoidance, wall following and fast speed, each blended with goal seeking.
+
+    Each mode is a Mamdani rule base (:mod:`dmarm_gym.control.rulebases`) defined with
+    scikit-fuzzy and evaluated through a precomputed lookup table.
+
+    :param wall_side: ``"nearest"`` (follow the nearer wall), ``"left"`` or ``"right"``.
+    :param wall_distance: reference distance (m, laser centre to wall) for wall following.
+    :param range_cap: ranges above this count as free space (m).
+    """
+
+    def __init__(self, wall_side: str = "nearest", wall_distance: float = 0.5,
+                 range_cap: float = rulebases.RANGE_CAP) -> None:
+        if wall_side not in ("nearest", "left", "right"):
+            raise ValueError(f"wall_side must be 'nearest', 'left' or 'right', got {wall_side!r}")
+        wall_distance = _check_real("wall_distance", wall_distance)
+        if not 0.1 <= wall_distance <= 2.0:
+            raise ValueError(f"wall_distance must be in [0.1, 2.0] m, got {wall_distance}")
+        range_cap = _check_real("range_cap", range_cap)
+        if range_cap <= 0:
+            raise ValueError(f"range_cap must be > 0, got {range_cap}")
+        self.wall_side = wall_side
+        self.wall_distance = wall_distance
+        self.sectors = SectorSummary(cap=range_cap)
+        self.last_side: str | None = None   #: wall followed at the last WALL command
+
+    def inputs(self, mode: Mode | int, ranges: np.ndarray, angles: np.ndarray,
+               goal_bearing: float, goal_distance: float) -> tuple[tuple[float, ...], float]:
+        """Crisp rule-base inputs for ``mode`` and the output sign (-1 when mirrored)."""
+        mode = _check_mode(mode)
+        ranges, angles = check_scan(ranges, angles)
+        b = math.remainder(_check_real("goal_bearing", goal_bearing), 2 * math.pi)
+        d = _check_real("goal_distance", goal_distance)
+        if d < 0:
+            raise ValueError(f"goal_distance must be >= 0, got {d}")
+        s = self.sectors(ranges, angles, check=False)
+        if mode != Mode.WALL:
+            left = min(s["front_left"], s["left"])
+            right = min(s["front_right"], s["right"])
+            return (s["front"], left, right, b, d), 1.0
+        side = self.wall_side
+        if side == "nearest":
+            side = "left" if s["left"] < s["right"] else "right"
+        self.last_side = side
+        est = wall_estimate(ranges, angles, side, cap=self.sectors.cap)
+        if est is None:                       # no wall in sight: "far", parallel
+            err, heading = 0.6, 0.0
+        else:
+            err, heading = est[0] - self.wall_distance, est[1]
+        sign = 1.0 if side == "right" else -1.0
+        return (err, heading, s["front"], sign * b, d), sign
+
+    def command(self, mode: Mode | int, ranges: np.ndarray, angles: np.ndarray,
+                goal_bearing: float, goal_distance: float) -> tuple[float, float]:
+        """Velocity command of ``mode`` for one laser scan and the current goal.
+
+        :param mode: a :class:`Mode`.
+        :param ranges: ``(n,)`` laser ranges (m); ``inf`` = no return.
+        :param angles: ``(n,)`` beam angles in the robot frame (rad).
+        :param goal_bearing: bearing of the goal in the robot frame (rad, left positive).
+        :param goal_distance: distance to the goal (m, >= 0).
+        :return: ``(v, omega)``: v in [0.05, 0.5] m/s, omega in [-1.5, 1.5] rad/s.
+        """
+        x, sign = self.inputs(mode, ranges, angles, goal_bearing, goal_distance)
+        v, omega = lookup_table(mode)(*x)
+        return float(v), float(sign * omega)

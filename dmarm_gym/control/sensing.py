@@ -1,0 +1,113 @@
+"""Laser summaries for the behaviours: sector minimum ranges and a wall-line estimate.
+
+Angles are in the robot frame (radians, 0 = ahead, positive = left). Non-finite ranges
+(``inf`` = no return) and ranges above ``cap`` count as ``cap``; NaN is rejected.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+#: Sector bounds in degrees, ``name: (low, high)``; beams with ``low <= angle < high``.
+SECTORS: dict[str, tuple[float, float]] = {
+    "right": (-115.0, -65.0),
+    "front_right": (-65.0, -20.0),
+    "front": (-20.0, 20.0),
+    "front_left": (20.0, 65.0),
+    "left": (65.0, 115.0),
+}
+
+
+def check_scan(ranges: np.ndarray, angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Validate a scan: 1-D float arrays of equal length, no NaN, ranges >= 0, finite angles."""
+    ranges = np.asarray(ranges, dtype=np.float64)
+    angles = np.asarray(angles, dtype=np.float64)
+    if ranges.ndim != 1 or ranges.size == 0:
+        raise ValueError(f"ranges must be a non-empty 1-D array, got shape {ranges.shape}")
+    if angles.shape != ranges.shape:
+        raise ValueError(f"angles must have the shape of ranges {ranges.shape}, got {angles.shape}")
+    if np.isnan(ranges).any():
+        raise ValueError("ranges contain NaN")
+    if (ranges < 0).any():
+        raise ValueError("ranges must be >= 0")
+    if not np.isfinite(angles).all():
+        raise ValueError("angles must be finite")
+    return ranges, angles
+
+
+class SectorSummary:
+    """Minimum range per sector, with the sector masks cached per beam layout.
+
+    :param cap: distances above this (and ``inf``) are reported as ``cap`` (m).
+    :param sectors: ``{name: (low_deg, high_deg)}``; defaults to :data:`SECTORS`.
+    """
+
+    def __init__(self, cap: float = 3.0, sectors: dict[str, tuple[float, float]] | None = None
+                 ) -> None:
+        if not (isinstance(cap, (int, float)) and math.isfinite(cap) and cap > 0):
+            raise ValueError(f"cap must be a positive finite number, got {cap!r}")
+        self.cap = float(cap)
+        self.sectors = dict(SECTORS if sectors is None else sectors)
+        for name, (lo, hi) in self.sectors.items():
+            if not hi > lo:
+                raise ValueError(f"sector {name!r}: need low < high, got ({lo}, {hi})")
+        self._key: bytes | None = None
+        self._idx: dict[str, np.ndarray] = {}
+
+    def _masks(self, angles: np.ndarray) -> dict[str, np.ndarray]:
+        key = angles.tobytes()
+        if key != self._key:
+            deg = np.degrees(np.arctan2(np.sin(angles), np.cos(angles)))
+            self._idx = {n: np.flatnonzero((deg >= lo) & (deg < hi))
+                         for n, (lo, hi) in self.sectors.items()}
+            self._key = key
+        return self._idx
+
+    def __call__(self, ranges: np.ndarray, angles: np.ndarray, check: bool = True
+                 ) -> dict[str, float]:
+        """``{sector: min range}``; a sector without beams reports ``cap``."""
+        if check:
+            ranges, angles = check_scan(ranges, angles)
+        r = np.minimum(ranges, self.cap)
+        out = {}
+        for name, idx in self._masks(angles).items():
+            out[name] = float(r[idx].min()) if idx.size else self.cap
+        return out
+
+
+def wall_estimate(ranges: np.ndarray, angles: np.ndarray, side: str, cap: float = 3.0,
+                  window: tuple[float, float] = (40.0, 140.0), min_points: int = 4
+                  ) -> tuple[float, float] | None:
+    """Fit a line to the returns on one side: ``(distance, heading)`` or ``None``.
+
+    :param side: ``"left"`` or ``"right"``.
+    :param window: absolute beam angles (degrees) on that side used for the fit.
+    :return: perpendicular distance (m) from the laser centre to the fitted line and the
+        robot heading relative to the line (rad, in ``[-pi/2, pi/2]``, positive = turned
+        away from the wall), or ``None`` with fewer than ``min_points`` returns below ``cap``.
+    """
+    if side not in ("left", "right"):
+        raise ValueError(f"side must be 'left' or 'right', got {side!r}")
+    deg = np.degrees(angles)
+    if side == "right":
+        deg = -deg
+    sel = (deg >= window[0]) & (deg <= window[1]) & (ranges < 0.98 * cap)
+    if int(sel.sum()) < min_points:
+        return None
+    r, a = ranges[sel], angles[sel]
+    px, py = r * np.cos(a), r * np.sin(a)
+    mx, my = px.mean(), py.mean()
+    dx, dy = px - mx, py - my
+    sxx, syy, sxy = float(dx @ dx), float(dy @ dy), float(dx @ dy)
+    phi = 0.5 * math.atan2(2.0 * sxy, sxx - syy)      # line direction in the robot frame
+    if phi > math.pi / 2:
+        phi -= math.pi
+    elif phi < -math.pi / 2:
+        phi += math.pi
+    dist = abs(-math.sin(phi) * mx + math.cos(phi) * my)
+    # Wall direction phi in the robot frame; robot heading relative to the wall is -phi.
+    # Turning left (positive) moves away from a right wall, towards a left wall.
+    heading = -phi if side == "right" else phi
+    return dist, heading
