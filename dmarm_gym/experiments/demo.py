@@ -1,0 +1,30 @@
+"""Build a small semantic map: drive the robot twice around the office floor with the paper's
+region rules, learn with DM-ARM (replay at the dock), and write the map file, a picture of the
+semantic map and a per-traverse table to the output folder."""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Register the options of ``dmarm demo`` (those of ``dmarm map`` with demo defaults)."""
+    from dmarm_gym.experiments import mapping
+
+    mapping.add_arguments(parser, traverses=2, out="out/demo")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Entry point of ``dmarm demo``."""
+    from dmarm_gym.experiments import mapping
+
+    t0 = time.perf_counter()
+    out = mapping.build_map(args.floor, args.traverses, args.seed, args.variant, args.out, args.label_rate,
+                            replay=not args.no_replay, max_steps=args.max_steps, progress=not args.quiet)
+    if not args.quiet:
+        print(mapping.format_table(out["result"].metrics))
+        print(f"semantic map picture: {out['paths']['picture']}")
+        print(f"map file (DMARM.load): {out['paths']['map']}")
+        print(f"done in {time.perf_counter() - t0:.1f} s")
+    return 0

@@ -1,0 +1,528 @@
+"""Drive the simulated robot along a floor's route and feed a DM-ARM memory.
+
+:func:`explore` is the reusable runner behind ``dmarm demo``, ``dmarm map`` and
+``dmarm reproduce``: per traverse the robot leaves the dock, follows the floor's route with the
+fuzzy behaviours chosen by the paper's region rules, feeds every 10 Hz sample (features, true
+pose, sparse text label) to the memory, docks, and the memory replays. It records the sensor
+stream so that :func:`feed` can give another memory exactly the same input.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+#: localisation radii (metres) reported for every traverse; 0.01 m is the paper's
+RADII: tuple[float, ...] = (0.01, 0.1, 0.25, 0.5)
+#: share of steps that carry a text label by default ("a few percent")
+DEFAULT_LABEL_RATE: float = 0.04
+#: replay sweeps while docked after each traverse
+DEFAULT_REPLAY_SWEEPS: int = 1
+
+
+@dataclass
+class Stream:
+    """A recorded sensor stream: what the memory saw, step by step, over several traverses.
+
+    :param floor: floor name or path.
+    :param seed: seed of the world run that produced it.
+    :param features: (n, d) memory inputs.
+    :param poses: (n, 3) true poses (x, y, theta).
+    :param regions: (n,) ground-truth place name at each step (None outside every region).
+    :param labels: (n,) text label given to the memory (None on unlabelled steps).
+    :param traverse: (n,) traverse index of each step.
+    :param info: one dict per traverse (sim time, collisions, completed flag).
+    """
+
+    floor: str
+    seed: int | None
+    features: np.ndarray
+    poses: np.ndarray
+    regions: list[str | None]
+    labels: list[str | None]
+    traverse: np.ndarray
+    info: list[dict[str, Any]] = field(default_factory=list)
+
+    @property
+    def n_traverses(self) -> int:
+        """Number of traverses in the stream."""
+        return len(self.info)
+
+    def __len__(self) -> int:
+        return int(self.features.shape[0])
+
+    def traverse_slices(self) -> list[slice]:
+        """Index range of each traverse, in order."""
+        out = []
+        for t in range(self.n_traverses):
+            idx = np.flatnonzero(self.traverse == t)
+            out.append(slice(int(idx[0]), int(idx[-1]) + 1) if len(idx) else slice(0, 0))
+        return out
+
+    def digest(self) -> str:
+        """SHA-256 of the stream's content (features, poses, labels, traverse boundaries)."""
+        h = _StreamHasher()
+        for i in range(len(self)):
+            h.update(self.features[i], self.poses[i], self.labels[i], int(self.traverse[i]))
+        return h.hexdigest()
+
+
+class _StreamHasher:
+    """Incremental hash of exactly what is fed to ``memory.step``."""
+
+    def __init__(self) -> None:
+        self._h = hashlib.sha256()
+
+    def update(self, x: np.ndarray, pose: np.ndarray, label: str | None, traverse: int) -> None:
+        self._h.update(np.ascontiguousarray(x, dtype=np.float64).tobytes())
+        self._h.update(np.ascontiguousarray(pose, dtype=np.float64).tobytes())
+        self._h.update(b"\x00" if label is None else b"\x01" + label.encode())
+        self._h.update(int(traverse).to_bytes(4, "little"))
+
+    def hexdigest(self) -> str:
+        return self._h.hexdigest()
+
+
+@dataclass
+class TraverseMetrics:
+    """What one traverse measured (memory numbers are taken before the docked replay).
+
+    :param traverse: traverse index (0-based).
+    :param steps: samples fed to the memory.
+    :param labelled: samples that carried a text label.
+    :param sim_time: simulated seconds from leaving the dock to docking.
+    :param completed: True if the route was finished before the step limit.
+    :param collisions: new contacts (walls, furniture, people) during the traverse.
+    :param neurons_working: working-memory neurons at the end of the traverse.
+    :param neurons_episodic: episodic neurons at the end of the traverse.
+    :param neurons_semantic: semantic neurons at the end of the traverse.
+    :param tqe: total quantisation error, sum over steps of ``||x - w_em_bmu||``.
+    :param mqe: mean quantisation error per step.
+    :param localization: radius (m) -> share of steps whose episodic BMU location lies within it.
+    :param place_accuracy: label accuracy on unlabelled steps that lie inside a region.
+    :param replayed: samples replayed while docked after the traverse (0 if no replay).
+    :param inserted_episodic: episodic insertions during the traverse.
+    :param episodic_after_replay: episodic neurons after the docked replay.
+    """
+
+    traverse: int
+    steps: int
+    labelled: int
+    sim_time: float
+    completed: bool
+    collisions: int
+    neurons_working: int
+    neurons_episodic: int
+    neurons_semantic: int
+    tqe: float
+    mqe: float
+    localization: dict[float, float]
+    place_accuracy: float
+    replayed: int = 0
+    inserted_episodic: int = 0
+    episodic_after_replay: int = -1
+
+    def row(self) -> dict[str, Any]:
+        """Flat dict (one CSV row): localisation rates as ``loc_<radius>`` columns."""
+        d = asdict(self)
+        loc = d.pop("localization")
+        for r in RADII:
+            d[f"loc_{r:g}"] = loc.get(r, float("nan"))
+        return d
+
+
+@dataclass
+class ExploreResult:
+    """Output of :func:`explore` / :func:`feed`: the memory, its per-traverse metrics, the stream."""
+
+    memory: Any
+    metrics: list[TraverseMetrics]
+    stream: Stream | None
+    digest: str
+
+
+class _Accumulator:
+    """Per-traverse bookkeeping of memory outputs against the ground truth."""
+
+    def __init__(self) -> None:
+        self.qe: list[float] = []
+        self.err: list[float] = []
+        self.pred: list[str | None] = []
+        self.truth: list[str | None] = []
+        self.labelled = 0
+        self.inserted_em = 0
+
+    def add(self, r: Any, pose: np.ndarray, region: str | None, label: str | None) -> None:
+        self.qe.append(float(r.quantisation_error))
+        if r.location is None:
+            self.err.append(float("inf"))
+        else:
+            loc = np.asarray(r.location, dtype=np.float64)
+            self.err.append(float(np.hypot(loc[0] - pose[0], loc[1] - pose[1])))
+        self.inserted_em += int(bool(r.em_inserted))
+        if label is None:
+            if region is not None:
+                self.pred.append(r.label)
+                self.truth.append(region)
+        else:
+            self.labelled += 1
+
+    def finish(self, traverse: int, memory: Any, info: dict[str, Any]) -> TraverseMetrics:
+        qe = np.asarray(self.qe, dtype=np.float64)
+        err = np.asarray(self.err, dtype=np.float64)
+        n = len(qe)
+        counts = memory.n_neurons
+        if self.truth:
+            acc = float(np.mean([p == t for p, t in zip(self.pred, self.truth, strict=True)]))
+        else:
+            acc = float("nan")
+        return TraverseMetrics(
+            traverse=traverse,
+            steps=n,
+            labelled=self.labelled,
+            sim_time=float(info.get("sim_time", float("nan"))),
+            completed=bool(info.get("completed", True)),
+            collisions=int(info.get("collisions", 0)),
+            neurons_working=int(counts["working"]),
+            neurons_episodic=int(counts["episodic"]),
+            neurons_semantic=int(counts["semantic"]),
+            tqe=float(qe.sum()),
+            mqe=float(qe.mean()) if n else float("nan"),
+            localization={r: (float(np.mean(err <= r)) if n else float("nan")) for r in RADII},
+            place_accuracy=acc,
+            inserted_episodic=self.inserted_em,
+        )
+
+
+# --------------------------------------------------------------------------- parameters
+
+
+def _check_params(traverses: int, label_rate: float, replay_sweeps: int, max_steps: int | None) -> None:
+    if isinstance(traverses, bool) or not isinstance(traverses, (int, np.integer)):
+        raise TypeError(f"traverses must be an int, got {type(traverses).__name__}")
+    if traverses < 1:
+        raise ValueError(f"traverses must be >= 1, got {traverses}")
+    if not isinstance(label_rate, (int, float, np.floating)) or not np.isfinite(label_rate):
+        raise ValueError(f"label_rate must be a finite number in [0, 1], got {label_rate!r}")
+    if not 0.0 <= float(label_rate) <= 1.0:
+        raise ValueError(f"label_rate must lie in [0, 1], got {label_rate}")
+    if isinstance(replay_sweeps, bool) or not isinstance(replay_sweeps, (int, np.integer)) or replay_sweeps < 1:
+        raise ValueError(f"replay_sweeps must be an int >= 1, got {replay_sweeps!r}")
+    if max_steps is not None and (not isinstance(max_steps, (int, np.integer)) or max_steps < 1):
+        raise ValueError(f"max_steps must be None or an int >= 1, got {max_steps!r}")
+
+
+def make_memory(labels: Sequence[str], input_dim: int, variant: str = "soarin",
+                seed: int | None = 0, config: dict[str, Any] | None = None) -> Any:
+    """Build a :class:`~dmarm_gym.memory.DMARM` for a floor's place names.
+
+    :param labels: place names the memory may be told.
+    :param input_dim: feature dimension (``world.feature_dim``).
+    :param variant: ``"soarin"`` or ``"gamma-gwr"``.
+    :param seed: memory seed.
+    :param config: overrides of ``DMARM.default_config()``.
+    """
+    from dmarm_gym.memory import DMARM
+
+    if variant not in ("soarin", "gamma-gwr"):
+        raise ValueError(f"variant must be 'soarin' or 'gamma-gwr', got {variant!r}")
+    return DMARM(input_dim=int(input_dim), labels=tuple(labels), config=config, variant=variant, seed=seed)
+
+
+# --------------------------------------------------------------------------- world driving
+
+
+def _traverse_seeds(seed: int | None, n: int) -> list[int]:
+    ss = np.random.SeedSequence(seed)
+    return [int(c.generate_state(1)[0]) for c in ss.spawn(n)]
+
+
+class _Labeller:
+    """Sparse text labels: a simulated user speaks about the true region on about ``rate`` of the
+    steps (:class:`~dmarm_gym.envs.labels.UtteranceGenerator`, with typos), and the utterance is
+    parsed back into a place name (:func:`~dmarm_gym.envs.labels.parse_utterance`); unparsable
+    text gives no label."""
+
+    def __init__(self, places: Sequence[str], rate: float, rng: np.random.Generator, dt: float = 0.1) -> None:
+        from dmarm_gym.envs.labels import UtteranceGenerator
+
+        self.places = tuple(places)
+        self.rng = rng
+        per_second = -np.log1p(-min(rate, 1.0 - 1e-12)) / dt
+        self.gen = UtteranceGenerator(self.places, rate=float(per_second), dt=dt)
+        self.utterances = 0
+        self.parsed = 0
+        self.wrong = 0
+
+    def __call__(self, region: str | None) -> str | None:
+        """Label of this step (None on most steps)."""
+        from dmarm_gym.envs.labels import parse_utterance
+
+        if region is not None and region not in self.places:
+            region = None
+        text = self.gen.maybe_utter(region, self.rng)
+        if text is None:
+            return None
+        self.utterances += 1
+        label = parse_utterance(text, self.places, warn=False)
+        if label is not None:
+            self.parsed += 1
+            self.wrong += int(label != region)
+        return label
+
+    def counts(self) -> dict[str, int]:
+        """Utterances spoken, parsed into a place, and parsed into the wrong place so far."""
+        return {"utterances": self.utterances, "parsed": self.parsed, "wrong": self.wrong}
+
+
+def drive(floor: str, traverses: int, seed: int | None = 0, label_rate: float = DEFAULT_LABEL_RATE,
+          world_config: dict[str, Any] | None = None, max_steps: int | None = None,
+          mode_for: Callable[[str | None], Any] | None = None,
+          ) -> Iterator[tuple[int, dict[str, Any]] | tuple[int, np.ndarray, np.ndarray, str | None, str | None]]:
+    """Run the world along the route and yield its sensor stream.
+
+    Yields ``(t, x, pose, region, label)`` for each sample and ``(t, info)`` at the end of
+    traverse ``t`` (robot docked). Behaviour modes come from the true region through the
+    paper's region rules, so the stream does not depend on any memory.
+
+    :param floor: floor name (``"office"``, ``"office_b"``) or JSON path.
+    :param traverses: number of traverses.
+    :param seed: world seed; each traverse re-spawns people from a seed derived from it.
+    :param label_rate: share of in-region steps that carry the region's name as text label.
+    :param world_config: overrides of ``World.default_config()``.
+    :param max_steps: step limit per traverse (default: from the route length).
+    :param mode_for: region name -> behaviour mode (default: the paper's region rules).
+    """
+    from dmarm_gym.control import Behaviours, RouteFollower
+    from dmarm_gym.world import Floor, World
+
+    _check_params(traverses, label_rate, 1, max_steps)
+    world = World(floor=floor, config=world_config, seed=seed)
+    rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(traverses + 1)[-1])
+    label_for = _Labeller(Floor.load(floor).place_names, float(label_rate), rng)
+    mode_for = mode_for or region_mode
+    beh = Behaviours()
+    angles = np.asarray(world.laser.angles, dtype=np.float64)
+    limit = max_steps or _default_max_steps(world)
+    label_counts = label_for.counts()
+    for t, tseed in enumerate(_traverse_seeds(seed, traverses)):
+        world.reset(seed=tseed)
+        follower = RouteFollower(world)
+        t0 = float(world.time)
+        collisions = 0
+        completed = False
+        for _ in range(limit):
+            region = world.region
+            pose = np.asarray(world.pose, dtype=np.float64)
+            yield t, np.asarray(world.features(), dtype=np.float64), pose, region, label_for(region)
+            bearing, distance = follower.goal()
+            v, omega = beh.command(mode_for(region), world.scan(), angles, bearing, distance)
+            info = world.step(v, omega)
+            collisions += int(sum(info.collisions.values()))
+            if follower.update():
+                completed = True
+                break
+        before = dict(label_counts)
+        label_counts = label_for.counts()
+        yield t, {"sim_time": float(world.time) - t0, "collisions": collisions, "completed": completed,
+                  **{k: label_counts[k] - before[k] for k in label_counts}}
+
+
+def _default_max_steps(world: Any) -> int:
+    """Step limit per traverse: route length at 0.05 m/s (the slowest paper speed), 10 Hz."""
+    route = np.asarray(world.floor.route, dtype=np.float64)
+    length = float(np.sum(np.hypot(*np.diff(route, axis=0).T))) if len(route) > 1 else 10.0
+    return int(max(200, length / 0.05 * 10))
+
+
+def region_mode(region: str | None) -> Any:
+    """The paper's region rules: obstacle avoidance in study/rest areas, fast speed in the corridor."""
+    from dmarm_gym.control import Mode
+
+    if region is not None and "corridor" in region:
+        return Mode.FAST
+    return Mode.AVOID
+
+
+# --------------------------------------------------------------------------- memory feeding
+
+
+def _progress_bar(progress: bool | Any, total: int, desc: str) -> Any:
+    if progress is False or progress is None:
+        return None
+    if progress is True:
+        from tqdm.auto import tqdm
+
+        return tqdm(total=total, desc=desc, unit="traverse", bar_format="{l_bar}{bar}| {n:.2f}/{total} traverses [{elapsed}<{remaining}{postfix}]")
+    return progress
+
+
+def explore(floor: str = "office", traverses: int = 2, seed: int | None = 0, variant: str = "soarin",
+            memory: Any = None, learn: bool = True, replay: bool = True,
+            label_rate: float = DEFAULT_LABEL_RATE, progress: bool | Any = False,
+            world_config: dict[str, Any] | None = None, memory_config: dict[str, Any] | None = None,
+            replay_sweeps: int = DEFAULT_REPLAY_SWEEPS, max_steps: int | None = None,
+            record: bool = True, labels: Sequence[str] | None = None) -> ExploreResult:
+    """Explore ``floor`` for ``traverses`` traverses, feeding a memory live; dock and replay after each.
+
+    :param floor: floor name or JSON path.
+    :param traverses: number of traverses (>= 1).
+    :param seed: world seed (also the memory's seed when a new memory is built).
+    :param variant: ``"soarin"`` or ``"gamma-gwr"`` (ignored when ``memory`` is given).
+    :param memory: an existing DMARM to continue; a new one is built if None.
+    :param learn: learn while driving (False: only evaluate the memory).
+    :param replay: run ``memory.replay`` after each traverse (only when learning).
+    :param label_rate: share of in-region steps given a text label.
+    :param progress: True for a tqdm bar, or an object with ``update(float)`` / ``set_postfix``.
+    :param world_config: overrides of ``World.default_config()``.
+    :param memory_config: overrides of ``DMARM.default_config()`` for a new memory.
+    :param replay_sweeps: ``sweeps`` argument of ``memory.replay``.
+    :param max_steps: step limit per traverse.
+    :param record: keep the sensor stream in the result (for :func:`feed`).
+    :param labels: label set of a new memory (default: the floor's place names).
+    :return: the memory, per-traverse metrics, the recorded stream and its digest.
+    """
+    _check_params(traverses, label_rate, replay_sweeps, max_steps)
+    if memory is None:
+        from dmarm_gym.world import Floor
+
+        fl = Floor.load(floor)
+        dim = _feature_dim(floor, world_config)
+        memory = make_memory(labels or fl.place_names, dim, variant, seed, memory_config)
+    rec = _Recorder(floor, seed) if record else None
+    bar = _progress_bar(progress, traverses, f"{variant if memory is None else memory_variant(memory)} {floor}")
+    hasher = _StreamHasher()
+    metrics: list[TraverseMetrics] = []
+    acc = _Accumulator()
+    try:
+        for item in drive(floor, traverses, seed, label_rate, world_config, max_steps):
+            if len(item) == 2:
+                t, info = item
+                m = acc.finish(t, memory, info)
+                _dock(memory, m, learn and replay, replay_sweeps)
+                metrics.append(m)
+                if rec is not None:
+                    rec.info.append(info)
+                acc = _Accumulator()
+                if bar is not None:
+                    bar.update(1.0 - (bar.n - int(bar.n)) if bar.n != int(bar.n) else 1.0)
+                    bar.set_postfix(neurons=m.neurons_episodic, acc=f"{m.place_accuracy:.2f}")
+                continue
+            t, x, pose, region, label = item
+            hasher.update(x, pose, label, t)
+            r = memory.step(x, label=label, pose=pose, learn=learn)
+            acc.add(r, pose, region, label)
+            if rec is not None:
+                rec.add(t, x, pose, region, label)
+    finally:
+        if bar is not None and progress is True:
+            bar.close()
+    stream = rec.finish() if rec is not None else None
+    return ExploreResult(memory, metrics, stream, hasher.hexdigest())
+
+
+def _dock(memory: Any, m: TraverseMetrics, replay: bool, sweeps: int) -> None:
+    """Docked at the end of a traverse: replay (if asked), then clear the contexts."""
+    if replay:
+        m.replayed = int(memory.replay(sweeps=sweeps))
+    m.episodic_after_replay = int(memory.n_neurons["episodic"])
+    memory.reset_context()
+
+
+def memory_variant(memory: Any) -> str:
+    """The variant name of a DMARM (``"soarin"`` if it does not say)."""
+    return str(getattr(memory, "variant", "soarin"))
+
+
+def _feature_dim(floor: str, world_config: dict[str, Any] | None) -> int:
+    from dmarm_gym.world import World
+
+    return int(World(floor=floor, config=world_config, seed=0).feature_dim)
+
+
+class _Recorder:
+    def __init__(self, floor: str, seed: int | None) -> None:
+        self.floor, self.seed = floor, seed
+        self.x: list[np.ndarray] = []
+        self.pose: list[np.ndarray] = []
+        self.region: list[str | None] = []
+        self.label: list[str | None] = []
+        self.t: list[int] = []
+        self.info: list[dict[str, Any]] = []
+
+    def add(self, t: int, x: np.ndarray, pose: np.ndarray, region: str | None, label: str | None) -> None:
+        self.t.append(t)
+        self.x.append(x)
+        self.pose.append(pose)
+        self.region.append(region)
+        self.label.append(label)
+
+    def finish(self) -> Stream:
+        d = self.x[0].shape[0] if self.x else 0
+        return Stream(
+            floor=self.floor,
+            seed=self.seed,
+            features=np.asarray(self.x, dtype=np.float64).reshape(-1, d),
+            poses=np.asarray(self.pose, dtype=np.float64).reshape(-1, 3),
+            regions=list(self.region),
+            labels=list(self.label),
+            traverse=np.asarray(self.t, dtype=np.int64),
+            info=list(self.info),
+        )
+
+
+def feed(stream: Stream, memory: Any, learn: bool = True, replay: bool = True,
+         replay_sweeps: int = DEFAULT_REPLAY_SWEEPS, use_labels: bool = True,
+         progress: bool | Any = False) -> ExploreResult:
+    """Give a recorded stream to a memory, traverse by traverse, as :func:`explore` would.
+
+    :param stream: a stream recorded by :func:`explore` or :func:`record`.
+    :param memory: the DMARM to feed.
+    :param learn: learn from the stream (False: evaluate only).
+    :param replay: replay after each traverse (only when learning).
+    :param replay_sweeps: ``sweeps`` argument of ``memory.replay``.
+    :param use_labels: pass the stream's text labels (False: every step unlabelled).
+    :param progress: True for a tqdm bar.
+    :return: the memory, per-traverse metrics, the stream and the digest of what was fed.
+    """
+    if not isinstance(stream, Stream):
+        raise TypeError(f"stream must be a Stream, got {type(stream).__name__}")
+    _check_params(max(stream.n_traverses, 1), 0.0, replay_sweeps, None)
+    bar = _progress_bar(progress, stream.n_traverses, f"{memory_variant(memory)} {stream.floor}")
+    hasher = _StreamHasher()
+    metrics = []
+    try:
+        for t, sl in enumerate(stream.traverse_slices()):
+            acc = _Accumulator()
+            for i in range(sl.start, sl.stop):
+                x, pose, region = stream.features[i], stream.poses[i], stream.regions[i]
+                label = stream.labels[i] if use_labels else None
+                hasher.update(x, pose, label, t)
+                r = memory.step(x, label=label, pose=pose, learn=learn)
+                acc.add(r, pose, region, label)
+            m = acc.finish(t, memory, stream.info[t])
+            _dock(memory, m, learn and replay, replay_sweeps)
+            metrics.append(m)
+            if bar is not None:
+                bar.update(1)
+                bar.set_postfix(neurons=m.neurons_episodic, acc=f"{m.place_accuracy:.2f}")
+    finally:
+        if bar is not None and progress is True:
+            bar.close()
+    return ExploreResult(memory, metrics, stream, hasher.hexdigest())
+
+
+def record(floor: str, traverses: int, seed: int | None = 0, label_rate: float = DEFAULT_LABEL_RATE,
+           world_config: dict[str, Any] | None = None, max_steps: int | None = None) -> Stream:
+    """Record the sensor stream of ``traverses`` traverses without any memory."""
+    rec = _Recorder(floor, seed)
+    for item in drive(floor, traverses, seed, label_rate, world_config, max_steps):
+        if len(item) == 2:
+            rec.info.append(item[1])
+        else:
+            rec.add(*item)
+    return rec.finish()
