@@ -103,3 +103,22 @@ def ego_pose(env: gym.Env, obs: Any, info: dict) -> tuple[float, float, float]:
 def ego_lane(env: gym.Env) -> int:
     """Index of the lane the ego vehicle is in (0 = leftmost)."""
     return int(env.unwrapped.vehicle.lane_index[2])
+
+
+def lidar_bounds(
+    cells: int = 16, maximum_range: float = 60.0, max_relative_speed: float = 20.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """``input_bounds`` for a normalised ``LidarObservation`` of ``cells`` sectors.
+
+    The space declares ``[-1, 1]`` for both channels, but distances are in ``[0, 1]`` and
+    relative speeds rarely exceed ``max_relative_speed`` m/s; these tighter bounds spread the
+    memory input over its range.
+
+    :return: ``(low, high)``, each of shape ``(2 * cells,)`` in the flattened (cell-major) order.
+    """
+    if max_relative_speed <= 0 or maximum_range <= 0:
+        raise ValueError("maximum_range and max_relative_speed must be positive")
+    v = min(float(max_relative_speed) / float(maximum_range), 1.0)
+    low = np.tile([0.0, -v], int(cells))
+    high = np.tile([1.0, v], int(cells))
+    return low, high

@@ -134,7 +134,7 @@ class DMARMWrapper(RecordConstructorArgs, gym.Wrapper):
         if not isinstance(space, spaces.Space) or not space.is_np_flattenable:
             raise ValueError(
                 f"observation_space {space!r} is not flattenable to a vector "
-                "(Graph, Sequence and Text spaces are not supported); "
+                "(Graph and Sequence spaces are not supported); "
                 "pass a flattenable env or wrap it first"
             )
         for name, fn in (("label_fn", label_fn), ("pose_fn", pose_fn), ("feature_fn", feature_fn)):
