@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Any
 
@@ -11,6 +12,29 @@ from dmarm_gym.agents.base import Policy
 
 #: algorithm name -> stable-baselines3 class name
 SB3_ALGOS: dict[str, str] = {"ppo": "PPO", "a2c": "A2C", "dqn": "DQN"}
+
+#: env config keys that shape the observation; a model's ``run.json`` carries them to eval
+OBS_CONFIG_KEYS: tuple[str, ...] = (
+    "observation",
+    "use_memory_obs",
+    "laser_sectors",
+    "waypoint_range",
+    "max_speed",
+    "max_turn_rate",
+)
+
+
+def _run_record_overrides(model_path: Path) -> dict[str, Any]:
+    """Observation-shaping env config of the run that produced ``model_path`` (if recorded)."""
+    for folder in (model_path.parent, model_path.parent.parent):
+        record = folder / "run.json"
+        if record.is_file():
+            try:
+                env_cfg = json.loads(record.read_text(encoding="utf-8")).get("env_config") or {}
+            except (json.JSONDecodeError, AttributeError) as exc:
+                raise ValueError(f"corrupt run record {str(record)!r}: {exc}") from None
+            return {k: env_cfg[k] for k in OBS_CONFIG_KEYS if k in env_cfg}
+    return {}
 
 
 def sb3_class(algo: str) -> type:
@@ -33,13 +57,20 @@ class SB3Policy(Policy):
     :param name: name in tables (default: the algorithm's name).
     """
 
-    def __init__(self, model: Any, name: str | None = None) -> None:
+    def __init__(
+        self, model: Any, name: str | None = None, env_overrides: dict[str, Any] | None = None
+    ) -> None:
         self.model = model
         self.name = name or type(model).__name__.lower()
+        #: env config the model needs at evaluation time (e.g. ``use_memory_obs=False``)
+        self.env_overrides = dict(env_overrides or {})
 
     @classmethod
     def load(cls, algo: str, path: str | Path, name: str | None = None) -> SB3Policy:
         """Load a model saved by ``model.save(path)`` (``.zip`` added if missing).
+
+        The observation-shaping env config of its run (``run.json`` beside the model or one
+        folder up, written by ``dmarm train``) becomes :attr:`env_overrides`.
 
         :raises ValueError: if the file does not exist or is not a model of ``algo``.
         """
@@ -53,7 +84,7 @@ class SB3Policy(Policy):
             model = klass.load(str(p), device="cpu")
         except Exception as exc:  # corrupt zip, wrong algorithm, version mismatch
             raise ValueError(f"cannot load {algo} model from {str(p)!r}: {exc}") from exc
-        return cls(model, name=name or f"{algo.lower()}:{p.stem}")
+        return cls(model, name=name or f"{algo.lower()}:{p.stem}", env_overrides=_run_record_overrides(p))
 
     def predict(self, obs: Any, deterministic: bool = True) -> int:
         action, _ = self.model.predict(obs, deterministic=deterministic)

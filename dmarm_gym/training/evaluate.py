@@ -1,0 +1,344 @@
+"""Compare behaviour-switching policies on the same frozen map and the same episode seeds.
+
+Every policy runs ``--episodes`` episodes; episode ``i`` of every policy is reset with seed
+``SEED + i`` (same people, same start). The table (success rate, traverse time, collisions
+with people, furniture and walls, path length, share of time per mode, return) is printed and
+written to ``OUT/eval.csv`` and ``OUT/eval.json`` (with every episode), and plotted to
+``OUT/eval.png``. A policy is a spec of :func:`dmarm_gym.agents.load_policy`: ``fuzzy``,
+``random``, ``fixed:avoid|wall|fast``, ``ppo:PATH`` (an ``=NAME`` suffix renames it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import json
+import math
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dmarm_gym.agents.base import MODE_NAMES, Policy
+from dmarm_gym.training.envs import DEFAULT_ENV_ID, env_config_for, make_env, parse_env_config
+
+COLLISION_KINDS: tuple[str, ...] = ("person", "furniture", "wall")
+
+#: summary columns, in table order
+COLUMNS: tuple[str, ...] = (
+    "policy",
+    "episodes",
+    "success_rate",
+    "time_s",
+    "collisions_person",
+    "collisions_furniture",
+    "collisions_wall",
+    "path_length_m",
+    *(f"share_{m}" for m in MODE_NAMES),
+    "return",
+)
+
+
+@dataclass
+class Episode:
+    """Outcome of one evaluation episode."""
+
+    policy: str
+    seed: int
+    success: bool
+    time_s: float
+    collisions_person: int
+    collisions_furniture: int
+    collisions_wall: int
+    path_length_m: float
+    mode_steps: list[int] = field(default_factory=list)
+    decisions: int = 0
+    ret: float = 0.0
+
+
+def _episode_outcome(env: Any, infos: list[dict[str, Any]], terminated: bool) -> dict[str, Any]:
+    """Read success, time, collisions and path length from the env's ``info`` dicts."""
+    last = infos[-1] if infos else {}
+    collisions = dict.fromkeys(COLLISION_KINDS, 0)
+    for info in infos:
+        for kind, count in (info.get("collisions") or {}).items():
+            if kind in collisions:
+                collisions[kind] += int(count)
+    return {
+        "success": bool(last.get("is_success", False)),
+        "time_s": float(last.get("time", math.nan)),
+        "collisions": collisions,
+        "path_length_m": float(last.get("path_length", math.nan)),
+    }
+
+
+def run_episode(env: Any, policy: Policy, seed: int, n_modes: int = len(MODE_NAMES)) -> Episode:
+    """Run one episode of ``policy`` in ``env`` reset with ``seed``."""
+    obs, info = env.reset(seed=seed)
+    policy.reset(seed=seed)
+    infos: list[dict[str, Any]] = []
+    mode_steps = [0] * n_modes
+    ret = 0.0
+    terminated = truncated = False
+    while not (terminated or truncated):
+        action = policy.predict(obs)
+        if not 0 <= action < n_modes:
+            raise ValueError(f"policy {policy.name!r} returned mode {action}, not in 0..{n_modes - 1}")
+        mode_steps[action] += 1
+        obs, reward, terminated, truncated, info = env.step(action)
+        ret += float(reward)
+        infos.append(info)
+    out = _episode_outcome(env, infos, terminated)
+    return Episode(
+        policy=policy.name,
+        seed=seed,
+        success=out["success"],
+        time_s=out["time_s"],
+        collisions_person=out["collisions"]["person"],
+        collisions_furniture=out["collisions"]["furniture"],
+        collisions_wall=out["collisions"]["wall"],
+        path_length_m=out["path_length_m"],
+        mode_steps=mode_steps,
+        decisions=sum(mode_steps),
+        ret=ret,
+    )
+
+
+def summarise(episodes: Sequence[Episode]) -> dict[str, Any]:
+    """One table row (see :data:`COLUMNS`) plus ``*_std`` spreads from one policy's episodes.
+
+    :raises ValueError: if ``episodes`` is empty or mixes policies.
+    """
+    if not episodes:
+        raise ValueError("episodes must not be empty")
+    names = {e.policy for e in episodes}
+    if len(names) != 1:
+        raise ValueError(f"episodes mix policies: {sorted(names)}")
+    row: dict[str, Any] = {"policy": episodes[0].policy, "episodes": len(episodes)}
+    row["success_rate"] = float(np.mean([e.success for e in episodes]))
+    for key in ("time_s", "collisions_person", "collisions_furniture", "collisions_wall", "path_length_m"):
+        values = np.array([getattr(e, key) for e in episodes], dtype=np.float64)
+        row[key] = float(np.mean(values))
+        row[f"{key}_std"] = float(np.std(values))
+    steps = np.array([e.mode_steps for e in episodes], dtype=np.float64).sum(axis=0)
+    total = steps.sum()
+    for i, m in enumerate(MODE_NAMES):
+        row[f"share_{m}"] = float(steps[i] / total) if total else 0.0
+    rets = np.array([e.ret for e in episodes])
+    row["return"] = float(rets.mean())
+    row["return_std"] = float(rets.std())
+    return row
+
+
+@dataclass
+class EvalResult:
+    """Rows of the comparison table and every episode behind them."""
+
+    rows: list[dict[str, Any]]
+    episodes: list[Episode]
+    config: dict[str, Any]
+
+    def table(self) -> str:
+        """The summary as an aligned text table."""
+        return format_table(self.rows)
+
+
+def format_table(rows: Sequence[Mapping[str, Any]]) -> str:
+    """Format summary rows as a fixed-width text table with :data:`COLUMNS`."""
+    headers = [c.replace("collisions_", "coll_") for c in COLUMNS]
+    cells = []
+    for row in rows:
+        line = []
+        for c in COLUMNS:
+            v = row[c]
+            if isinstance(v, float):
+                line.append(f"{v:.2f}" if c != "return" else f"{v:.1f}")
+            else:
+                line.append(str(v))
+        cells.append(line)
+    widths = [max(len(h), *(len(r[i]) for r in cells)) for i, h in enumerate(headers)]
+
+    def fmt(values: Sequence[str]) -> str:
+        first = values[0].ljust(widths[0])
+        return "  ".join([first, *(v.rjust(w) for v, w in zip(values[1:], widths[1:], strict=True))])
+
+    return "\n".join([fmt(headers), *(fmt(r) for r in cells)])
+
+
+def _check_spaces(policy: Policy, env: Any) -> None:
+    model = getattr(policy, "model", None)
+    if model is None:
+        return
+    if model.observation_space != env.observation_space:
+        raise ValueError(
+            f"policy {policy.name!r} was trained on observation space {model.observation_space}, "
+            f"the env has {env.observation_space} (train and eval env configs differ?)"
+        )
+
+
+def evaluate(
+    policies: Sequence[str | Policy],
+    episodes: int = 20,
+    seed: int = 0,
+    map_path: str | os.PathLike | None = None,
+    env_id: str = DEFAULT_ENV_ID,
+    env_config: Mapping[str, Any] | None = None,
+    labels: Sequence[str] | None = None,
+    progress: bool = False,
+) -> EvalResult:
+    """Run every policy for ``episodes`` episodes with seeds ``seed .. seed + episodes - 1``.
+
+    :param policies: :class:`Policy` objects or :func:`load_policy` specs.
+    :param map_path: frozen map file shared by all policies.
+    :param env_config: extra env config; a policy's own ``env_overrides`` (e.g. the no-map
+        ablation's ``use_memory_obs=False``, read from its ``run.json``) go on top.
+    :param labels: place labels for the fuzzy switcher (default: the env's, else the paper's).
+    :raises ValueError: on an empty policy list, duplicate names, bad ``episodes`` or a policy
+        whose observation space does not match its env.
+    """
+    from dmarm_gym.agents.registry import load_policy
+
+    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
+        raise ValueError(f"episodes must be an int >= 1, got {episodes!r}")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ValueError(f"seed must be a non-negative int, got {seed!r}")
+    if not policies:
+        raise ValueError("give at least one policy")
+    base_cfg = env_config_for(map_path, env_config)
+    probe = make_env(env_id, base_cfg)
+    try:
+        env_labels = tuple(labels or getattr(probe.unwrapped, "labels", ()) or ("study area", "corridor", "rest area"))
+    finally:
+        probe.close()
+    loaded = [p if isinstance(p, Policy) else load_policy(p, labels=env_labels, seed=seed) for p in policies]
+    names = [p.name for p in loaded]
+    dupes = sorted({n for n in names if names.count(n) > 1})
+    if dupes:
+        raise ValueError(f"duplicate policy names {dupes}; rename with a '=NAME' suffix")
+
+    all_episodes: list[Episode] = []
+    rows = []
+    for policy in loaded:
+        overrides = dict(getattr(policy, "env_overrides", {}) or {})
+        cfg = {**(base_cfg or {}), **overrides} or None
+        env = make_env(env_id, cfg)
+        try:
+            _check_spaces(policy, env)
+            eps = []
+            iterator = range(episodes)
+            if progress:
+                from tqdm.auto import tqdm
+
+                iterator = tqdm(iterator, desc=policy.name, unit="ep", dynamic_ncols=True)
+            for i in iterator:
+                eps.append(run_episode(env, policy, seed + i))
+        finally:
+            env.close()
+        all_episodes.extend(eps)
+        rows.append(summarise(eps))
+    config = {"env_id": env_id, "map": None if map_path is None else str(map_path), "env_config": base_cfg,
+              "episodes": episodes, "seed": seed, "policies": names}
+    return EvalResult(rows=rows, episodes=all_episodes, config=config)
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text, encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def write_results(result: EvalResult, out_dir: str | os.PathLike, plot: bool = True) -> dict[str, str]:
+    """Write ``eval.csv``, ``eval.json`` and (``plot=True``) ``eval.png`` into ``out_dir``.
+
+    :return: kind -> written path.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    keys = list(COLUMNS) + sorted({k for r in result.rows for k in r} - set(COLUMNS))
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=keys, lineterminator="\n")
+    writer.writeheader()
+    for row in result.rows:
+        writer.writerow(row)
+    paths = {"csv": str(out / "eval.csv"), "json": str(out / "eval.json")}
+    _atomic_write(out / "eval.csv", buf.getvalue())
+    payload = {"config": result.config, "rows": result.rows, "episodes": [asdict(e) for e in result.episodes]}
+    _atomic_write(out / "eval.json", json.dumps(payload, indent=2, default=str))
+    if plot:
+        paths["png"] = str(plot_results(result.rows, out / "eval.png"))
+    return paths
+
+
+def plot_results(rows: Sequence[Mapping[str, Any]], path: str | os.PathLike) -> Path:
+    """Bar charts of the main metrics and the mode shares per policy, saved to ``path``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = [r["policy"] for r in rows]
+    x = np.arange(len(rows))
+    panels = [
+        ("success_rate", "success rate"),
+        ("time_s", "traverse time (s)"),
+        ("collisions_person", "collisions with people"),
+        ("collisions_furniture", "collisions with furniture"),
+        ("path_length_m", "path length (m)"),
+    ]
+    fig, axes = plt.subplots(2, 3, figsize=(12, 6.5), constrained_layout=True)
+    for ax, (key, title) in zip(axes.flat, panels, strict=False):
+        values = [r[key] for r in rows]
+        errs = [r.get(f"{key}_std", 0.0) for r in rows]
+        ax.bar(x, values, yerr=errs if key != "success_rate" else None, color="tab:blue", capsize=3)
+        ax.set_title(title)
+        ax.set_xticks(x, names, rotation=30, ha="right", fontsize=8)
+    ax = axes.flat[-1]
+    bottom = np.zeros(len(rows))
+    for m, colour in zip(MODE_NAMES, ("tab:orange", "tab:green", "tab:red"), strict=True):
+        share = np.array([r[f"share_{m}"] for r in rows])
+        ax.bar(x, share, bottom=bottom, label=m, color=colour)
+        bottom += share
+    ax.set_title("share of time per mode")
+    ax.set_xticks(x, names, rotation=30, ha="right", fontsize=8)
+    ax.legend(fontsize=8)
+    path = Path(path)
+    tmp = path.with_name(path.stem + ".tmp.png")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    os.replace(tmp, path)
+    return path
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Register the ``dmarm eval`` options."""
+    parser.add_argument("--policy", action="append", required=True, metavar="SPEC",
+                        help="policy to evaluate (repeatable): fuzzy, random, fixed:avoid|wall|fast, ppo:PATH[=NAME]")
+    parser.add_argument("--episodes", type=int, default=20, help="episodes per policy (default: 20)")
+    parser.add_argument("--map", required=True, metavar="FILE", help="frozen map file shared by all policies")
+    parser.add_argument("--seed", type=int, default=0, help="seed of episode 0 (default: 0)")
+    parser.add_argument("--out", default="out/eval", metavar="DIR", help="output directory (default: out/eval)")
+    parser.add_argument("--env", default=DEFAULT_ENV_ID, help=f"Gymnasium env id (default: {DEFAULT_ENV_ID})")
+    parser.add_argument("--env-config", default=None, metavar="JSON", help="env config: JSON object or file")
+    parser.add_argument("--no-plot", action="store_true", help="skip eval.png")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``dmarm eval``; return the exit code."""
+    result = evaluate(
+        args.policy,
+        episodes=args.episodes,
+        seed=args.seed,
+        map_path=args.map,
+        env_id=args.env,
+        env_config=parse_env_config(args.env_config),
+        progress=not args.no_progress,
+    )
+    paths = write_results(result, args.out, plot=not args.no_plot)
+    print(result.table())
+    print("wrote " + ", ".join(paths.values()))
+    return 0
