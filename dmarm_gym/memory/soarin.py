@@ -306,9 +306,25 @@ class SOARIN:
         self.adj[a].pop(b, None)
         self.adj[b].pop(a, None)
 
-    def remove_neuron(self, nid: int) -> None:
-        """Remove neuron ``nid`` with its edges and temporal links (row order compacts)."""
+    def remove_neuron(self, nid: int, cascade: bool = True) -> list[int]:
+        """Remove neuron ``nid`` with its edges and temporal links (row order compacts).
+
+        :param cascade: also remove neighbours left without edges.
+        :return: ids removed (``nid`` first).
+        """
         nid = int(nid)
+        if nid not in self._row:
+            raise ValueError(f"neuron id {nid} is not alive")
+        nbrs = list(self.adj[nid])
+        self._remove_one(nid)
+        removed = [nid]
+        if cascade:
+            for m in nbrs:
+                if m in self._row and not self.adj[m]:
+                    removed.extend(self.remove_neuron(m, cascade=True))
+        return removed
+
+    def _remove_one(self, nid: int) -> None:
         row = self._row.pop(nid)
         for m in self.adj.pop(nid):
             self.adj[m].pop(nid, None)
@@ -426,6 +442,7 @@ class SOARIN:
             novel = a_b < (1.0 - r_b) * a_b + r_b * self.rho - p.margin
         insert = novel and allow_insert and (not p.use_regularity or r_b < p.r_T)
         nbrs = list(self.adj[b_id])
+        ctx_b = self._context_after(b)  # eq. 3 uses the BMU's vectors before its update
         if insert:
             nid = self._append(0.5 * (q + self._S[b]))
             self.remove_edge(b_id, s_id)
@@ -469,9 +486,12 @@ class SOARIN:
         for k in old:
             self.remove_edge(b_id, k)
             if not self.adj[k]:
-                self.remove_neuron(k)
+                self._remove_one(k)
                 removed.append(k)
-        self._finish(self._row[winner])
+        if insert:
+            self._finish(self._row[winner])
+        else:
+            self.context, self.prev_id = ctx_b, b_id
         return winner, insert, removed
 
     def _finish(self, winner_row: int) -> None:
@@ -506,6 +526,46 @@ class SOARIN:
     def temporal_links(self) -> list[tuple[int, int, int]]:
         """Directed temporal links as ``(prev_id, next_id, count)``."""
         return [(a, b, c) for a, out in self.t_out.items() for b, c in out.items()]
+
+    def consistency_errors(self) -> list[str]:
+        """Problems with the neuron-indexed structures (empty list when consistent)."""
+        err: list[str] = []
+        n = self.n
+        ids = self._ids[:n]
+        if len(set(ids.tolist())) != n or np.any(ids < 0):
+            err.append("ids of live rows are not unique and non-negative")
+        if np.any(self._ids[n:] != -1):
+            err.append("rows beyond n carry ids")
+        if self._row != {int(i): k for k, i in enumerate(ids)}:
+            err.append("id -> row map disagrees with the id array")
+        live = set(self._row)
+        if set(self.adj) != live:
+            err.append("edge table keys differ from live neurons")
+        for a, nb in self.adj.items():
+            for b, age in nb.items():
+                if b not in live or self.adj.get(b, {}).get(a) != age or a == b:
+                    err.append(f"edge {a}-{b} is dangling, asymmetric or a loop")
+        for a, out in self.t_out.items():
+            for b, c in out.items():
+                if a not in live or b not in live or c < 1 or a not in self.t_in.get(b, set()):
+                    err.append(f"temporal link {a}->{b} is dangling or inconsistent")
+        for b, ins in self.t_in.items():
+            for a in ins:
+                if b not in self.t_out.get(a, {}):
+                    err.append(f"reverse temporal index {a}->{b} has no link")
+        if not np.all(np.isfinite(self._S[:n])) or not np.all(np.isfinite(self._r[:n])):
+            err.append("non-finite weights or regularity")
+        for k, (a, _) in self._extras.items():
+            if not np.all(np.isfinite(a[:n])):
+                err.append(f"non-finite values in extra {k!r}")
+        blk = self._S[:n].reshape(n, self._blocks, self.dim)
+        if n and not np.allclose(self._bn[:n], np.einsum("rkd,rkd->rk", blk, blk)):
+            err.append("cached norms are stale")
+        if n >= 2 and any(not nb for nb in self.adj.values()):
+            err.append("isolated neuron left in the layer")
+        if not math.isfinite(self.rho) or not np.all(np.isfinite(self.context)):
+            err.append("non-finite threshold or context")
+        return err
 
     def nbytes(self) -> int:
         """Bytes held by this layer: allocated arrays plus edge/link containers (``sys.getsizeof``)."""
