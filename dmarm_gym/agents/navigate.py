@@ -1,0 +1,126 @@
+"""Drive the simulated robot to a named place using a saved semantic map.
+
+Loads the map (``dmarm map`` / ``DMARM.save``), puts the robot on the floor's dock, localises
+it on the map's current episodic node, plans the shortest path on the topological map to the nodes labelled
+with the place (``dmarm_gym.navigation``) and follows it with the fuzzy behaviours. Prints
+whether it arrived (exit code 0) or not (exit code 1). Unknown place names list the known ones.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from dmarm_gym.agents.base import MODE_NAMES, mode_index
+
+
+def map_places(memory: Any) -> list[str]:
+    """Place names that label at least one node of ``memory``'s topological map."""
+    graph = memory.to_networkx()
+    return sorted({d.get("label") for _, d in graph.nodes(data=True) if d.get("label")})
+
+
+def check_place(memory: Any, place: str) -> str:
+    """Return ``place`` if some map node carries that label.
+
+    :raises ValueError: naming the unknown place and listing the known ones.
+    """
+    if not isinstance(place, str):
+        raise TypeError(f"place must be a str, got {type(place).__name__}")
+    known = map_places(memory)
+    if place not in known:
+        raise ValueError(f"unknown place {place!r}; places on this map: {', '.join(known) or '(none)'}")
+    return place
+
+
+def navigate(
+    map_path: str | os.PathLike,
+    place: str,
+    floor: str = "office",
+    seed: int = 0,
+    max_time: float = 240.0,
+    modes: Mapping[str, str | int] | None = None,
+    world_config: Mapping[str, Any] | None = None,
+) -> dict[str, Any]:
+    """Drive from the dock of ``floor`` to ``place`` on the frozen map in ``map_path``.
+
+    :param map_path: a saved :class:`dmarm_gym.memory.DMARM` map.
+    :param place: destination place name (a label on the map).
+    :param floor: floor the map was built on (bundled name or JSON path).
+    :param seed: seed of the world (people).
+    :param max_time: give up after this many simulated seconds.
+    :param modes: place name -> mode name/index for the behaviours (default: fast in the
+        corridor, obstacle avoidance elsewhere).
+    :return: the result of :func:`dmarm_gym.navigation.navigate_to` plus ``place`` and ``map``.
+    :raises ValueError: unknown place (lists the known ones), missing or corrupt map file.
+    """
+    from dmarm_gym.memory import DMARM
+    from dmarm_gym.navigation import navigate_to
+    from dmarm_gym.world import World
+
+    path = Path(map_path)
+    if not path.is_file():
+        raise ValueError(f"map file not found: {str(map_path)!r}")
+    memory = DMARM.load(path)
+    check_place(memory, place)
+    mode_map = None if modes is None else {str(k): mode_index(v) for k, v in modes.items()}
+    world = World(floor=floor, config=None if world_config is None else dict(world_config), seed=seed)
+    try:
+        world.reset(seed=seed)
+        memory.reset_context()
+        result = navigate_to(world, memory, place, max_time=max_time, learn=False, modes=mode_map)
+    finally:
+        world.close()
+    result.update(place=place, map=str(path))
+    return result
+
+
+def _parse_modes(items: list[str]) -> dict[str, str] | None:
+    if not items:
+        return None
+    out = {}
+    for item in items:
+        place, sep, mode = item.rpartition("=")
+        if not sep or not place:
+            raise ValueError(f"--mode expects PLACE=MODE, got {item!r}")
+        mode_index(mode)
+        out[place] = mode
+    return out
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Register the ``dmarm navigate`` options."""
+    parser.add_argument("--to", required=True, metavar="PLACE", help='destination place name, e.g. "rest area"')
+    parser.add_argument("--map", required=True, metavar="FILE", help="saved map (dmarm map / DMARM.save)")
+    parser.add_argument("--floor", default="office", help="floor the map was built on (default: office)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the world (default: 0)")
+    parser.add_argument("--max-time", type=float, default=240.0, help="give up after this many seconds (default: 240)")
+    parser.add_argument("--mode", action="append", default=[], metavar="PLACE=MODE",
+                        help=f"behaviour per place, MODE in {', '.join(MODE_NAMES)} (repeatable)")
+    parser.add_argument("--json", default=None, metavar="FILE", help="also write the result as JSON")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``dmarm navigate``; exit code 0 if the robot arrived, 1 otherwise."""
+    if not (math.isfinite(args.max_time) and args.max_time > 0):
+        raise ValueError(f"--max-time must be finite and > 0, got {args.max_time}")
+    result = navigate(args.map, args.to, floor=args.floor, seed=args.seed, max_time=args.max_time,
+                      modes=_parse_modes(args.mode))
+    verdict = "arrived at" if result["arrived"] else f"did not reach ({result['reason']})"
+    print(
+        f"{verdict} {args.to!r} in {result['time']:.1f} s, {result['distance']:.1f} m driven, "
+        f"{len(result['path_nodes'])} nodes planned, collisions {result['collisions']}, "
+        f"ended in region {result['region']!r}"
+    )
+    if args.json:
+        target = Path(args.json)
+        target.parent.mkdir(parents=True, exist_ok=True)
+        tmp = target.with_name(target.name + ".tmp")
+        tmp.write_text(json.dumps(result, indent=2, default=str), encoding="utf-8")
+        os.replace(tmp, target)
+    return 0 if result["arrived"] else 1
