@@ -53,14 +53,14 @@ class StepResult:
 def _layer_defaults(variant: str) -> dict[str, dict[str, Any]]:
     """Per-layer parameter defaults of a variant (see docs/model.md for the choice)."""
     if variant == "gamma-gwr":
-        wm = LayerParams.gamma_gwr(a_T=0.99, use_regularity=False)
-        em = LayerParams.gamma_gwr(a_T=0.99)
-        sm = LayerParams.gamma_gwr(a_T=0.98)
+        wm = LayerParams.gamma_gwr(a_T=0.999, use_regularity=False)
+        em = LayerParams.gamma_gwr(a_T=0.999)
+        sm = LayerParams.gamma_gwr(a_T=0.997)
     else:
-        wm = LayerParams(a_T=0.99, threshold_rule="r1", a_reset=0.985)
-        em = LayerParams(a_T=0.99, threshold_rule="r1", a_reset=0.985, use_regularity=True)
-        sm = LayerParams(a_T=0.98, threshold_rule="r1", a_reset=0.975, use_regularity=True,
-                         cosine=True, psi=0.001)
+        wm = LayerParams(a_T=0.999, threshold_rule="r1", a_reset=0.997)
+        em = LayerParams(a_T=0.999, threshold_rule="r1", a_reset=0.997, use_regularity=True)
+        sm = LayerParams(a_T=0.997, threshold_rule="r1", a_reset=0.995, use_regularity=True,
+                         distance="cosine", psi=0.001)
     return {"working": wm.to_dict(), "episodic": em.to_dict(), "semantic": sm.to_dict()}
 
 
@@ -338,7 +338,9 @@ class DMARM:
         """Rest-time consolidation: replay sequences from every episodic neuron train EML and SML.
 
         Each sequence's first element only primes the contexts (frozen); the rest are learned
-        with no labels, poses or temporal-link updates. Contexts are cleared afterwards.
+        with no labels, poses or temporal-link updates. The EML only updates (its own weights
+        are replayed, so an insertion would duplicate a neuron); the SML learns normally.
+        Contexts are cleared afterwards.
 
         :return: number of sequences replayed.
         """
@@ -362,11 +364,7 @@ class DMARM:
                     if t == 0:
                         e_id = em.observe(me)
                     else:
-                        b_loc = em.extra("loc")[me.b].copy() if em.extra("loc_n")[me.b] > 0 else None
-                        e_id, e_ins, _ = em.adapt(me)
-                        if e_ins and b_loc is not None:
-                            r = em.row_of(e_id)
-                            em.extra("loc")[r], em.extra("loc_n")[r] = b_loc, 1.0
+                        e_id, _, _ = em.adapt(me, allow_insert=False)
                     ms = sm.match(em.weight(em.row_of(e_id)))
                     if t == 0:
                         sm.observe(ms)

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 THRESHOLD_RULES = ("fixed", "literal", "r1", "r2")
+DISTANCES = ("gamma", "cosine", "cosine-printed")
 
 
 @dataclass(frozen=True)
@@ -42,7 +43,9 @@ class LayerParams:
     :param tau_n: regularity decay rate of the neighbours.
     :param kappa: ``lambda`` of eq. 10 (``> 1``; regularity decays towards ``1 - 1/kappa``).
     :param max_age: edges older than this are removed.
-    :param cosine: use the cosine-modulated distance of eqs. 15-16 (semantic layer).
+    :param distance: ``"gamma"`` (eq. 2), ``"cosine"`` (eq. 16 read as Gamma distance times
+        ``exp(-mean cosine)``) or ``"cosine-printed"`` (eq. 16 as printed:
+        ``exp(-(1 - cos_w + sum_k cos_k))``).
     :param psi: learning factor applied when a labelled input is predicted correctly (eqs. 18-19).
     """
 
@@ -61,7 +64,7 @@ class LayerParams:
     tau_n: float = 0.1
     kappa: float = 1.05
     max_age: int = 50
-    cosine: bool = False
+    distance: str = "gamma"
     psi: float = 1.0
 
     def __post_init__(self) -> None:
@@ -81,6 +84,8 @@ class LayerParams:
             raise ValueError(f"kappa must be > 1, got {self.kappa!r}")
         if isinstance(self.max_age, bool) or not isinstance(self.max_age, (int, np.integer)) or self.max_age < 1:
             raise ValueError(f"max_age must be an integer >= 1, got {self.max_age!r}")
+        if self.distance not in DISTANCES:
+            raise ValueError(f"distance must be one of {DISTANCES}, got {self.distance!r}")
         if self.threshold_rule not in THRESHOLD_RULES:
             raise ValueError(f"threshold_rule must be one of {THRESHOLD_RULES}, got {self.threshold_rule!r}")
         if self.alphas is not None:
@@ -130,7 +135,7 @@ class LayerParams:
     @classmethod
     def gamma_gwr(cls, **overrides: Any) -> LayerParams:
         """Preset of the plain Gamma-GWR baseline [11]: fixed threshold, GWR habituation rule."""
-        base = dict(threshold_rule="fixed", use_regularity=True, cosine=False, psi=1.0)
+        base = dict(threshold_rule="fixed", use_regularity=True, distance="gamma", psi=1.0)
         base.update(overrides)
         return cls(**base)
 
@@ -390,7 +395,7 @@ class SOARIN:
         if n == 0:
             return Match(-1, -1, math.inf, 0.0, q, self.context, None)
         S = self._S[:n]
-        if self.params.cosine:
+        if self.params.distance != "gamma":
             T = self._cosine_distance(q)
         else:
             T = self._sq[:n] - 2.0 * (S @ q) + float(q @ q)
@@ -404,7 +409,7 @@ class SOARIN:
         return Match(b, s, T_b, math.exp(-T_b), q, self.context, T)
 
     def _cosine_distance(self, q: np.ndarray) -> np.ndarray:
-        """Eq. 16 as read in docs/model.md: Gamma distance times ``exp(-mean cosine)``."""
+        """Eq. 16: Gamma distance times a direction term built from block cosines."""
         n, B, d = self.n, self._blocks, self.dim
         qb = q.reshape(B, d)
         Q = np.zeros((B * d, B))
@@ -415,7 +420,9 @@ class SOARIN:
         dist = np.maximum(self._bn[:n] - 2.0 * dots + qn, 0.0).sum(axis=1)
         denom = np.sqrt(self._bn[:n] * qn)
         cos = np.divide(dots, denom, out=np.zeros_like(dots), where=denom > 1e-24)
-        return dist * np.exp(-cos.mean(axis=1))
+        if self.params.distance == "cosine":
+            return dist * np.exp(-cos.mean(axis=1))
+        return dist * np.exp(-(1.0 - cos[:, 0] + cos[:, 1:].sum(axis=1)))
 
     def adapt(self, m: Match, allow_insert: bool = True, rate: float = 1.0) -> tuple[int, bool, list[int]]:
         """Learn from a match: insert (eqs. 5-6) or update (eqs. 7-8), edges, regularity, eq. 9.
