@@ -8,3 +8,14 @@
 from dmarm_gym.control.behaviours import Behaviours, Mode, lookup_table, rulebase
 
 __all__ = ["Behaviours", "Mode", "lookup_table", "rulebase"]
+from dmarm_gym.control.route import (
+    FAST_CLEARANCE,
+    PAPER_RULES,
+    RouteFollower,
+    TraverseResult,
+    paper_switch,
+    run_traverse,
+)
+
+__all__ += ["FAST_CLEARANCE", "PAPER_RULES", "RouteFollower", "TraverseResult", "paper_switch",
+            "run_traverse"]

@@ -26,7 +26,7 @@ def _var(name: str, low: float, high: float, n: int, **terms: tuple) -> Variable
 def _bearing() -> Variable:
     return _var("bearing", -PI, PI, 361,
                 NB=(-PI, -PI, -1.2, -0.5), NS=(-1.0, -0.45, 0.0), Z=(-0.25, 0.0, 0.25),
-                PS=(0.0, 0.45, 1.0), PB=(0.5, 1.2, PI, PI))
+                PS=(0.0, 0.45, 1.0), PB=(0.5, 1.2, PI, PI), ahead=(-1.0, -0.5, 0.5, 1.0))
 
 
 def _goal_distance() -> Variable:
@@ -67,10 +67,11 @@ def avoid_rulebase() -> RuleBase:
     """Obstacle avoidance: slow and careful (v <= ~0.25 m/s), steer to the freer side."""
     rules = [
         R({"v": "stop"}, front="near"),
-        R({"v": "slow"}, front="mid"),
-        R({"v": "medium"}, front="far", left="far", right="far"),
-        R({"v": "slow"}, front="far", left="near"),
-        R({"v": "slow"}, front="far", right="near"),
+        R({"v": "slow"}, front="mid", bearing="ahead", goal_distance="far"),
+        R({"v": "medium"}, front="far", left="far", right="far", bearing="ahead",
+          goal_distance="far"),
+        R({"v": "slow"}, front="far", left="near", bearing="ahead", goal_distance="far"),
+        R({"v": "slow"}, front="far", right="near", bearing="ahead", goal_distance="far"),
         R({"v": "stop"}, goal_distance="near"),
         R({"v": "stop"}, bearing="NB"),
         R({"v": "stop"}, bearing="PB"),
@@ -105,14 +106,15 @@ def avoid_rulebase() -> RuleBase:
 def fast_rulebase() -> RuleBase:
     """Fast-speed moving: near 0.5 m/s when the way is clear, goal seeking, keep off the sides."""
     rules = [
-        R({"v": "top"}, front="far", left="far", right="far"),
-        R({"v": "fast"}, front="far", left="near"),
-        R({"v": "fast"}, front="far", right="near"),
-        R({"v": "medium"}, front="mid"),
+        R({"v": "top"}, front="far", left="far", right="far", bearing="ahead",
+          goal_distance="far"),
+        R({"v": "fast"}, front="far", left="near", bearing="ahead", goal_distance="far"),
+        R({"v": "fast"}, front="far", right="near", bearing="ahead", goal_distance="far"),
+        R({"v": "medium"}, front="mid", bearing="ahead", goal_distance="far"),
         R({"v": "stop"}, front="near"),
-        R({"v": "slow"}, goal_distance="near"),
-        R({"v": "slow"}, bearing="NB"),
-        R({"v": "slow"}, bearing="PB"),
+        R({"v": "stop"}, goal_distance="near"),
+        R({"v": "stop"}, bearing="NB"),
+        R({"v": "stop"}, bearing="PB"),
     ]
     for b, o in _SEEK.items():
         rules.append(R({"omega": o}, front="far", bearing=b))
@@ -148,14 +150,15 @@ def wall_rulebase() -> RuleBase:
     heading = _var("heading", -0.8, 0.8, 321, toward=(-0.8, -0.8, -0.35, 0.0),
                    parallel=(-0.2, 0.0, 0.2), away=(0.0, 0.35, 0.8, 0.8))
     rules = [
-        R({"v": "fast"}, front="far", side_error="ok", heading="parallel"),
-        R({"v": "medium"}, front="far", side_error="close"),
-        R({"v": "medium"}, front="far", side_error="far"),
-        R({"v": "medium"}, front="far", heading="toward"),
-        R({"v": "medium"}, front="far", heading="away"),
-        R({"v": "slow"}, front="mid"),
+        R({"v": "fast"}, front="far", side_error="ok", heading="parallel", bearing="ahead",
+          goal_distance="far"),
+        R({"v": "medium"}, front="far", side_error="close", bearing="ahead", goal_distance="far"),
+        R({"v": "medium"}, front="far", side_error="far", bearing="ahead", goal_distance="far"),
+        R({"v": "medium"}, front="far", heading="toward", bearing="ahead", goal_distance="far"),
+        R({"v": "medium"}, front="far", heading="away", bearing="ahead", goal_distance="far"),
+        R({"v": "slow"}, front="mid", bearing="ahead", goal_distance="far"),
         R({"v": "stop"}, front="near"),
-        R({"v": "slow"}, goal_distance="near"),
+        R({"v": "stop"}, goal_distance="near"),
         R({"v": "stop"}, bearing="NB"),
         R({"v": "stop"}, bearing="PB"),
     ]
@@ -172,8 +175,5 @@ def wall_rulebase() -> RuleBase:
         # Obstacle ahead: turn away from the wall (left).
         R({"omega": "PB"}, front="near"),
     ]
-    bearing = _bearing()
-    bearing = Variable(bearing.name, bearing.low, bearing.high, bearing.n,
-                       (*bearing.terms, Term("ahead", "trap", (-1.0, -0.5, 0.5, 1.0))))
-    return RuleBase("wall", (side_error, heading, _front(), bearing, _goal_distance()),
+    return RuleBase("wall", (side_error, heading, _front(), _bearing(), _goal_distance()),
                     (_v(), _omega()), tuple(rules))
