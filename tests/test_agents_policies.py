@@ -11,6 +11,7 @@ from dmarm_gym.agents import (
     FixedModePolicy,
     FuzzyRuleBase,
     FuzzySwitcher,
+    ObsLayout,
     Policy,
     RandomPolicy,
     SwitchInputs,
@@ -79,14 +80,14 @@ def test_trapezoid_shape():
 
 
 def test_switcher_avoids_in_study_area():
-    fz = FuzzySwitcher(labels=LABELS)
+    fz = FuzzySwitcher(ObsLayout(labels=LABELS))
     for front in (0.3, 1.0, 5.0):
         for side in (0.2, 0.5, 2.0):
             assert fz.decide(inputs("study area", front=front, side=side)) == AVOID
 
 
 def test_switcher_wall_or_fast_in_corridor():
-    fz = FuzzySwitcher(labels=LABELS)
+    fz = FuzzySwitcher(ObsLayout(labels=LABELS))
     assert fz.decide(inputs("corridor", front=5.0, side=1.2)) == FAST  # open corridor
     assert fz.decide(inputs("corridor", front=5.0, side=0.3)) == WALL  # hugging a wall
     assert fz.decide(inputs("corridor", front=0.7, side=1.2)) == WALL  # something ahead
@@ -94,7 +95,7 @@ def test_switcher_wall_or_fast_in_corridor():
 
 
 def test_switcher_is_cautious_when_place_unknown():
-    fz = FuzzySwitcher(labels=LABELS)
+    fz = FuzzySwitcher(ObsLayout(labels=LABELS))
     assert fz.decide(inputs("rest area")) == AVOID
     assert fz.decide(inputs(None)) == AVOID  # no belief at all
     assert fz.decide(inputs("corridor", novelty=1.0)) == AVOID
@@ -102,7 +103,7 @@ def test_switcher_is_cautious_when_place_unknown():
 
 def test_switcher_follows_the_belief_continuously():
     """Sweeping belief from study area to corridor flips AVOID -> FAST exactly once."""
-    fz = FuzzySwitcher(labels=LABELS)
+    fz = FuzzySwitcher(ObsLayout(labels=LABELS))
     modes = []
     for p in np.linspace(0, 1, 21):
         belief = {"study area": 1 - p, "corridor": p, "rest area": 0.0}
@@ -112,13 +113,13 @@ def test_switcher_follows_the_belief_continuously():
 
 
 def test_switcher_label_order_comes_from_labels():
-    fz = FuzzySwitcher(labels=("corridor", "study area"))
+    fz = FuzzySwitcher(ObsLayout(labels=("corridor", "study area")))
     belief = {"corridor": 1.0, "study area": 0.0}
     assert fz.decide(SwitchInputs(belief, 0.0, 5.0, 1.2)) == FAST
 
 
 def test_switcher_rejects_nan_inputs():
-    fz = FuzzySwitcher(labels=LABELS)
+    fz = FuzzySwitcher(ObsLayout(labels=LABELS))
     with pytest.raises(ValueError, match="front"):
         fz.decide(inputs("corridor", front=float("nan")))
     with pytest.raises(ValueError, match="belief"):

@@ -5,12 +5,13 @@ Every policy has ``predict(obs) -> mode`` and ``reset(seed)``; build one by name
 """
 
 from dmarm_gym.agents.base import MODE_NAMES, FixedModePolicy, Policy, RandomPolicy, mode_index
-from dmarm_gym.agents.fuzzy import FuzzyRuleBase, FuzzySwitcher, SwitchInputs, inputs_from_obs
+from dmarm_gym.agents.fuzzy import FuzzyRuleBase, FuzzySwitcher, ObsLayout, SwitchInputs
 from dmarm_gym.agents.registry import POLICY_SPECS, load_policy
 from dmarm_gym.agents.sb3 import SB3Policy
 
 __all__ = [
     "MODE_NAMES",
+    "ObsLayout",
     "POLICY_SPECS",
     "FixedModePolicy",
     "FuzzyRuleBase",
@@ -19,7 +20,6 @@ __all__ = [
     "RandomPolicy",
     "SB3Policy",
     "SwitchInputs",
-    "inputs_from_obs",
     "load_policy",
     "mode_index",
 ]

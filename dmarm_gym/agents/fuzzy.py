@@ -187,16 +187,93 @@ class FuzzyRuleBase:
         return int(np.argmax(self.strengths(x)))
 
 
-def _default_extract(obs: Any, labels: Sequence[str]) -> SwitchInputs:
-    raise NotImplementedError  # replaced below once the env's observation layout is known
+@dataclass(frozen=True)
+class ObsLayout:
+    """Where the switcher finds its inputs in a ``DMARMOffice-v0`` observation.
+
+    :param labels: place labels, in the order of ``place_belief``.
+    :param sector_angles: centre angle (rad, robot frame, 0 ahead) of each ``laser`` sector.
+    :param max_range: laser range (m) that ``laser`` entries are divided by.
+    :param unflatten: turns a ``"flat"`` observation back into the dict form (None: dict obs).
+    :param front_deg: sectors centred within this angle of the heading count as "front".
+    :param side_deg: sectors centred within this band of angles count as "side".
+    """
+
+    labels: tuple[str, ...] = ("study area", "corridor", "rest area")
+    sector_angles: tuple[float, ...] = tuple(np.deg2rad(np.linspace(-105.0, 105.0, 8)))
+    max_range: float = 5.6
+    unflatten: Callable[[np.ndarray], Mapping[str, np.ndarray]] | None = None
+    front_deg: float = 30.0
+    side_deg: tuple[float, float] = (60.0, 120.0)
+
+    def __post_init__(self) -> None:
+        deg = np.rad2deg(np.abs(np.asarray(self.sector_angles, dtype=np.float64)))
+        if deg.ndim != 1 or deg.size == 0 or not np.isfinite(deg).all():
+            raise ValueError("sector_angles must be a non-empty sequence of finite angles")
+        if not (np.isfinite(self.max_range) and self.max_range > 0):
+            raise ValueError(f"max_range must be finite and > 0, got {self.max_range}")
+        front = deg <= self.front_deg
+        side = (deg >= self.side_deg[0]) & (deg <= self.side_deg[1])
+        if not front.any() or not side.any():
+            raise ValueError(f"no laser sector is centred in front or to the side: {np.round(deg, 1)}")
+        object.__setattr__(self, "_front", np.flatnonzero(front))
+        object.__setattr__(self, "_side", np.flatnonzero(side))
+
+    @classmethod
+    def from_env(cls, env: Any) -> ObsLayout:
+        """The layout of a (possibly wrapped) ``DMARMEnv``: labels, sectors, laser range."""
+        base = getattr(env, "unwrapped", env)
+        try:
+            labels = tuple(base.memory.labels)
+            angles = np.asarray(base.world.laser.angles, dtype=np.float64)
+            max_range = float(base.world.laser.max_range)
+            n_sectors = int(base.observation_space["laser"].shape[0]) if base.config["observation"] == "dict" \
+                else int(base.spec_obs.dict_space["laser"].shape[0])
+            flat = base.config["observation"] == "flat"
+        except (AttributeError, KeyError, TypeError) as exc:
+            raise TypeError(f"env is not a DM-ARM office env ({type(base).__name__}): {exc}") from None
+        # sectors are equal runs of consecutive beams (as in DMARMEnv._observe)
+        starts = np.linspace(0, angles.size, n_sectors + 1).round().astype(np.int64)
+        centres = tuple(float(angles[a:b].mean()) for a, b in zip(starts[:-1], starts[1:], strict=True))
+        return cls(labels=labels, sector_angles=centres, max_range=max_range,
+                   unflatten=base.spec_obs.unflatten if flat else None)
+
+    def inputs(self, obs: Any) -> SwitchInputs:
+        """Read the switcher's inputs from one observation.
+
+        ``belief`` is ``place_belief``; ``novelty`` the largest layer insertion rate of the
+        last decision (``novelty``); ``front``/``side`` the nearest sector ranges in metres.
+
+        :raises ValueError: if an entry is missing, has the wrong length or is not finite.
+        """
+        if isinstance(obs, np.ndarray) and self.unflatten is not None:
+            obs = self.unflatten(obs)
+        if not isinstance(obs, Mapping):
+            raise TypeError(f"observation must be a dict (or flat with unflatten), got {type(obs).__name__}")
+        parts = {}
+        for key, size in (("place_belief", len(self.labels)), ("novelty", None), ("laser", len(self.sector_angles))):
+            if key not in obs:
+                raise ValueError(f"observation has no {key!r} entry (keys: {sorted(obs)})")
+            value = np.asarray(obs[key], dtype=np.float64).reshape(-1)
+            if size is not None and value.size != size:
+                raise ValueError(f"observation entry {key!r} has length {value.size}, expected {size}")
+            if not np.isfinite(value).all():
+                raise ValueError(f"observation entry {key!r} is not finite")
+            parts[key] = value
+        laser = parts["laser"] * self.max_range
+        return SwitchInputs(
+            belief=dict(zip(self.labels, parts["place_belief"].tolist(), strict=True)),
+            novelty=float(parts["novelty"].max()) if parts["novelty"].size else 0.0,
+            front=float(laser[self._front].min()),
+            side=float(laser[self._side].min()),
+        )
 
 
 class FuzzySwitcher(Policy):
     """The paper's region rule as a fuzzy switching policy.
 
-    :param labels: place labels in the order of the observation's belief vector.
-    :param extract: ``(obs, labels) -> SwitchInputs``; defaults to the ``DMARMOffice-v0``
-        observation layout (see :func:`inputs_from_obs`).
+    :param layout: where the inputs are in the observation (default: ``DMARMOffice-v0``
+        defaults; use :meth:`from_env` to read it from an env).
     :param rule_base: a custom :class:`FuzzyRuleBase` (default rules otherwise).
     :param label_map: rule-base variable -> place label, default
         ``{"study": "study area", "corridor": "corridor", "rest": "rest area"}``.
@@ -206,13 +283,11 @@ class FuzzySwitcher(Policy):
 
     def __init__(
         self,
-        labels: Sequence[str] = ("study area", "corridor", "rest area"),
-        extract: Callable[[Any, Sequence[str]], SwitchInputs] | None = None,
+        layout: ObsLayout | None = None,
         rule_base: FuzzyRuleBase | None = None,
         label_map: Mapping[str, str] | None = None,
     ) -> None:
-        self.labels = tuple(labels)
-        self.extract = extract if extract is not None else inputs_from_obs
+        self.layout = layout if layout is not None else ObsLayout()
         self.rule_base = rule_base if rule_base is not None else FuzzyRuleBase()
         self.label_map = dict(
             label_map or {"study": "study area", "corridor": "corridor", "rest": "rest area"}
@@ -220,6 +295,11 @@ class FuzzySwitcher(Policy):
         for var in self.label_map:
             if var not in ("study", "corridor", "rest"):
                 raise ValueError(f"label_map key {var!r} is not a place variable")
+
+    @classmethod
+    def from_env(cls, env: Any, **kwargs: Any) -> FuzzySwitcher:
+        """A switcher reading the observation layout of ``env`` (see :meth:`ObsLayout.from_env`)."""
+        return cls(layout=ObsLayout.from_env(env), **kwargs)
 
     def crisp(self, inputs: SwitchInputs) -> np.ndarray:
         """The rule base's input vector for ``inputs`` (ordered as :data:`VARIABLES`)."""
@@ -237,12 +317,4 @@ class FuzzySwitcher(Policy):
         return self.rule_base.evaluate(self.crisp(inputs))
 
     def predict(self, obs: Any, deterministic: bool = True) -> int:
-        return self.decide(self.extract(obs, self.labels))
-
-
-def inputs_from_obs(obs: Any, labels: Sequence[str]) -> SwitchInputs:
-    """Read the switcher's inputs from a ``DMARMOffice-v0`` observation.
-
-    :raises ValueError: if a required part of the observation is missing or malformed.
-    """
-    return _default_extract(obs, labels)
+        return self.decide(self.layout.inputs(obs))

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from typing import Any
 
 from dmarm_gym.agents.base import MODE_NAMES, FixedModePolicy, Policy, RandomPolicy
 from dmarm_gym.agents.fuzzy import FuzzySwitcher
@@ -17,17 +17,14 @@ POLICY_SPECS: tuple[str, ...] = (
 )
 
 
-def load_policy(
-    spec: str,
-    labels: Sequence[str] = ("study area", "corridor", "rest area"),
-    seed: int | None = None,
-) -> Policy:
+def load_policy(spec: str, env: Any = None, seed: int | None = None) -> Policy:
     """Return the policy named by ``spec``.
 
     :param spec: ``"fuzzy"``, ``"random"``, ``"fixed:<avoid|wall|fast>"`` or
         ``"<ppo|a2c|dqn>:<path to model .zip>"``; an optional ``"=NAME"`` suffix renames the
         policy in tables (``"ppo:runs/a/model.zip=ppo-nomap"``).
-    :param labels: place labels of the env's belief vector (for the fuzzy switcher).
+    :param env: the env the policy will run in; the fuzzy switcher reads its observation
+        layout (place labels, laser sectors) from it. None: ``DMARMOffice-v0`` defaults.
     :param seed: seed of the random policy.
     :raises ValueError: on an unknown spec (the message lists the known forms) or a bad path.
     """
@@ -38,7 +35,7 @@ def load_policy(
     kind = kind.strip().lower()
     policy: Policy
     if kind == "fuzzy" and not sep:
-        policy = FuzzySwitcher(labels=labels)
+        policy = FuzzySwitcher() if env is None else FuzzySwitcher.from_env(env)
     elif kind == "random" and not sep:
         policy = RandomPolicy(n_modes=len(MODE_NAMES), seed=seed)
     elif kind == "fixed" and sep:

@@ -60,48 +60,52 @@ class Episode:
     ret: float = 0.0
 
 
-def _episode_outcome(env: Any, infos: list[dict[str, Any]], terminated: bool) -> dict[str, Any]:
-    """Read success, time, collisions and path length from the env's ``info`` dicts."""
-    last = infos[-1] if infos else {}
-    collisions = dict.fromkeys(COLLISION_KINDS, 0)
-    for info in infos:
-        for kind, count in (info.get("collisions") or {}).items():
-            if kind in collisions:
-                collisions[kind] += int(count)
-    return {
-        "success": bool(last.get("is_success", False)),
-        "time_s": float(last.get("time", math.nan)),
-        "collisions": collisions,
-        "path_length_m": float(last.get("path_length", math.nan)),
-    }
+def _position(env: Any) -> np.ndarray | None:
+    world = getattr(getattr(env, "unwrapped", env), "world", None)
+    pose = getattr(world, "pose", None)
+    return None if pose is None else np.asarray(pose[:2], dtype=np.float64)
 
 
 def run_episode(env: Any, policy: Policy, seed: int, n_modes: int = len(MODE_NAMES)) -> Episode:
-    """Run one episode of ``policy`` in ``env`` reset with ``seed``."""
-    obs, info = env.reset(seed=seed)
+    """Run one episode of ``policy`` in ``env`` reset with ``seed``.
+
+    Success is ``info["is_success"]`` if the env reports it, else ``info["docked"]`` (the
+    office envs: the route was completed back to the dock). Collisions are the per-step
+    ``info["collisions"]`` counts summed. Path length is ``info["path_length"]`` if reported,
+    else the polyline through the true positions after each decision.
+    """
+    obs, _ = env.reset(seed=seed)
     policy.reset(seed=seed)
-    infos: list[dict[str, Any]] = []
     mode_steps = [0] * n_modes
-    ret = 0.0
+    collisions = dict.fromkeys(COLLISION_KINDS, 0)
+    ret, path = 0.0, 0.0
+    last: dict[str, Any] = {}
+    here = _position(env)
     terminated = truncated = False
     while not (terminated or truncated):
         action = policy.predict(obs)
         if not 0 <= action < n_modes:
             raise ValueError(f"policy {policy.name!r} returned mode {action}, not in 0..{n_modes - 1}")
         mode_steps[action] += 1
-        obs, reward, terminated, truncated, info = env.step(action)
+        obs, reward, terminated, truncated, last = env.step(action)
         ret += float(reward)
-        infos.append(info)
-    out = _episode_outcome(env, infos, terminated)
+        for kind, count in (last.get("collisions") or {}).items():
+            if kind in collisions:
+                collisions[kind] += int(count)
+        if here is not None:
+            there = _position(env)
+            path += float(np.hypot(*(there - here)))
+            here = there
+    success = last.get("is_success", last.get("docked", False))
     return Episode(
         policy=policy.name,
         seed=seed,
-        success=out["success"],
-        time_s=out["time_s"],
-        collisions_person=out["collisions"]["person"],
-        collisions_furniture=out["collisions"]["furniture"],
-        collisions_wall=out["collisions"]["wall"],
-        path_length_m=out["path_length_m"],
+        success=bool(success),
+        time_s=float(last.get("time", math.nan)),
+        collisions_person=collisions["person"],
+        collisions_furniture=collisions["furniture"],
+        collisions_wall=collisions["wall"],
+        path_length_m=float(last.get("path_length", path)),
         mode_steps=mode_steps,
         decisions=sum(mode_steps),
         ret=ret,
@@ -187,7 +191,6 @@ def evaluate(
     map_path: str | os.PathLike | None = None,
     env_id: str = DEFAULT_ENV_ID,
     env_config: Mapping[str, Any] | None = None,
-    labels: Sequence[str] | None = None,
     progress: bool = False,
 ) -> EvalResult:
     """Run every policy for ``episodes`` episodes with seeds ``seed .. seed + episodes - 1``.
@@ -196,7 +199,6 @@ def evaluate(
     :param map_path: frozen map file shared by all policies.
     :param env_config: extra env config; a policy's own ``env_overrides`` (e.g. the no-map
         ablation's ``use_memory_obs=False``, read from its ``run.json``) go on top.
-    :param labels: place labels for the fuzzy switcher (default: the env's, else the paper's).
     :raises ValueError: on an empty policy list, duplicate names, bad ``episodes`` or a policy
         whose observation space does not match its env.
     """
@@ -209,12 +211,12 @@ def evaluate(
     if not policies:
         raise ValueError("give at least one policy")
     base_cfg = env_config_for(map_path, env_config)
-    probe = make_env(env_id, base_cfg)
+    probe = make_env(env_id, base_cfg) if any(isinstance(p, str) for p in policies) else None
     try:
-        env_labels = tuple(labels or getattr(probe.unwrapped, "labels", ()) or ("study area", "corridor", "rest area"))
+        loaded = [p if isinstance(p, Policy) else load_policy(p, env=probe, seed=seed) for p in policies]
     finally:
-        probe.close()
-    loaded = [p if isinstance(p, Policy) else load_policy(p, labels=env_labels, seed=seed) for p in policies]
+        if probe is not None:
+            probe.close()
     names = [p.name for p in loaded]
     dupes = sorted({n for n in names if names.count(n) > 1})
     if dupes:

@@ -1,0 +1,85 @@
+"""PPO training throughput: ``DMARMOffice-v0`` (frozen map) beside ``CartPole-v1``.
+
+Measures env steps per second of ``PPO.learn`` with the ``algos.json`` PPO defaults for
+DummyVecEnv and SubprocVecEnv at several copy counts, so the default vectorisation can be
+chosen by measurement (``python -m dmarm_gym.bench train [--quick]``). The map is the file
+named by ``$DMARM_BENCH_MAP``, else ``out/map/map.npz`` if it exists, else one traverse is
+explored first (not timed).
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+#: (env, vec_env, n_envs) combinations measured
+CASES: tuple[tuple[str, str, int], ...] = (
+    ("CartPole-v1", "dummy", 1),
+    ("DMARMOffice-v0", "dummy", 1),
+    ("DMARMOffice-v0", "dummy", 2),
+    ("DMARMOffice-v0", "subproc", 2),
+    ("DMARMOffice-v0", "dummy", 4),
+    ("DMARMOffice-v0", "subproc", 4),
+)
+
+
+def _bench_map(tmp: str) -> str:
+    env_path = os.environ.get("DMARM_BENCH_MAP")
+    if env_path:
+        return env_path
+    default = Path("out/map/map.npz")
+    if default.is_file():
+        return str(default)
+    from dmarm_gym.experiments.mapping import build_map
+
+    return str(build_map("office", traverses=1, seed=0, out=tmp, progress=False)["paths"]["map"])
+
+
+def _measure(env_id: str, vec_env: str, n_envs: int, steps: int, map_path: str | None) -> dict[str, Any]:
+    from dmarm_gym.training.algos import make_model, merge_config
+    from dmarm_gym.training.envs import env_config_for, make_vec_env
+
+    cfg = merge_config("ppo", {"n_envs": n_envs, "vec_env": vec_env})
+    env_cfg = env_config_for(map_path) if env_id.startswith("DMARM") else None
+    venv = make_vec_env(env_id, env_cfg, n_envs, seed=0, vec_env=vec_env)
+    try:
+        model = make_model("ppo", venv, cfg["model"], seed=0)
+        # one rollout + update first, so start-up (worker spawn, first graph build) is not timed
+        model.learn(total_timesteps=cfg["model"]["n_steps"] * n_envs)
+        start = time.perf_counter()
+        model.learn(total_timesteps=steps, reset_num_timesteps=False)
+        wall = time.perf_counter() - start
+        done = model.num_timesteps - cfg["model"]["n_steps"] * n_envs
+    finally:
+        venv.close()
+    return {"env": env_id, "vec_env": vec_env, "n_envs": n_envs, "steps": int(done),
+            "seconds": wall, "steps_per_s": done / wall}
+
+
+def run(quick: bool = False) -> dict[str, Any]:
+    """Measure PPO steps/s for every case in :data:`CASES` (``quick``: fewer steps)."""
+    import torch
+
+    steps = 2048 if quick else 8192
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        map_path = _bench_map(tmp)
+        for env_id, vec_env, n_envs in CASES:
+            rows.append(_measure(env_id, vec_env, n_envs, steps, map_path))
+    return {"steps": steps, "map": map_path, "torch_threads": torch.get_num_threads(),
+            "cpus": os.cpu_count(), "rows": rows}
+
+
+def table(results: dict[str, Any]) -> str:
+    """The measurements as a text table."""
+    lines = [
+        f"PPO (algos.json defaults), {results['steps']} timed steps per case, "
+        f"{results['cpus']} CPUs, torch threads {results['torch_threads']}",
+        f"{'env':<16} {'vec_env':<8} {'n_envs':>6} {'steps/s':>9} {'seconds':>8}",
+    ]
+    for r in results["rows"]:
+        lines.append(f"{r['env']:<16} {r['vec_env']:<8} {r['n_envs']:>6} {r['steps_per_s']:>9.1f} {r['seconds']:>8.1f}")
+    return "\n".join(lines)
