@@ -207,15 +207,15 @@ class DMARM:
             return out
         votes = self.sm.extra("votes")[:, :L]
         tot = votes.sum(axis=1)
-        lab = np.flatnonzero(tot > 0)
-        if lab.size == 0:
+        n_lab = int(np.count_nonzero(tot))
+        if n_lab == 0:
             return out
-        Tl = T[lab]
-        k = min(int(self.config["belief_k"]), lab.size)
-        near = np.argpartition(Tl, k - 1)[:k] if k < lab.size else np.arange(lab.size)
-        w = np.exp(-(Tl[near] - Tl[near].min()) * 50.0)
-        rows = lab[near]
-        out = (w[:, None] * votes[rows] / tot[rows, None]).sum(axis=0)
+        Tl = np.where(tot > 0, T, math.inf)
+        k = min(int(self.config["belief_k"]), n_lab)
+        rows = np.argpartition(Tl, k - 1)[:k] if k < len(Tl) else np.flatnonzero(tot > 0)
+        t = Tl[rows]
+        w = np.exp(-(t - t.min()) * 50.0)
+        out = w @ (votes[rows] / tot[rows, None])
         return out / out.sum()
 
     def _bmu_label(self, row: int) -> int:
@@ -281,6 +281,10 @@ class DMARM:
                 loc_n[row] = c
         else:
             e_id, e_ins = em.observe(me), False
+        if e_id < 0:  # frozen with an empty episodic layer
+            res = self._empty_result(mw.a_b)
+            res.wm_bmu = w_id
+            return res
         e_row = em.row_of(e_id)
         x_sm = em.weight(e_row)
         qe = float(np.linalg.norm(x - x_sm))

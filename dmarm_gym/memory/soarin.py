@@ -199,6 +199,8 @@ class SOARIN:
         self.rho = float(self.params.a_T)
         self.context = np.zeros((K, d))
         self.prev_id = -1
+        self._Q: np.ndarray | None = None
+        self._Qidx: tuple[np.ndarray, np.ndarray] = (np.zeros(0, np.int64), np.zeros(0, np.int64))
 
     # ------------------------------------------------------------------ storage
     def register_extra(self, name: str, tail: tuple[int, ...] = (), fill: float = 0.0) -> None:
@@ -268,10 +270,16 @@ class SOARIN:
         return v[:, 1:]
 
     def _set_norms(self, rows: np.ndarray | int) -> None:
-        rows = np.atleast_1d(rows)
+        if isinstance(rows, (int, np.integer)):
+            blk = self._S[rows].reshape(self._blocks, self.dim)
+            bn = np.einsum("kd,kd->k", blk, blk)
+            self._bn[rows] = bn
+            self._sq[rows] = bn.sum()
+            return
         blk = self._S[rows].reshape(len(rows), self._blocks, self.dim)
-        self._bn[rows] = np.einsum("rkd,rkd->rk", blk, blk)
-        self._sq[rows] = self._bn[rows].sum(axis=1)
+        bn = np.einsum("rkd,rkd->rk", blk, blk)
+        self._bn[rows] = bn
+        self._sq[rows] = bn.sum(axis=1)
 
     def add_neuron(self, vectors: np.ndarray, regularity: float = 1.0) -> int:
         """Append a neuron from raw ``(K+1, d)`` vectors; return its new stable id."""
@@ -390,36 +398,45 @@ class SOARIN:
 
     def match(self, x: np.ndarray) -> Match:
         """Find the BMU and second BMU of input ``x`` under the current context (eqs. 1-2)."""
-        q = np.concatenate((x, self.context.ravel())) * self._scale if self.K else x * self._scale
+        d = self.dim
+        q = np.empty(self._blocks * d)
+        np.multiply(x, self._scale[:d], out=q[:d])
+        if self.K:
+            np.multiply(self.context.ravel(), self._scale[d:], out=q[d:])
         n = self.n
         if n == 0:
             return Match(-1, -1, math.inf, 0.0, q, self.context, None)
-        S = self._S[:n]
         if self.params.distance != "gamma":
             T = self._cosine_distance(q)
         else:
-            T = self._sq[:n] - 2.0 * (S @ q) + float(q @ q)
+            T = self._S[:n] @ q
+            T *= -2.0
+            T += self._sq[:n]
+            T += float(q @ q)
             np.maximum(T, 0.0, out=T)
+        b = int(T.argmin())
         if n == 1:
-            b, s = 0, -1
+            s = -1
         else:
-            two = np.argpartition(T, 1)[:2]
-            b, s = (int(two[0]), int(two[1])) if T[two[0]] <= T[two[1]] else (int(two[1]), int(two[0]))
+            tb = T[b]
+            T[b] = math.inf
+            s = int(T.argmin())
+            T[b] = tb
         T_b = float(T[b])
         return Match(b, s, T_b, math.exp(-T_b), q, self.context, T)
 
     def _cosine_distance(self, q: np.ndarray) -> np.ndarray:
         """Eq. 16: Gamma distance times a direction term built from block cosines."""
         n, B, d = self.n, self._blocks, self.dim
-        qb = q.reshape(B, d)
-        Q = np.zeros((B * d, B))
-        for i in range(B):
-            Q[i * d:(i + 1) * d, i] = qb[i]
-        dots = self._S[:n] @ Q                                     # (n, B)
-        qn = np.einsum("kd,kd->k", qb, qb)                         # (B,)
-        dist = np.maximum(self._bn[:n] - 2.0 * dots + qn, 0.0).sum(axis=1)
-        denom = np.sqrt(self._bn[:n] * qn)
-        cos = np.divide(dots, denom, out=np.zeros_like(dots), where=denom > 1e-24)
+        if self._Q is None:
+            self._Q = np.zeros((B * d, B))
+            self._Qidx = (np.arange(B * d), np.repeat(np.arange(B), d))
+        self._Q[self._Qidx] = q                                   # block-diagonal query
+        dots = self._S[:n] @ self._Q                               # (n, B) block dot products
+        qn = np.einsum("kd,kd->k", q.reshape(B, d), q.reshape(B, d))
+        dist = self._sq[:n] - 2.0 * dots.sum(axis=1) + qn.sum()
+        np.maximum(dist, 0.0, out=dist)
+        cos = dots / np.maximum(np.sqrt(self._bn[:n] * qn), 1e-12)  # |cos| <= 1; 0 for zero norms
         if self.params.distance == "cosine":
             return dist * np.exp(-cos.mean(axis=1))
         return dist * np.exp(-(1.0 - cos[:, 0] + cos[:, 1:].sum(axis=1)))
@@ -449,6 +466,7 @@ class SOARIN:
             novel = a_b < (1.0 - r_b) * a_b + r_b * self.rho - p.margin
         insert = novel and allow_insert and (not p.use_regularity or r_b < p.r_T)
         nbrs = list(self.adj[b_id])
+        nrows = np.fromiter((self._row[k] for k in nbrs), dtype=np.int64, count=len(nbrs))
         ctx_b = self._context_after(b)  # eq. 3 uses the BMU's vectors before its update
         if insert:
             nid = self._append(0.5 * (q + self._S[b]))
@@ -457,20 +475,24 @@ class SOARIN:
         else:
             nid = -1
             winner = b_id
-            g = p.gamma_b * rate * r_b
-            self._S[b] += g * (q - self._S[b])
+            Sb = self._S[b]
+            Sb += (p.gamma_b * rate * r_b) * (q - Sb)
             if nbrs and p.gamma_n > 0:
-                rows = np.fromiter((self._row[k] for k in nbrs), dtype=np.int64, count=len(nbrs))
-                gn = (p.gamma_n * rate) * self._r[rows]
-                self._S[rows] += gn[:, None] * (q[None, :] - self._S[rows])
-                self._set_norms(np.append(rows, b))
+                gn = (p.gamma_n * rate) * self._r[nrows]
+                Sn = self._S[nrows]
+                Sn += gn[:, None] * (q - Sn)
+                self._S[nrows] = Sn
+                nrows_b = np.empty(len(nrows) + 1, dtype=np.int64)
+                nrows_b[0] = b
+                nrows_b[1:] = nrows
+                self._set_norms(nrows_b)
             else:
                 self._set_norms(b)
         # regularity (eq. 10) of the BMU and its neighbours
         self._r[b] += p.tau_b * (p.kappa * (1.0 - self._r[b]) - 1.0)
         if nbrs:
-            rows = np.fromiter((self._row[k] for k in nbrs), dtype=np.int64, count=len(nbrs))
-            self._r[rows] += p.tau_n * (p.kappa * (1.0 - self._r[rows]) - 1.0)
+            rn = self._r[nrows]
+            self._r[nrows] = rn + p.tau_n * (p.kappa * (1.0 - rn) - 1.0)
         # threshold (eq. 9 reading)
         if insert:
             self.rho = p.reset_value

@@ -1,0 +1,202 @@
+"""Memory benchmark: microseconds per DM-ARM step and per BMU search, bytes per episodic neuron.
+
+Layers are built to size directly (neurons along a smooth random trajectory, with the gamma
+contexts that trajectory implies, chained by edges and temporal links), then real learning
+steps walk along the trajectory so most steps update and a few insert, as on a route.
+Also ``readings(...)``: the eq. 9 / eq. 16 comparison quoted in ``docs/model.md``
+(``python -m dmarm_gym.bench.memory --readings``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from typing import Any
+
+import numpy as np
+
+from dmarm_gym.memory import DMARM, SOARIN
+from dmarm_gym.memory.streams import PLACES, route_arrays
+
+SIZES = (100, 1_000, 10_000)
+DIM = 64
+
+
+def _trajectory(n: int, dim: int, rng: np.random.Generator) -> np.ndarray:
+    """Smooth walk in [0, 1]^dim whose consecutive points are ~0.06 rms apart."""
+    steps = rng.normal(scale=0.06, size=(n, dim))
+    x = 0.5 + np.cumsum(steps, axis=0)
+    return 0.5 + 0.4 * np.sin(x)  # fold into [0.1, 0.9]
+
+
+def _fill(layer: SOARIN, traj: np.ndarray, labels: int = 0) -> None:
+    """Insert one neuron per trajectory point with its implied gamma contexts; chain edges."""
+    K, beta = layer.K, layer.params.beta
+    ctx = np.zeros((K, layer.dim))
+    prev = -1
+    for w in traj:
+        nid = layer.add_neuron(np.vstack([w[None, :], ctx]))
+        layer._r[layer.row_of(nid)] = 0.5
+        if prev >= 0:
+            layer.add_edge(prev, nid)
+            if layer.temporal:
+                layer.link(prev, nid)
+        if K:
+            v = np.vstack([w[None, :], ctx])
+            ctx = beta * w[None, :] + (1.0 - beta) * v[:-1]
+        prev = nid
+    if labels and "votes" in layer._extras:
+        votes = layer.extra("votes")
+        votes[np.arange(layer.n), np.arange(layer.n) % labels] = 1.0
+
+
+def build(n_episodic: int, dim: int = DIM, seed: int = 0) -> tuple[DMARM, np.ndarray]:
+    """A DM-ARM with ``n_episodic`` WML and EML neurons and ``n/10`` SML neurons (K = 2)."""
+    rng = np.random.default_rng(seed)
+    mem = DMARM(dim, labels=PLACES, seed=seed)
+    traj = _trajectory(n_episodic, dim, rng)
+    _fill(mem.wm, traj)
+    _fill(mem.em, traj)
+    _fill(mem.sm, traj[::10], labels=len(PLACES))
+    loc = mem.em.extra("loc")
+    loc[:, 0] = np.arange(mem.em.n) * 0.05
+    mem.em.extra("loc_n")[:] = 1.0
+    return mem, traj
+
+
+def _median_us(samples: list[int]) -> float:
+    return float(np.median(samples)) / 1e3
+
+
+def run(quick: bool = False) -> dict[str, Any]:
+    """Time full learning steps and BMU searches at each size; measure bytes per neuron."""
+    n_steps = 300 if quick else 3000
+    rows = []
+    for n in SIZES:
+        mem, traj = build(n)
+        rng = np.random.default_rng(1)
+        X = np.clip(traj + rng.normal(scale=0.005, size=traj.shape), 0, 1)
+        start = n // 4
+        idx = [start + (i % (n - start)) for i in range(n_steps)]
+        for i in idx[:20]:  # warm-up: contexts and caches
+            mem.step(X[i], pose=(0.0, 0.0))
+        t_step = []
+        pc = time.perf_counter_ns
+        for k, i in enumerate(idx):
+            lab = PLACES[i % 3] if k % 20 == 0 else None
+            t0 = pc()
+            mem.step(X[i], label=lab, pose=(i * 0.05, 0.0))
+            t_step.append(pc() - t0)
+        t_bmu = []
+        em = mem.em
+        for i in idx[: max(n_steps // 2, 100)]:
+            x = X[i]
+            t0 = pc()
+            em.match(x)
+            t_bmu.append(pc() - t0)
+        em_bytes = em.nbytes()
+        exact = em.n * (em._S.shape[1] + em._bn.shape[1] + 2) * 8 + em.n * 8 + em.n * 3 * 8
+        rows.append({
+            "n_episodic": em.n, "n_working": mem.wm.n, "n_semantic": mem.sm.n,
+            "step_us": _median_us(t_step), "step_p90_us": float(np.percentile(t_step, 90)) / 1e3,
+            "bmu_us": _median_us(t_bmu),
+            "bytes_per_episodic_neuron": em_bytes / em.n,
+            "array_bytes_per_episodic_neuron_exact": exact / em.n,
+            "steps": n_steps,
+        })
+    r1000 = next(r for r in rows if 900 <= r["n_episodic"] <= 1200)
+    return {"dim": DIM, "K": 2, "rows": rows, "target_step_us_at_1000": 200.0,
+            "meets_target": bool(r1000["step_us"] <= 200.0)}
+
+
+def table(results: dict[str, Any]) -> str:
+    """Human-readable table of :func:`run` results."""
+    lines = [f"DM-ARM memory, {results['dim']}-D input, K = {results['K']} "
+             f"(median of timed steps; target <= {results['target_step_us_at_1000']:.0f} us "
+             f"per full step at 1,000 episodic neurons: {'met' if results['meets_target'] else 'MISSED'})",
+             f"{'episodic':>9} {'working':>8} {'semantic':>9} {'step us':>9} {'p90 us':>8} "
+             f"{'BMU us':>8} {'B/neuron':>9} {'B/neuron arrays':>16}"]
+    for r in results["rows"]:
+        lines.append(f"{r['n_episodic']:>9,} {r['n_working']:>8,} {r['n_semantic']:>9,} "
+                     f"{r['step_us']:>9.1f} {r['step_p90_us']:>8.1f} {r['bmu_us']:>8.1f} "
+                     f"{r['bytes_per_episodic_neuron']:>9,.0f} "
+                     f"{r['array_bytes_per_episodic_neuron_exact']:>16,.0f}")
+    lines.append("B/neuron: allocated EML arrays (incl. doubling slack) + edge/link containers, "
+                 "per live neuron; arrays: exact-size rows only.")
+    return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------- model readings
+def _traverses(variant: str, config: dict | None, n_traverses: int, dim: int, seed: int,
+               label_rate: float = 0.05) -> dict[str, Any]:
+    X, L, P, T = route_arrays(n_traverses + 1, dim, seed=seed)
+    mem = DMARM(dim, labels=PLACES, config=config, variant=variant, seed=seed)
+    rng = np.random.default_rng(seed + 1)
+    counts, tqe = [], []
+    for t in range(n_traverses):
+        idx = np.flatnonzero(T == t)
+        mem.reset_context()
+        q = 0.0
+        for i in idx:
+            lab = L[i] if rng.random() < label_rate else None
+            q += mem.step(X[i], label=lab, pose=P[i]).quantisation_error
+        mem.replay()
+        counts.append(mem.n_neurons["episodic"])
+        tqe.append(round(q, 1))
+    idx = np.flatnonzero(T == n_traverses)  # unseen traverse, frozen
+    mem.reset_context()
+    res = [mem.step(X[i], learn=False) for i in idx]
+    acc = float(np.mean([r.label == L[i] for r, i in zip(res, idx, strict=True)]))
+    from dmarm_gym.memory.metrics import localization_rate
+    loc = localization_rate([r.location for r in res], P[idx], 0.5)
+    return {"episodic": counts, "tqe": tqe, "final": mem.n_neurons, "label_acc": acc,
+            "loc_rate_0.5m": loc}
+
+
+READINGS: dict[str, tuple[str, dict | None]] = {
+    "gamma-gwr": ("gamma-gwr", None),
+    "eq9-literal": ("soarin", {k: {"threshold_rule": "literal"} for k in ("working", "episodic")}),
+    "eq9-R1 (default)": ("soarin", None),
+    "eq9-R1 reset .995": ("soarin", {k: {"a_reset": 0.995} for k in ("working", "episodic")}),
+    "eq9-R2 margin 5e-4": ("soarin", {k: {"threshold_rule": "r2", "margin": 5e-4} for k in ("working", "episodic")}),
+    "eq9-R2 margin 5e-5": ("soarin", {k: {"threshold_rule": "r2", "margin": 5e-5} for k in ("working", "episodic")}),
+    "eq16-gamma": ("soarin", {"semantic": {"distance": "gamma"}}),
+    "eq16-printed": ("soarin", {"semantic": {"distance": "cosine-printed"}}),
+}
+
+
+def readings(n_traverses: int = 10, dim: int = 64, seed: int = 0,
+             names: list[str] | None = None) -> dict[str, Any]:
+    """Run the candidate readings of eqs. 9 and 16 on the same route stream."""
+    out = {}
+    for name in names or list(READINGS):
+        variant, cfg = READINGS[name]
+        t0 = time.perf_counter()
+        out[name] = _traverses(variant, cfg, n_traverses, dim, seed)
+        out[name]["seconds"] = round(time.perf_counter() - t0, 1)
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m dmarm_gym.bench.memory")
+    ap.add_argument("--readings", action="store_true", help="compare eq. 9 / eq. 16 readings")
+    ap.add_argument("--traverses", type=int, default=10)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--only", nargs="*", default=None, help="names of readings to run")
+    args = ap.parse_args(argv)
+    if not args.readings:
+        print(table(run(quick=False)))
+        return 0
+    res = readings(args.traverses, seed=args.seed, names=args.only)
+    for name, r in res.items():
+        print(f"{name:<20} EML per traverse {r['episodic']}")
+        print(f"{'':<20} TQE per traverse {r['tqe']}")
+        print(f"{'':<20} final {r['final']} label acc {r['label_acc']:.3f} "
+              f"loc@0.5m {r['loc_rate_0.5m']:.3f} ({r['seconds']} s)")
+    print(json.dumps(res))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
