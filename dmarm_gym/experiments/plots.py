@@ -93,7 +93,8 @@ def draw_semantic_map(ax: Any, floor: Any, graph: Any, labels: Sequence[str], ti
         ax.scatter(xy[:, 0], xy[:, 1], s=9, c=colours[lab], edgecolors="none", zorder=4,
                    label=f"{name} ({len(nodes)})")
     if counts:
-        ax.legend(loc="best", fontsize=6, markerscale=1.5, framealpha=0.8)
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.22), ncol=min(len(counts), 4), fontsize=7,
+                  markerscale=1.8, frameon=False)
     if title:
         ax.set_title(title, fontsize=9)
     return counts
@@ -105,7 +106,7 @@ def save_semantic_map(path: str | Path, floor: Any, graph: Any, labels: Sequence
     plt = _pyplot()
     lo, hi = _floor_extent(floor)
     w, h = hi - lo
-    fig, ax = plt.subplots(figsize=(7.0, max(2.6, 7.0 * h / max(w, 1e-9) + 0.8)))
+    fig, ax = plt.subplots(figsize=(7.0, max(2.8, 6.2 * h / max(w, 1e-9) + 1.4)))
     if route:
         r = np.asarray(floor.route, dtype=float)
         ax.plot(r[:, 0], r[:, 1], color="#2a9d3a", lw=0.8, ls=":", zorder=2.5, label="route")

@@ -279,73 +279,124 @@ class _Labeller:
         return {"utterances": self.utterances, "parsed": self.parsed, "wrong": self.wrong}
 
 
+@dataclass(frozen=True)
+class Sample:
+    """One 10 Hz sample of :func:`drive`: what the memory is given, plus the ground truth."""
+
+    traverse: int
+    x: np.ndarray
+    pose: np.ndarray
+    region: str | None
+    label: str | None
+    progress: float  #: share of the route done (0..1)
+
+
+@dataclass(frozen=True)
+class TraverseEnd:
+    """End of traverse ``traverse`` (robot docked or step limit hit) with its driving record."""
+
+    traverse: int
+    info: dict[str, Any]
+
+
+#: region -> behaviour modes for every bundled floor: the paper's rules (study/rest areas:
+#: obstacle avoidance; corridor: wall following and fast speed), mapped onto office_b's places
+def region_rules() -> dict[str, tuple[Any, ...]]:
+    """The paper's region rules for both bundled floors (office_b's places mapped onto them)."""
+    from dmarm_gym.control import PAPER_RULES
+
+    rules = dict(PAPER_RULES)
+    rules.update({"lab": PAPER_RULES["study area"], "hallway": PAPER_RULES["corridor"],
+                  "kitchen": PAPER_RULES["rest area"]})
+    return rules
+
+
+def arrival_follower(world: Any) -> Any:
+    """A :class:`~dmarm_gym.control.RouteFollower` whose traverse ends on arrival at the dock.
+
+    The control module's follower also demands the dock heading; with the current behaviours
+    the robot reaches the dock position but does not turn into the dock heading before the
+    time limit, so the experiments count arrival within ``dock_radius`` as docked.
+    """
+    from dmarm_gym.control import RouteFollower
+
+    class ArrivalFollower(RouteFollower):
+        def update(self) -> bool:
+            if super().update() or self.docking:
+                self.done = True
+            return self.done
+
+    return ArrivalFollower(world)
+
+
+#: step limit per traverse by default (400 s, the control module's ``run_traverse`` limit)
+DEFAULT_MAX_STEPS: int = 4000
+
+
 def drive(floor: str, traverses: int, seed: int | None = 0, label_rate: float = DEFAULT_LABEL_RATE,
           world_config: dict[str, Any] | None = None, max_steps: int | None = None,
-          mode_for: Callable[[str | None], Any] | None = None,
-          ) -> Iterator[tuple[int, dict[str, Any]] | tuple[int, np.ndarray, np.ndarray, str | None, str | None]]:
+          switch: Callable[[Any], Any] | None = None) -> Iterator[Sample | TraverseEnd]:
     """Run the world along the route and yield its sensor stream.
 
-    Yields ``(t, x, pose, region, label)`` for each sample and ``(t, info)`` at the end of
-    traverse ``t`` (robot docked). Behaviour modes come from the true region through the
-    paper's region rules, so the stream does not depend on any memory.
+    Yields a :class:`Sample` per control step and a :class:`TraverseEnd` when the robot has
+    docked. Behaviour modes come from the true region through the paper's region rules
+    (:func:`dmarm_gym.control.paper_switch`), so the stream does not depend on any memory.
 
     :param floor: floor name (``"office"``, ``"office_b"``) or JSON path.
     :param traverses: number of traverses.
-    :param seed: world seed; each traverse re-spawns people from a seed derived from it.
-    :param label_rate: share of in-region steps that carry the region's name as text label.
+    :param seed: world seed; each traverse re-seeds the world from a seed derived from it.
+    :param label_rate: share of in-region steps on which the user names the place.
     :param world_config: overrides of ``World.default_config()``.
-    :param max_steps: step limit per traverse (default: from the route length).
-    :param mode_for: region name -> behaviour mode (default: the paper's region rules).
+    :param max_steps: step limit per traverse (default :data:`DEFAULT_MAX_STEPS`).
+    :param switch: ``switch(world) -> Mode`` (default: the paper's region rules).
     """
-    from dmarm_gym.control import Behaviours, RouteFollower
+    from dmarm_gym.control import Behaviours, paper_switch
     from dmarm_gym.world import Floor, World
 
     _check_params(traverses, label_rate, 1, max_steps)
-    world = World(floor=floor, config=world_config, seed=seed)
+    fl = Floor.load(floor)
+    world = World(floor=fl, config=world_config, seed=seed)
     rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(traverses + 1)[-1])
-    label_for = _Labeller(Floor.load(floor).place_names, float(label_rate), rng)
-    mode_for = mode_for or region_mode
+    label_for = _Labeller(fl.place_names, float(label_rate), rng)
+    if switch is None:
+        rules = region_rules()
+
+        def switch(w: Any) -> Any:
+            return paper_switch(w, rules)
+
     beh = Behaviours()
     angles = np.asarray(world.laser.angles, dtype=np.float64)
-    limit = max_steps or _default_max_steps(world)
-    label_counts = label_for.counts()
+    limit = int(max_steps or DEFAULT_MAX_STEPS)
+    counts = label_for.counts()
     for t, tseed in enumerate(_traverse_seeds(seed, traverses)):
         world.reset(seed=tseed)
-        follower = RouteFollower(world)
+        follower = arrival_follower(world)
         t0 = float(world.time)
-        collisions = 0
-        completed = False
-        for _ in range(limit):
+        collisions = {"wall": 0, "furniture": 0, "person": 0}
+        modes = np.zeros(3, dtype=np.int64)
+        done = follower.update()
+        steps = 0
+        while not done and steps < limit:
             region = world.region
-            pose = np.asarray(world.pose, dtype=np.float64)
-            yield t, np.asarray(world.features(), dtype=np.float64), pose, region, label_for(region)
+            yield Sample(t, np.asarray(world.features(), dtype=np.float64),
+                         np.asarray(world.pose, dtype=np.float64), region, label_for(region),
+                         follower.progress_fraction)
+            mode = switch(world)
+            modes[int(mode)] += 1
             bearing, distance = follower.goal()
-            v, omega = beh.command(mode_for(region), world.scan(), angles, bearing, distance)
+            v, omega = beh.command(mode, world.scan(), angles, bearing, distance)
             info = world.step(v, omega)
-            collisions += int(sum(info.collisions.values()))
-            if follower.update():
-                completed = True
-                break
-        before = dict(label_counts)
-        label_counts = label_for.counts()
-        yield t, {"sim_time": float(world.time) - t0, "collisions": collisions, "completed": completed,
-                  **{k: label_counts[k] - before[k] for k in label_counts}}
-
-
-def _default_max_steps(world: Any) -> int:
-    """Step limit per traverse: route length at 0.05 m/s (the slowest paper speed), 10 Hz."""
-    route = np.asarray(world.floor.route, dtype=np.float64)
-    length = float(np.sum(np.hypot(*np.diff(route, axis=0).T))) if len(route) > 1 else 10.0
-    return int(max(200, length / 0.05 * 10))
-
-
-def region_mode(region: str | None) -> Any:
-    """The paper's region rules: obstacle avoidance in study/rest areas, fast speed in the corridor."""
-    from dmarm_gym.control import Mode
-
-    if region is not None and "corridor" in region:
-        return Mode.FAST
-    return Mode.AVOID
+            for k, c in info.collisions.items():
+                collisions[k] = collisions.get(k, 0) + int(c)
+            steps += 1
+            done = follower.update()
+        before, counts = counts, label_for.counts()
+        yield TraverseEnd(t, {
+            "sim_time": float(world.time) - t0, "collisions": int(sum(collisions.values())),
+            "collisions_by_kind": collisions, "completed": bool(done), "progress": follower.progress_fraction,
+            "mode_steps": {name: int(modes[i]) for i, name in enumerate(("AVOID", "WALL", "FAST"))},
+            **{k: counts[k] - before[k] for k in counts},
+        })
 
 
 # --------------------------------------------------------------------------- memory feeding
@@ -400,8 +451,8 @@ def explore(floor: str = "office", traverses: int = 2, seed: int | None = 0, var
     acc = _Accumulator()
     try:
         for item in drive(floor, traverses, seed, label_rate, world_config, max_steps):
-            if len(item) == 2:
-                t, info = item
+            if isinstance(item, TraverseEnd):
+                t, info = item.traverse, item.info
                 m = acc.finish(t, memory, info)
                 _dock(memory, m, learn and replay, replay_sweeps)
                 metrics.append(m)
@@ -409,10 +460,12 @@ def explore(floor: str = "office", traverses: int = 2, seed: int | None = 0, var
                     rec.info.append(info)
                 acc = _Accumulator()
                 if bar is not None:
-                    bar.update(1.0 - (bar.n - int(bar.n)) if bar.n != int(bar.n) else 1.0)
+                    bar.update(t + 1 - bar.n)
                     bar.set_postfix(neurons=m.neurons_episodic, acc=f"{m.place_accuracy:.2f}")
                 continue
-            t, x, pose, region, label = item
+            t, x, pose, region, label = item.traverse, item.x, item.pose, item.region, item.label
+            if bar is not None:
+                bar.update(max(0.0, t + item.progress - bar.n))
             hasher.update(x, pose, label, t)
             r = memory.step(x, label=label, pose=pose, learn=learn)
             acc.add(r, pose, region, label)
@@ -521,8 +574,8 @@ def record(floor: str, traverses: int, seed: int | None = 0, label_rate: float =
     """Record the sensor stream of ``traverses`` traverses without any memory."""
     rec = _Recorder(floor, seed)
     for item in drive(floor, traverses, seed, label_rate, world_config, max_steps):
-        if len(item) == 2:
-            rec.info.append(item[1])
+        if isinstance(item, TraverseEnd):
+            rec.info.append(item.info)
         else:
-            rec.add(*item)
+            rec.add(item.traverse, item.x, item.pose, item.region, item.label)
     return rec.finish()

@@ -1,0 +1,406 @@
+"""Run the paper's experiments in simulation and write results (JSON, CSV) and plots.
+
+Mapping: 10 traverses of the office route with docking and replay after each; SOARIN and
+Gamma-GWR are fed the identical recorded sensor stream (Figs. 3b, 4, 5, 6). Forgetting: learn
+floor A (office), then floor B (office_b), test on A with learning off. Behaviour switching:
+traverse time and collisions of the fuzzy region switcher against each fixed mode. ``--quick``
+runs a small version of everything (a smoke test)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+VARIANTS: tuple[str, ...] = ("soarin", "gamma-gwr")
+#: forgetting conditions: name -> (variant, replay)
+FORGETTING_CONDITIONS: dict[str, tuple[str, bool]] = {
+    "DM-ARM + replay": ("soarin", True),
+    "DM-ARM, no replay": ("soarin", False),
+    "Gamma-GWR": ("gamma-gwr", False),
+}
+
+
+@dataclass
+class Settings:
+    """Sizes and seeds of one ``dmarm reproduce`` run.
+
+    :param seeds: world/memory seeds; every experiment runs once per seed.
+    :param traverses: mapping traverses of floor A (paper: 10).
+    :param forget_a: learning traverses on floor A in the forgetting experiment.
+    :param forget_b: learning traverses on floor B.
+    :param behaviour_seeds: traverses per behaviour mode.
+    :param label_rate: share of steps with a text label.
+    :param floor_a: first floor.
+    :param floor_b: second floor.
+    :param max_steps: step limit per traverse (None: from the route length).
+    """
+
+    seeds: tuple[int, ...] = (0,)
+    traverses: int = 10
+    forget_a: int = 3
+    forget_b: int = 3
+    behaviour_seeds: int = 3
+    label_rate: float = 0.04
+    floor_a: str = "office"
+    floor_b: str = "office_b"
+    max_steps: int | None = None
+    quick: bool = False
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @classmethod
+    def make(cls, quick: bool, seeds: Sequence[int] | None = None) -> Settings:
+        """Full settings, or the ``--quick`` smoke-test settings."""
+        if quick:
+            return cls(seeds=tuple(seeds or (0,)), traverses=2, forget_a=1, forget_b=1,
+                       behaviour_seeds=1, max_steps=400, quick=True)
+        return cls(seeds=tuple(seeds or (0,)))
+
+    def validate(self) -> None:
+        """Raise ValueError on nonsensical sizes."""
+        for name in ("traverses", "forget_a", "forget_b", "behaviour_seeds"):
+            v = getattr(self, name)
+            if not isinstance(v, int) or isinstance(v, bool) or v < 1:
+                raise ValueError(f"{name} must be an int >= 1, got {v!r}")
+        if not self.seeds:
+            raise ValueError("seeds must not be empty")
+        if len(set(self.seeds)) != len(self.seeds):
+            raise ValueError(f"seeds must be distinct, got {list(self.seeds)}")
+        if not 0.0 <= self.label_rate <= 1.0:
+            raise ValueError(f"label_rate must lie in [0, 1], got {self.label_rate}")
+
+
+# --------------------------------------------------------------------------- experiments
+
+
+def mapping_experiment(s: Settings, seed: int, out: Path, progress: bool = True) -> dict[str, Any]:
+    """SOARIN learns live while recording the stream; Gamma-GWR is fed the recorded stream.
+
+    :return: ``{"rows": [...], "digests": {variant: sha256}, "graphs": {variant: nx.Graph}}``.
+    """
+    from dmarm_gym.experiments import runner
+    from dmarm_gym.world import Floor
+
+    floor = Floor.load(s.floor_a)
+    live = runner.explore(s.floor_a, s.traverses, seed=seed, variant="soarin", label_rate=s.label_rate,
+                          progress=progress, max_steps=s.max_steps, record=True)
+    stream = live.stream
+    assert stream is not None
+    if live.digest != stream.digest():
+        raise RuntimeError("recorded stream differs from the stream fed live (recorder bug)")
+    gmem = runner.make_memory(floor.place_names, stream.features.shape[1], "gamma-gwr", seed)
+    replayed = runner.feed(stream, gmem, progress=progress)
+    results = {"soarin": live, "gamma-gwr": replayed}
+    rows = []
+    for variant, res in results.items():
+        for m in res.metrics:
+            rows.append({"seed": seed, "variant": variant, **m.row()})
+    for variant, res in results.items():
+        res.memory.save(out / f"map_{variant}_seed{seed}.npz")
+    return {
+        "rows": rows,
+        "digests": {v: r.digest for v, r in results.items()},
+        "stream_steps": len(stream),
+        "graphs": {v: r.memory.to_networkx() for v, r in results.items()},
+        "memory": live.memory,
+        "labels": tuple(floor.place_names),
+    }
+
+
+def forgetting_experiment(s: Settings, seed: int, progress: bool = True) -> list[dict[str, Any]]:
+    """Learn A, test A, learn B, test A again (learning off) for every condition.
+
+    All conditions see the same recorded streams: A-learning, B-learning and an unlabelled
+    A test traverse from a different seed (new people placements).
+    """
+    from dmarm_gym.experiments import runner
+    from dmarm_gym.world import Floor
+
+    fa, fb = Floor.load(s.floor_a), Floor.load(s.floor_b)
+    labels = tuple(dict.fromkeys([*fa.place_names, *fb.place_names]))
+    a = runner.record(s.floor_a, s.forget_a, seed=seed, label_rate=s.label_rate, max_steps=s.max_steps)
+    b = runner.record(s.floor_b, s.forget_b, seed=seed + 1, label_rate=s.label_rate, max_steps=s.max_steps)
+    test = runner.record(s.floor_a, 1, seed=seed + 10_000, label_rate=0.0, max_steps=s.max_steps)
+    if a.features.shape[1] != b.features.shape[1]:
+        raise RuntimeError(f"feature_dim differs between floors: {a.features.shape[1]} vs {b.features.shape[1]}")
+    rows = []
+    for name, (variant, replay) in FORGETTING_CONDITIONS.items():
+        mem = runner.make_memory(labels, a.features.shape[1], variant, seed)
+        runner.feed(a, mem, replay=replay, progress=progress)
+        before = runner.feed(test, mem, learn=False).metrics[0]
+        on_b = runner.feed(b, mem, replay=replay, progress=progress).metrics[-1]
+        after = runner.feed(test, mem, learn=False).metrics[0]
+        rows.append({
+            "seed": seed, "condition": name, "variant": variant, "replay": replay,
+            "acc_before": before.place_accuracy, "acc_after": after.place_accuracy,
+            "acc_on_b": on_b.place_accuracy,
+            **{f"loc{r:g}_before": before.localization[r] for r in runner.RADII},
+            **{f"loc{r:g}_after": after.localization[r] for r in runner.RADII},
+            "mqe_before": before.mqe, "mqe_after": after.mqe,
+            "neurons_episodic_before": before.neurons_episodic,
+            "neurons_episodic_after": after.neurons_episodic,
+            "neurons_semantic_after": after.neurons_semantic,
+        })
+    return rows
+
+
+def behaviour_experiment(s: Settings, seed: int, memory: Any = None) -> list[dict[str, Any]]:
+    """Traverse time and collisions: region switcher (true place, and DM-ARM's predicted place
+    when ``memory`` is given) vs each fixed mode, on the same world seeds."""
+    from dmarm_gym.experiments import behaviour
+
+    seeds = [seed * 1000 + 500 + k for k in range(s.behaviour_seeds)]
+    rows = behaviour.compare(s.floor_a, seeds, max_steps=s.max_steps, memory=memory)
+    return [dict(r, experiment_seed=seed) for r in rows]
+
+
+# --------------------------------------------------------------------------- aggregation
+
+
+def _mean_by(rows: list[dict[str, Any]], key: str, group: str, value: str) -> dict[str, list[float]]:
+    import numpy as np
+
+    out: dict[str, list[float]] = {}
+    for g in dict.fromkeys(r[group] for r in rows):
+        sel = [r for r in rows if r[group] == g]
+        ks = sorted({r[key] for r in sel})
+        out[g] = [float(np.mean([r[value] for r in sel if r[key] == k])) for k in ks]
+    return out
+
+
+def _spread_by(rows: list[dict[str, Any]], key: str, group: str, value: str) -> dict[str, Any]:
+    import numpy as np
+
+    out = {}
+    for g in dict.fromkeys(r[group] for r in rows):
+        sel = [r for r in rows if r[group] == g]
+        ks = sorted({r[key] for r in sel})
+        vals = [[r[value] for r in sel if r[key] == k] for k in ks]
+        out[g] = np.array([[min(v) for v in vals], [max(v) for v in vals]])
+    return out
+
+
+def claims(map_rows: list[dict[str, Any]], forget_rows: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """Check the paper's claims on the measured numbers (seed means). Each: measured values, holds."""
+    import numpy as np
+
+    n_ep = _mean_by(map_rows, "traverse", "variant", "neurons_episodic")
+    tqe = _mean_by(map_rows, "traverse", "variant", "tqe")
+    acc = _mean_by(map_rows, "traverse", "variant", "place_accuracy")
+    loc = _mean_by(map_rows, "traverse", "variant", "loc_0.5")
+    s_n, g_n = n_ep["soarin"], n_ep["gamma-gwr"]
+    out: dict[str, dict[str, Any]] = {}
+    out["fewer_neurons"] = {
+        "claim": "SOARIN ends with fewer episodic neurons than Gamma-GWR",
+        "soarin": s_n[-1], "gamma-gwr": g_n[-1], "holds": bool(s_n[-1] < g_n[-1]),
+    }
+    out["tqe_no_worse"] = {
+        "claim": "SOARIN's TQE on the last traverse is no worse than Gamma-GWR's (<= 5% above)",
+        "soarin": tqe["soarin"][-1], "gamma-gwr": tqe["gamma-gwr"][-1],
+        "holds": bool(tqe["soarin"][-1] <= 1.05 * tqe["gamma-gwr"][-1]),
+    }
+    if len(s_n) >= 10:
+        ratio = s_n[9] / max(s_n[4], 1)
+        out["levels_off"] = {
+            "claim": "SOARIN's neuron count levels off: traverse 10 within 10% of traverse 5",
+            "traverse5": s_n[4], "traverse10": s_n[9], "ratio": ratio, "holds": bool(abs(ratio - 1) <= 0.10),
+        }
+    if len(acc["soarin"]) >= 3:
+        a, lz = acc["soarin"], loc["soarin"]
+        late = slice(len(a) // 2, None)
+        out["rise_and_stay_high"] = {
+            "claim": "SOARIN's place accuracy and localization (0.5 m) rise and stay high",
+            "acc_first": a[0], "acc_late_min": float(np.min(a[late])), "loc_first": lz[0],
+            "loc_late_min": float(np.min(lz[late])),
+            "holds": bool(np.min(a[late]) >= max(a[0], 0.8) - 1e-9 and np.min(lz[late]) >= lz[0] - 0.05),
+        }
+    if forget_rows:
+        f = {c: [r for r in forget_rows if r["condition"] == c] for c in FORGETTING_CONDITIONS}
+        kept = {c: float(np.mean([r["acc_after"] / r["acc_before"] if r["acc_before"] > 0 else 0.0 for r in rs]))
+                for c, rs in f.items()}
+        after = {c: float(np.mean([r["acc_after"] for r in rs])) for c, rs in f.items()}
+        out["replay_keeps_a"] = {
+            "claim": "with replay DM-ARM keeps most (>= 50%) of floor A's place accuracy after floor B",
+            "kept_share": kept, "acc_after": after, "holds": bool(kept["DM-ARM + replay"] >= 0.5),
+        }
+        out["replay_beats_no_replay"] = {
+            "claim": "replay clearly beats no replay on floor A after floor B (>= 0.1 accuracy)",
+            "acc_after": after,
+            "holds": bool(after["DM-ARM + replay"] >= after["DM-ARM, no replay"] + 0.1),
+        }
+    return out
+
+
+# --------------------------------------------------------------------------- outputs
+
+
+def write_plots(out: Path, map_rows: list[dict[str, Any]], forget_rows: list[dict[str, Any]],
+                behaviour_rows: list[dict[str, Any]], graphs: dict[str, Any], labels: Sequence[str],
+                floor_name: str, seed: int) -> dict[str, str]:
+    """Write every figure into ``out``; returns figure key -> file name."""
+    import numpy as np
+
+    from dmarm_gym.experiments import plots, runner
+    from dmarm_gym.world import Floor
+
+    floor = Floor.load(floor_name)
+    figs: dict[str, str] = {}
+    for v in VARIANTS:
+        name = f"fig3b_semantic_map_{v}.png"
+        g = graphs[v]
+        plots.save_semantic_map(out / name, floor, g, labels,
+                                f"{plots.METHOD_STYLE[v]['label']}: semantic map after the last traverse "
+                                f"(seed {seed}, {g.number_of_nodes()} episodic nodes)")
+        figs[f"fig3b_{v}"] = name
+    rows = [dict(r, traverse=r["traverse"] + 1) for r in map_rows]
+    total = [dict(r, neurons_total=r["neurons_working"] + r["neurons_episodic"] + r["neurons_semantic"]) for r in rows]
+    for key, col, ylabel, logy in (
+        ("fig4_neurons", "neurons_episodic", "episodic neurons at end of traverse", False),
+        ("fig4_neurons_total", "neurons_total", "neurons, all three layers", False),
+        ("fig5_tqe", "tqe", "total quantisation error", False),
+        ("fig5_mqe", "mqe", "mean quantisation error per step", False),
+        ("place_accuracy", "place_accuracy", "place accuracy (unlabelled steps)", False),
+    ):
+        plots.plot_per_traverse(out / f"{key}.png", _mean_by(total, "traverse", "variant", col), ylabel,
+                                spread=_spread_by(total, "traverse", "variant", col) if len({r['seed'] for r in rows}) > 1 else None,
+                                logy=logy, ylim=(-0.02, 1.02) if col == "place_accuracy" else None)
+        figs[key] = f"{key}.png"
+    rates = {v: {r: _mean_by(rows, "traverse", "variant", f"loc_{r:g}")[v] for r in runner.RADII} for v in VARIANTS}
+    plots.plot_localization(out / "fig6_localization.png", rates)
+    figs["fig6_localization"] = "fig6_localization.png"
+    if forget_rows:
+        conds = list(FORGETTING_CONDITIONS)
+        vals = {
+            "A after learning A": [float(np.mean([r["acc_before"] for r in forget_rows if r["condition"] == c])) for c in conds],
+            "A after learning B": [float(np.mean([r["acc_after"] for r in forget_rows if r["condition"] == c])) for c in conds],
+        }
+        plots.plot_bars(out / "forgetting_accuracy.png", conds, vals, "place accuracy on floor A",
+                        "Forgetting: floor A place accuracy before/after floor B", ylim=(0, 1.05))
+        figs["forgetting_accuracy"] = "forgetting_accuracy.png"
+        vals = {
+            "A after learning A": [float(np.mean([r["loc0.5_before"] for r in forget_rows if r["condition"] == c])) for c in conds],
+            "A after learning B": [float(np.mean([r["loc0.5_after"] for r in forget_rows if r["condition"] == c])) for c in conds],
+        }
+        plots.plot_bars(out / "forgetting_localization.png", conds, vals, "localization rate (0.5 m) on A",
+                        "Forgetting: floor A localization before/after floor B", ylim=(0, 1.05))
+        figs["forgetting_localization"] = "forgetting_localization.png"
+    if behaviour_rows:
+        modes = list(dict.fromkeys(r["policy"] for r in behaviour_rows))
+        t = [float(np.mean([r["sim_time"] for r in behaviour_rows if r["policy"] == m])) for m in modes]
+        c = [float(np.mean([r["collisions"] for r in behaviour_rows if r["policy"] == m])) for m in modes]
+        ok = [float(np.mean([r["completed"] for r in behaviour_rows if r["policy"] == m])) for m in modes]
+        plots.plot_bars(out / "behaviour_time.png", modes, {"traverse time [s]": t}, "seconds",
+                        "Behaviour switching: traverse time (mean over seeds)")
+        plots.plot_bars(out / "behaviour_collisions.png", modes, {"collisions": c, "completed share x10": [10 * o for o in ok]},
+                        "count", "Behaviour switching: collisions per traverse")
+        figs["behaviour_time"] = "behaviour_time.png"
+        figs["behaviour_collisions"] = "behaviour_collisions.png"
+    return figs
+
+
+def reproduce(out: str | Path, settings: Settings, progress: bool = True,
+              experiments: Sequence[str] = ("mapping", "forgetting", "behaviour")) -> dict[str, Any]:
+    """Run the selected experiments for every seed and write results and plots into ``out``.
+
+    :return: the summary written to ``results.json``.
+    """
+    from dmarm_gym.experiments.mapping import write_rows
+
+    settings.validate()
+    unknown = set(experiments) - {"mapping", "forgetting", "behaviour"}
+    if unknown:
+        raise ValueError(f"unknown experiments: {sorted(unknown)}")
+    if "mapping" not in experiments:
+        raise ValueError("the mapping experiment cannot be skipped (it makes Figs. 3b-6)")
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"out must be a folder, {str(out)!r} is a file")
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    timings: dict[str, float] = {}
+    map_rows: list[dict[str, Any]] = []
+    forget_rows: list[dict[str, Any]] = []
+    behaviour_rows: list[dict[str, Any]] = []
+    digests: dict[str, dict[str, str]] = {}
+    first: dict[str, Any] = {}
+    for seed in settings.seeds:
+        t = time.perf_counter()
+        m = mapping_experiment(settings, seed, out, progress)
+        timings[f"mapping_seed{seed}"] = time.perf_counter() - t
+        map_rows += m["rows"]
+        digests[str(seed)] = m["digests"]
+        if not first:
+            first = m
+        if "forgetting" in experiments:
+            t = time.perf_counter()
+            forget_rows += forgetting_experiment(settings, seed, progress)
+            timings[f"forgetting_seed{seed}"] = time.perf_counter() - t
+        if "behaviour" in experiments:
+            t = time.perf_counter()
+            behaviour_rows += behaviour_experiment(settings, seed, m["memory"])
+            timings[f"behaviour_seed{seed}"] = time.perf_counter() - t
+    t = time.perf_counter()
+    figures = write_plots(out, map_rows, forget_rows, behaviour_rows, first["graphs"], first["labels"],
+                          settings.floor_a, settings.seeds[0])
+    timings["plots"] = time.perf_counter() - t
+    write_rows(out / "mapping.csv", map_rows)
+    if forget_rows:
+        write_rows(out / "forgetting.csv", forget_rows)
+    if behaviour_rows:
+        write_rows(out / "behaviour.csv", behaviour_rows)
+    summary = {
+        "settings": {k: v for k, v in vars(settings).items()},
+        "experiments": list(experiments),
+        "identical_stream": all(len(set(d.values())) == 1 for d in digests.values()),
+        "stream_digests": digests,
+        "claims": claims(map_rows, forget_rows),
+        "figures": figures,
+        "timings_s": {k: round(v, 2) for k, v in timings.items()},
+        "wall_time_s": round(time.perf_counter() - t0, 2),
+        "machine": {"python": platform.python_version(), "processor": platform.processor() or platform.machine()},
+        "mapping": map_rows,
+        "forgetting": forget_rows,
+        "behaviour": behaviour_rows,
+    }
+    tmp = out / "results.json.tmp"
+    tmp.write_text(json.dumps(summary, indent=1, default=_json_default), encoding="utf-8")
+    tmp.replace(out / "results.json")
+    return summary
+
+
+def _json_default(o: Any) -> Any:
+    import numpy as np
+
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, tuple):
+        return list(o)
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Register the options of ``dmarm reproduce``."""
+    parser.add_argument("--out", default="out/reproduce", help="output folder (default: out/reproduce)")
+    parser.add_argument("--quick", action="store_true", help="small smoke-test version of every experiment")
+    parser.add_argument("--seeds", type=int, nargs="+", default=None, help="seeds (default: 0)")
+    parser.add_argument("--only", nargs="+", choices=("mapping", "forgetting", "behaviour"),
+                        default=("mapping", "forgetting", "behaviour"), help="run only these experiments")
+    parser.add_argument("--quiet", action="store_true", help="no progress bars")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Entry point of ``dmarm reproduce``."""
+    settings = Settings.make(args.quick, args.seeds)
+    summary = reproduce(args.out, settings, progress=not args.quiet, experiments=args.only)
+    print(f"wrote {args.out}/results.json, mapping.csv and {len(summary['figures'])} figures "
+          f"in {summary['wall_time_s']:.1f} s")
+    for key, c in summary["claims"].items():
+        print(f"  [{'holds' if c['holds'] else 'FAILS'}] {key}: {c['claim']}")
+    return 0
