@@ -112,25 +112,29 @@ def run(env: gym.Env, n: int, seed: int = 0) -> list:
     return out
 
 
-def assert_same_state(a: object, b: object, path: str = "mem") -> None:
-    """Recursively compare two objects' attributes (arrays exactly, RNGs by state)."""
-    if isinstance(a, np.ndarray):
-        assert isinstance(b, np.ndarray) and a.shape == b.shape, path
-        assert np.array_equal(a, b, equal_nan=a.dtype.kind == "f"), path
-    elif isinstance(a, np.random.Generator):
-        assert a.bit_generator.state == b.bit_generator.state, path
-    elif isinstance(a, dict):
-        assert a.keys() == b.keys(), path
-        for k in a:
-            assert_same_state(a[k], b[k], f"{path}[{k!r}]")
-    elif isinstance(a, (list, tuple)):
-        assert len(a) == len(b), path
-        for i, (u, v) in enumerate(zip(a, b, strict=True)):
-            assert_same_state(u, v, f"{path}[{i}]")
-    elif hasattr(a, "__dict__") and not isinstance(a, type):
-        assert_same_state(vars(a), vars(b), path)
-    else:
-        assert a == b, path
+def assert_same_memory(a: DMARM, b: DMARM) -> None:
+    """Assert two memories are equal through the public API: sizes, map and behaviour.
+
+    Behaviour: copies of both learn the same labelled probe sequence and must return the same
+    step results, which any difference in weights, contexts, counters or votes would change.
+    """
+    assert a.n_neurons == b.n_neurons
+    ga, gb = a.to_networkx(), b.to_networkx()
+    assert dict(ga.nodes(data=True)) == dict(gb.nodes(data=True))
+    assert sorted(ga.edges(data=True)) == sorted(gb.edges(data=True))
+    a, b = copy.deepcopy(a), copy.deepcopy(b)
+    probe = np.random.default_rng(99).uniform(0, 1, (20, a.input_dim))
+    for i, x in enumerate(probe):
+        label = a.labels[i % len(a.labels)] if a.labels and i % 3 == 0 else None
+        ra = a.step(x, label=label, pose=(float(i), 0.0))
+        rb = b.step(x, label=label, pose=(float(i), 0.0))
+        for field in ("wm_bmu", "em_bmu", "sm_bmu", "wm_activation", "em_activation",
+                      "sm_activation", "wm_inserted", "em_inserted", "sm_inserted", "label",
+                      "confidence", "quantisation_error"):
+            assert getattr(ra, field) == getattr(rb, field), (i, field)
+        np.testing.assert_array_equal(ra.label_belief, rb.label_belief)
+    assert a.replay(sweeps=1) == b.replay(sweeps=1)
+    assert a.n_neurons == b.n_neurons
 
 
 # --------------------------------------------------------------------------- spaces
@@ -205,7 +209,7 @@ def test_frozen_changes_neither_memory_nor_scaler():
     results = run(env, 60, seed=5)
     assert all(not any(o["memory"][env.memory_layout["inserted"]]) for o, _ in results)
     env.memory.reset_context()
-    assert_same_state(env.memory, snap_mem)
+    assert_same_memory(env.memory, snap_mem)
     np.testing.assert_array_equal(env.scaler.low, snap_low)
     np.testing.assert_array_equal(env.scaler.high, snap_high)
 
@@ -368,7 +372,7 @@ def test_unknown_label_raises_and_stores_nothing():
     low = env.scaler.low.copy()
     with pytest.raises(ValueError, match="unknown label 'kitchen'"):
         env.step(0)
-    assert_same_state(env.memory, before)
+    assert_same_memory(env.memory, before)
     np.testing.assert_array_equal(env.scaler.low, low)
 
 
@@ -380,7 +384,7 @@ def test_nan_observation_raises_and_stores_nothing():
     before = copy.deepcopy(env.memory)
     with pytest.raises(ValueError, match="NaN/inf at dimensions \\[1\\]"):
         env.step(0)
-    assert_same_state(env.memory, before)
+    assert_same_memory(env.memory, before)
 
 
 def test_bad_pose_raises():

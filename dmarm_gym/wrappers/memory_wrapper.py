@@ -75,7 +75,8 @@ class DMARMWrapper(RecordConstructorArgs, gym.Wrapper):
     :param variant: Layer variant of a new memory (``"soarin"`` or ``"gamma-gwr"``).
     :param seed: Seed of a new memory.
     :param label_fn: ``label_fn(obs, info) -> str | None``; the label of the current place
-        (must be in the vocabulary) or ``None`` for an unlabelled step.
+        (must be in the vocabulary) or ``None`` for an unlabelled step. Like ``pose_fn`` it is
+        called on learning steps only.
     :param pose_fn: ``pose_fn(env, obs, info) -> (x, y) | (x, y, theta) | None``; ``env`` is the
         wrapped env (use ``env.unwrapped`` for simulator state).
     :param feature_fn: ``feature_fn(obs) -> 1-D array`` computing the memory input from the raw
