@@ -110,3 +110,15 @@ def test_highway_helpers():
     low, high = lidar_bounds(4, maximum_range=60.0, max_relative_speed=30.0)
     assert low.shape == (8,) and np.allclose(low[1::2], -0.5) and np.allclose(high[0::2], 1.0)
     assert isinstance(env.observation_space, spaces.Box)
+
+
+def test_example_runs(capsys, monkeypatch):
+    import runpy
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "examples" / "highway_memory.py"
+    monkeypatch.setattr(sys, "argv", [str(script), "--episodes", "2", "--eval-episodes", "1"])
+    runpy.run_path(str(script), run_name="__main__")
+    out = capsys.readouterr().out
+    assert "episode  1:" in out and "speed-band accuracy" in out and "across it" in out
