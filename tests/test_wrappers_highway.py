@@ -89,6 +89,10 @@ def test_highway_check_env():
     env = make(replay_sweeps=1)
     assert env.spec.nondeterministic
     check_env(env, skip_render_check=True)
+    drive(env, 10, seed=3)
+    env.learning = False  # frozen: the determinism checks run too
+    assert not env.spec.nondeterministic
+    check_env(env, skip_render_check=True)
 
 
 def test_highway_helpers():
