@@ -53,9 +53,24 @@ class Region:
     polygon: np.ndarray
     tint: tuple[int, int, int] = (200, 200, 200)
 
+    def __post_init__(self) -> None:
+        lo, hi = self.polygon.min(axis=0), self.polygon.max(axis=0)
+        object.__setattr__(self, "_bbox", (float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])))
+        object.__setattr__(self, "_verts", [tuple(map(float, p)) for p in self.polygon])
+
     def contains(self, x: float, y: float) -> bool:
-        """True if (x, y) lies inside the polygon."""
-        return bool(points_in_polygon(np.array([[x, y]]), self.polygon)[0])
+        """True if (x, y) lies inside the polygon (even-odd rule)."""
+        x0, y0, x1, y1 = self._bbox
+        if not (x0 <= x <= x1 and y0 <= y <= y1):
+            return False
+        inside = False
+        verts = self._verts
+        px, py = verts[-1]
+        for qx, qy in verts:
+            if (qy > y) != (py > y) and x < px + (y - py) * (qx - px) / (qy - py):
+                inside = not inside
+            px, py = qx, qy
+        return inside
 
 
 @dataclass(frozen=True)

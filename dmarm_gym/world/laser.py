@@ -38,7 +38,7 @@ class Laser:
         self._sin = np.sin(self.angles)
         self._a0 = float(self.angles[0])
         self._step = float(self.angles[1] - self.angles[0])
-        self._beam_ids = np.arange(self.n_beams)
+        self._turn = 2.0 * math.pi / self._step
 
     def set_segments(self, seg_a: np.ndarray, seg_b: np.ndarray, seg_tex: np.ndarray) -> None:
         """Set the static segments (walls, furniture edges) that every later scan sees.
@@ -82,67 +82,93 @@ class Laser:
         dx = c * self._cos - s * self._sin
         dy = s * self._cos + c * self._sin
         rmax = self.max_range
+        beams, ts, texs = [], [], []
         if getattr(self, "_m", 0):
-            best, tex = self._cast_segments(x, y, th, dx, dy)
-        else:
-            best = np.full(self.n_beams, np.inf)
-            tex = np.full(self.n_beams, -1, dtype=np.int64)
+            self._segment_pairs(x, y, th, dx, dy, beams, ts, texs)
         if centres is not None and len(centres):
-            fx = x - centres[:, 0]
-            fy = y - centres[:, 1]
-            b = np.multiply.outer(dx, fx) + np.multiply.outer(dy, fy)
-            disc = b * b - (fx * fx + fy * fy - radii * radii)
-            t = -b - np.sqrt(np.maximum(disc, 0.0))
-            t = np.where((disc >= 0.0) & (t >= 0.0), t, np.inf)
-            j = np.argmin(t, axis=1)
-            tj = t[self._beam_ids, j]
-            better = tj < best
-            best = np.where(better, tj, best)
-            tex = np.where(better, circle_tex[j], tex)
+            self._circle_pairs(x, y, th, dx, dy, centres, radii, circle_tex, beams, ts, texs)
+        best = np.full(self.n_beams, np.inf)
+        tex = np.full(self.n_beams, -1, dtype=np.int64)
+        if beams:
+            beam = np.concatenate(beams) if len(beams) > 1 else beams[0]
+            t = np.concatenate(ts) if len(ts) > 1 else ts[0]
+            np.minimum.at(best, beam, t)
+            win = (t == best[beam]) & (t <= rmax)
+            tex[beam[win]] = (np.concatenate(texs) if len(texs) > 1 else texs[0])[win]
         hit = best <= rmax
-        tex[~hit] = -1
         ranges = np.where(hit, best, rmax)
         if rng is not None and self.noise_std > 0.0:
             noisy = ranges + rng.normal(0.0, self.noise_std, self.n_beams)
             ranges = np.where(hit, np.minimum(np.maximum(noisy, 0.0), rmax), rmax)
         return ranges, tex
 
-    def _cast_segments(self, x: float, y: float, th: float, dx: np.ndarray,
-                       dy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Nearest segment hit per beam, testing only (beam, segment) pairs whose angles overlap."""
-        n, m = self.n_beams, self._m
+    def _pairs(self, start: np.ndarray, stop: np.ndarray,
+               ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(beam, object) index pairs for angular intervals given in beam-index units.
+
+        ``start`` lies in [0, 2 pi / step) counted from the first beam, ``stop >= start``;
+        intervals that run past a full turn continue at beam 0.
+        """
+        n = self.n_beams
+        lo = np.ceil(start)
+        hi = np.minimum(np.floor(stop), n - 1)
+        hi2 = np.minimum(np.floor(stop - self._turn), n - 1)
+        if hi2.max() >= 0.0:
+            keep = hi2 >= 0.0
+            lo = np.concatenate([lo, np.zeros(int(keep.sum()))])
+            hi = np.concatenate([hi, hi2[keep]])
+            ids = np.concatenate([ids, ids[keep]])
+        cnt = np.maximum(hi - lo + 1.0, 0.0).astype(np.int64)
+        total = int(cnt.sum())
+        beam = np.repeat(lo.astype(np.int64) - (np.cumsum(cnt) - cnt), cnt) + np.arange(total)
+        return beam, np.repeat(ids, cnt)
+
+    def _segment_pairs(self, x: float, y: float, th: float, dx: np.ndarray, dy: np.ndarray,
+                       beams: list, ts: list, texs: list) -> None:
+        """Append (beam, range, texture) candidates for beams that cross each segment's span."""
+        m = self._m
         two_pi = 2.0 * math.pi
-        best = np.full(n, np.inf)
-        tex = np.full(n, -1, dtype=np.int64)
         ends = self._ends
         # Endpoint bearings measured from the first beam.
         ang = np.arctan2(ends[:, 1] - y, ends[:, 0] - x) - (th + self._a0)
         ang_a, ang_b = ang[:m], ang[m:]
         d = np.mod(ang_b - ang_a + math.pi, two_pi) - math.pi   # signed angular span
         start = np.mod(ang_a + np.minimum(d, 0.0), two_pi) / self._step
-        stop = start + np.abs(d) / self._step
-        lo = np.ceil(start)
-        hi = np.minimum(np.floor(stop), n - 1)
-        hi2 = np.minimum(np.floor(stop - two_pi / self._step), n - 1)
-        seg = self._seg_ids
-        if hi2.max() >= 0.0:                                     # spans that wrap to beam 0
-            keep = hi2 >= 0.0
-            lo = np.concatenate([lo, np.zeros(int(keep.sum()))])
-            hi = np.concatenate([hi, hi2[keep]])
-            seg = np.concatenate([seg, seg[keep]])
-        cnt = np.maximum(hi - lo + 1.0, 0.0).astype(np.int64)
-        total = int(cnt.sum())
-        if total == 0:
-            return best, tex
-        beam = np.repeat(lo.astype(np.int64) - (np.cumsum(cnt) - cnt), cnt) + np.arange(total)
-        sj = np.repeat(seg, cnt)
+        beam, sj = self._pairs(start, start + np.abs(d) / self._step, self._seg_ids)
+        if len(beam) == 0:
+            return
         ex, ey = self._ex[sj], self._ey[sj]
         # t = cross(a - o, e) / cross(d, e)
         num = self._cross_ae[sj] - (x * ey - y * ex)
         den = dx[beam] * ey - dy[beam] * ex
-        t = np.divide(num, den, out=np.full(total, np.inf), where=den != 0.0)
+        t = np.divide(num, den, out=np.full(len(beam), np.inf), where=den != 0.0)
         t[t < 0.0] = np.inf
-        np.minimum.at(best, beam, t)
-        win = t == best[beam]
-        tex[beam[win]] = self._seg_tex[sj[win]]
-        return best, tex
+        beams.append(beam)
+        ts.append(t)
+        texs.append(self._seg_tex[sj])
+
+    def _circle_pairs(self, x: float, y: float, th: float, dx: np.ndarray, dy: np.ndarray,
+                      centres: np.ndarray, radii: np.ndarray, circle_tex: np.ndarray,
+                      beams: list, ts: list, texs: list) -> None:
+        """Append candidates for beams within each circle's angular width (sensor outside)."""
+        fx = x - centres[:, 0]
+        fy = y - centres[:, 1]
+        ff = fx * fx + fy * fy
+        rr = radii * radii
+        near = np.flatnonzero((ff > rr) & (ff < (self.max_range + radii) ** 2))
+        if len(near) == 0:
+            return
+        fx, fy, ff, rr = fx[near], fy[near], ff[near], rr[near]
+        half = np.arcsin(np.sqrt(rr / ff))
+        bearing = np.arctan2(-fy, -fx) - (th + self._a0)
+        start = np.mod(bearing - half, 2.0 * math.pi) / self._step
+        beam, k = self._pairs(start, start + 2.0 * half / self._step, np.arange(len(near)))
+        if len(beam) == 0:
+            return
+        b = dx[beam] * fx[k] + dy[beam] * fy[k]
+        disc = b * b - (ff[k] - rr[k])
+        t = -b - np.sqrt(np.maximum(disc, 0.0))
+        t[(disc < 0.0) | (t < 0.0)] = np.inf
+        beams.append(beam)
+        ts.append(t)
+        texs.append(circle_tex[near[k]])

@@ -1,9 +1,10 @@
 """A cheap pedestrian model: people walk between mutually visible goal points of their group.
 
 Each person walks straight to a goal at its own speed, dwells there for a random time, then
-picks a random goal visible from it (the floor file precomputes the links). A short-range
-push away from walls, furniture and other people keeps them off obstacles when the physics
-(robot contacts) knocks them off their line. Everything is vectorised over people.
+picks a random goal visible from it (links are precomputed when the floor loads, with a
+person's radius of clearance). A short-range push keeps people apart; contacts with walls,
+furniture and the robot are left to the physics. A leg that takes far too long (blocked)
+is abandoned for the next goal. Everything is vectorised over people.
 """
 
 from __future__ import annotations
@@ -11,13 +12,12 @@ from __future__ import annotations
 import numpy as np
 
 from dmarm_gym.world.floor import Floor
-from dmarm_gym.world.geometry import point_segment_distance
 
 ARRIVE_RADIUS = 0.15
 """A person has reached its goal within this distance (m)."""
 
 PUSH_RANGE = 0.15
-"""Extra distance beyond a person's radius over which obstacles push it away (m)."""
+"""Extra gap beyond the sum of two radii over which people push each other apart (m)."""
 
 
 class People:
@@ -71,40 +71,39 @@ class People:
         dist = float(np.hypot(*(g.goals[k] - pos)))
         self.leg_time[i] = 2.0 * dist / self.speed[i] + 3.0
 
-    def velocities(self, pos: np.ndarray, dt: float, seg_a: np.ndarray,
-                   seg_b: np.ndarray) -> np.ndarray:
-        """Advance timers by ``dt`` and return the desired (n, 2) velocities at ``pos``."""
+    def velocities(self, pos: np.ndarray, dt: float) -> np.ndarray:
+        """Advance timers by ``dt`` and return the desired (n, 2) velocities at ``pos``.
+
+        Walls and furniture need no steering term: every goal link keeps a person's radius of
+        clearance, and the physics (contacts) handles the rest.
+        """
         if self.n == 0:
             return np.zeros((0, 2))
         to = self.target - pos
         dist = np.hypot(to[:, 0], to[:, 1])
         self.leg_time -= dt
         arrived = dist < ARRIVE_RADIUS
-        self.dwell = np.where(arrived, self.dwell - dt, self.dwell)
-        for i in np.flatnonzero((arrived & (self.dwell <= 0.0)) | (~arrived & (self.leg_time < 0))):
-            self._next_goal(int(i), pos[i])
-            self.dwell[i] = self.rng.uniform(*self.groups[self.group[i]].dwell)
-        to = self.target - pos
-        dist = np.hypot(to[:, 0], to[:, 1])
-        walking = dist >= ARRIVE_RADIUS
-        scale = np.where(walking, np.minimum(self.speed, dist / dt) / np.maximum(dist, 1e-9), 0.0)
-        vel = to * scale[:, None]
-        # Push away from static obstacles closer than radius + PUSH_RANGE.
-        d = point_segment_distance(pos, seg_a, seg_b)
-        near = d < (self.radius + PUSH_RANGE)[:, None]
-        if near.any():
-            for i, j in zip(*np.nonzero(near), strict=True):
-                e = seg_b[j] - seg_a[j]
-                s = np.clip(np.dot(pos[i] - seg_a[j], e) / np.dot(e, e), 0.0, 1.0)
-                away = pos[i] - (seg_a[j] + s * e)
-                vel[i] += away / max(d[i, j], 1e-6) * (self.radius[i] + PUSH_RANGE - d[i, j]) / dt * 0.5
+        self.dwell[arrived] -= dt
+        done = np.flatnonzero((arrived & (self.dwell <= 0.0)) | (~arrived & (self.leg_time < 0)))
+        if len(done):
+            for i in done:
+                self._next_goal(int(i), pos[i])
+                self.dwell[i] = self.rng.uniform(*self.groups[self.group[i]].dwell)
+            to = self.target - pos
+            dist = np.hypot(to[:, 0], to[:, 1])
+        # Walk at the person's speed, slowing down to stop on the goal.
+        step = np.minimum(self.speed * dt, dist)
+        vel = to * np.where(dist >= ARRIVE_RADIUS, step / (dt * np.maximum(dist, 1e-9)), 0.0)[:, None]
         if self.n > 1:
+            # Close the overlap with any neighbour closer than radius + radius + PUSH_RANGE
+            # within about four steps.
             diff = pos[:, None, :] - pos[None, :, :]
-            dd = np.hypot(diff[..., 0], diff[..., 1]) + np.eye(self.n) * 1e9
+            dd = np.hypot(diff[..., 0], diff[..., 1])
+            np.fill_diagonal(dd, 1e9)
             gap = self.radius[:, None] + self.radius[None, :] + PUSH_RANGE - dd
-            push = np.where(gap > 0.0, gap / np.maximum(dd, 1e-6), 0.0)
-            vel += (diff * push[..., None]).sum(axis=1) * 0.5 / dt * 0.5
-        speed = np.hypot(vel[:, 0], vel[:, 1])
-        cap = np.maximum(self.speed, 1e-9)
-        vel *= np.minimum(1.0, cap / np.maximum(speed, 1e-12))[:, None]
+            if gap.max() > 0.0:
+                push = np.where(gap > 0.0, gap / np.maximum(dd, 1e-6), 0.0)
+                vel += (diff * push[..., None]).sum(axis=1) * (0.25 / dt)
+                speed = np.hypot(vel[:, 0], vel[:, 1])
+                vel *= np.minimum(1.0, self.speed / np.maximum(speed, 1e-12))[:, None]
         return vel

@@ -29,9 +29,9 @@ _DEFAULT_CONFIG: dict[str, Any] = {
     "substeps": 4,
     "laser": {"fov_deg": 240.0, "n_beams": 180, "max_range": 5.6, "noise_std": 0.01},
     "robot": {"radius": 0.17, "mass": 3.6, "v_min": 0.05, "v_max": 0.5, "v_reverse": 0.1,
-              "omega_max": 1.5, "friction": 0.3},
+              "omega_max": 1.5, "friction": 0.3, "max_force": 200.0},
     "odometry": {"trans_noise": 0.05, "rot_noise": 0.05, "rot_per_m": 0.02},
-    "people": {"enabled": True, "count": None, "mass": 70.0},
+    "people": {"enabled": True, "count": None, "mass": 70.0, "max_force": 600.0},
     "features": {"range_bins": 48, "appearance": True, "appearance_bins": 16},
     "furniture_jitter": True,
     "render": {"pixels_per_metre": 24, "margin": 0.5, "beams": True},
@@ -131,6 +131,8 @@ class World:
         for k in ("trans_noise", "rot_noise", "rot_per_m"):
             _number(cfg, f"odometry.{k}", 0.0, 10.0)
         _number(cfg, "people.mass", 1.0, 1000.0)
+        _number(cfg, "people.max_force", 0.0, 1e5)
+        _number(cfg, "robot.max_force", 0.0, 1e5)
         if not isinstance(cfg["people"]["enabled"], bool):
             raise TypeError("config people.enabled must be a bool")
         counts = cfg["people"]["count"]
@@ -186,6 +188,7 @@ class World:
 
         space = pymunk.Space()
         space.gravity = (0.0, 0.0)
+        space.collision_slop = 0.002  # metres; the pymunk default (0.1) is for pixel units
         static = space.static_body
         shapes = []
         for pts, _ in self.floor.walls:
@@ -212,6 +215,9 @@ class World:
         shape.elasticity = 0.0
         shape.filter = pymunk.ShapeFilter(categories=ROBOT_CATEGORY)
         space.add(body, shape)
+        # The motors: a velocity-only joint to a kinematic body that carries the command, so
+        # the contact solver can stop the robot (no penetration) and the force stays bounded.
+        self._robot_ctrl = self._motor(space, body, rc["max_force"])
         self._body = body
         self._robot_shape = shape
 
@@ -219,7 +225,8 @@ class World:
         if not cfg["people"]["enabled"]:
             counts = {g.name: 0 for g in self.floor.people}
         self.people = People(self.floor, self._rng_people, counts, avoid=(x, y), avoid_radius=1.0)
-        self._person_bodies = []
+        self._person_bodies: list[pymunk.Body] = []
+        self._person_ctrls: list[pymunk.Body] = []
         for i in range(self.people.n):
             pb = pymunk.Body(cfg["people"]["mass"], math.inf)
             pb.position = tuple(self.people.start_positions[i])
@@ -229,6 +236,7 @@ class World:
             ps.elasticity = 0.0
             space.add(pb, ps)
             self._person_bodies.append(pb)
+            self._person_ctrls.append(self._motor(space, pb, cfg["people"]["max_force"]))
         self._people_pos = self.people.start_positions.copy()
 
         self._contacts = {"wall": 0, "furniture": 0, "person": 0}
@@ -241,6 +249,16 @@ class World:
         self._odom = self._pose
         self._velocity = (0.0, 0.0)
         self._scan()
+
+    @staticmethod
+    def _motor(space: pymunk.Space, body: pymunk.Body, max_force: float) -> pymunk.Body:
+        ctrl = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+        ctrl.position = body.position
+        joint = pymunk.PivotJoint(ctrl, body, (0.0, 0.0), (0.0, 0.0))
+        joint.max_bias = 0.0
+        joint.max_force = max_force
+        space.add(ctrl, joint)
+        return ctrl
 
     def _count(self, arbiter: pymunk.Arbiter, space: pymunk.Space, kind: str) -> None:
         self._contacts[kind] += 1
@@ -299,19 +317,20 @@ class World:
         for k in self._contacts:
             self._contacts[k] = 0
         if self.people.n:
-            vel = self.people.velocities(self._people_pos, dt, self._seg_a, self._seg_b)
-            for pb, pv in zip(self._person_bodies, vel, strict=True):
-                pb.velocity = (float(pv[0]), float(pv[1]))
-        body = self._body
+            vel = self.people.velocities(self._people_pos, dt)
+            for ctrl, (a, b) in zip(self._person_ctrls, vel.tolist(), strict=True):
+                ctrl.velocity = (a, b)
+        body, ctrl, step = self._body, self._robot_ctrl, self.space.step
         for _ in range(n_sub):
             th = body.angle
-            body.velocity = (v * math.cos(th), v * math.sin(th))
+            ctrl.velocity = (v * math.cos(th), v * math.sin(th))
             body.angular_velocity = omega
-            self.space.step(h)
+            step(h)
         if self.people.n:
             self._people_pos = np.array([tuple(pb.position) for pb in self._person_bodies])
         self.time += dt
         x0, y0, th0 = self._pose
+        body = self._body
         px, py = body.position
         th1 = wrap_angle(body.angle)
         self._pose = (float(px), float(py), th1)
