@@ -163,6 +163,8 @@ READINGS: dict[str, tuple[str, dict | None]] = {
     "eq9-R2 margin 5e-5": ("soarin", {k: {"threshold_rule": "r2", "margin": 5e-5} for k in ("working", "episodic")}),
     "eq16-gamma": ("soarin", {"semantic": {"distance": "gamma"}}),
     "eq16-printed": ("soarin", {"semantic": {"distance": "cosine-printed"}}),
+    "sml-insert-and": ("soarin", {"label_insertion": "and"}),
+    "sml-insert-and-gamma": ("soarin", {"label_insertion": "and", "semantic": {"distance": "gamma"}}),
 }
 
 

@@ -1,13 +1,11 @@
-"""Step cost of :class:`DMARMWrapper`: ``python -m dmarm_gym.wrappers.bench [--quick]``.
+"""Step cost of :class:`DMARMWrapper`: ``python -m dmarm_gym.bench wrappers [--quick]``.
 
-Same interface as the ``dmarm_gym.bench`` suites: ``run(quick) -> dict`` and ``table(results)``.
 For each env it times the raw env and the wrapped env (learning, then frozen) on the same
 seeded action sequence and reports milliseconds per step and the wrapper's overhead.
 """
 
 from __future__ import annotations
 
-import argparse
 import time
 from collections.abc import Callable
 
@@ -111,15 +109,3 @@ def table(results: dict) -> str:
         )
     return "\n".join(lines)
 
-
-def main(argv: list[str] | None = None) -> int:
-    """Command line entry point."""
-    parser = argparse.ArgumentParser(description="DMARMWrapper step-cost benchmark")
-    parser.add_argument("--quick", action="store_true", help="fewer steps (smoke run)")
-    args = parser.parse_args(argv)
-    print(table(run(quick=args.quick)))
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
