@@ -175,6 +175,8 @@ def plot_localization(path: str | Path, rates: Mapping[str, Mapping[float, Seque
             ax.plot(np.arange(1, len(ys) + 1), ys, ms=3, lw=1.2, **style)
         ax.set_title(f"radius {radius:g} m", fontsize=8)
         ax.set_xlabel("traverse")
+        n = max(len(per[radius]) for per in rates.values())
+        ax.set_xticks(np.arange(1, n + 1, max(1, n // 5)))
         ax.set_ylim(-0.02, 1.02)
         ax.grid(alpha=0.3)
     axes[0][0].set_ylabel("localization rate")
@@ -206,6 +208,36 @@ def plot_bars(path: str | Path, groups: Sequence[str], values: Mapping[str, Sequ
     ax.legend(fontsize=7)
     if title:
         ax.set_title(title, fontsize=9)
+    _save(fig, path)
+
+
+def plot_behaviour(path: str | Path, policies: Sequence[str], time_s: Sequence[Sequence[float]],
+                   collisions: Sequence[Sequence[float]], completed: Sequence[float]) -> None:
+    """Traverse time and collisions per policy (mean and min-max over seeds), side by side.
+
+    :param policies: policy names.
+    :param time_s: per policy, the traverse times of every seed.
+    :param collisions: per policy, the collision counts of every seed.
+    :param completed: per policy, the share of traverses that reached the dock.
+    """
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(8.4, 3.3))
+    x = np.arange(len(policies))
+    for ax, vals, ylabel in ((axes[0], time_s, "traverse time [s]"), (axes[1], collisions, "collisions per traverse")):
+        mean = np.array([np.mean(v) for v in vals], dtype=float)
+        lo = mean - np.array([np.min(v) for v in vals], dtype=float)
+        hi = np.array([np.max(v) for v in vals], dtype=float) - mean
+        ax.bar(x, mean, 0.6, yerr=np.vstack([lo, hi]), capsize=3,
+               color=[_PALETTE[1] if p.startswith("rules") else "0.6" for p in policies])
+        ax.set_xticks(x)
+        ax.set_xticklabels([p.replace("rules on ", "rules:\n").replace("fixed ", "fixed\n") for p in policies], fontsize=7)
+        ax.set_ylabel(ylabel)
+        ax.grid(axis="y", alpha=0.3)
+    for i, c in enumerate(completed):
+        if c < 1.0:
+            axes[0].text(i, 0, f"{100 * c:.0f}% docked", ha="center", va="bottom", fontsize=6, color="w")
+    fig.suptitle("Behaviour switching: region rules vs fixed modes (same seeds; bars: mean, whiskers: min-max)",
+                 fontsize=8)
     _save(fig, path)
 
 

@@ -290,16 +290,12 @@ def write_plots(out: Path, map_rows: list[dict[str, Any]], forget_rows: list[dic
                         "Forgetting: floor A localization before/after floor B", ylim=(0, 1.05))
         figs["forgetting_localization"] = "forgetting_localization.png"
     if behaviour_rows:
-        modes = list(dict.fromkeys(r["policy"] for r in behaviour_rows))
-        t = [float(np.mean([r["sim_time"] for r in behaviour_rows if r["policy"] == m])) for m in modes]
-        c = [float(np.mean([r["collisions"] for r in behaviour_rows if r["policy"] == m])) for m in modes]
-        ok = [float(np.mean([r["completed"] for r in behaviour_rows if r["policy"] == m])) for m in modes]
-        plots.plot_bars(out / "behaviour_time.png", modes, {"traverse time [s]": t}, "seconds",
-                        "Behaviour switching: traverse time (mean over seeds)")
-        plots.plot_bars(out / "behaviour_collisions.png", modes, {"collisions": c, "completed share x10": [10 * o for o in ok]},
-                        "count", "Behaviour switching: collisions per traverse")
-        figs["behaviour_time"] = "behaviour_time.png"
-        figs["behaviour_collisions"] = "behaviour_collisions.png"
+        pol = list(dict.fromkeys(r["policy"] for r in behaviour_rows))
+        sel = {p: [r for r in behaviour_rows if r["policy"] == p] for p in pol}
+        plots.plot_behaviour(out / "behaviour.png", pol, [[r["sim_time"] for r in sel[p]] for p in pol],
+                             [[r["collisions"] for r in sel[p]] for p in pol],
+                             [float(np.mean([r["completed"] for r in sel[p]])) for p in pol])
+        figs["behaviour"] = "behaviour.png"
     return figs
 
 
