@@ -122,14 +122,17 @@ def test_semantic_layer_predicts_unlabelled_samples_after_5pct_labels(trained, r
 
 
 def test_unlabelled_semantic_bmus_do_not_dominate_the_belief(trained, route) -> None:
-    # Clear the label rows of half the labelled semantic neurons: many steps now hit a BMU that
-    # never received a label. Reading only the BMU's row would give no label on all of them;
-    # the belief read from the nearest labelled neurons must still be right (measured: 0.997).
+    # Clear the label rows of every other labelled semantic neuron of each place: many steps now
+    # hit a BMU that never received a label. Reading only the BMU's row would give no label on
+    # all of them; the belief read from the nearest labelled neurons must still be right
+    # (measured: 0.998; bound 0.9 leaves room for boundary errors).
     X, L, P, T = route
     mem = trained.copy()
     votes = mem.sm.extra("votes")
-    lab = np.flatnonzero(votes.sum(axis=1) > 0)
-    votes[np.random.default_rng(0).choice(lab, size=lab.size // 2, replace=False)] = 0.0
+    tot = votes.sum(axis=1)
+    for c in range(len(PLACES)):
+        rows = np.flatnonzero((tot > 0) & (votes.argmax(axis=1) == c))
+        votes[rows[1::2]] = 0.0
     mem.reset_context()
     hits = []
     for i in np.flatnonzero(T == 3):

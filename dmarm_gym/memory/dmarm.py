@@ -131,6 +131,7 @@ class DMARM:
             "location_cap": 20,     # running-mean count cap of stored locations
             "replay_length": None,  # None: K_sm + K_em + 1 (eqs. 13-14)
             "capacity": 64,         # initial rows per layer (grows by doubling)
+            "label_insertion": "mismatch",  # "mismatch": a wrong label alone is novel; "and": both
         })
         return cfg
 
@@ -165,6 +166,8 @@ class DMARM:
         rl = cfg["replay_length"]
         if rl is not None and (isinstance(rl, bool) or not isinstance(rl, (int, np.integer)) or rl < 1):
             raise ValueError(f"config['replay_length'] must be None or an integer >= 1, got {rl!r}")
+        if cfg["label_insertion"] not in ("and", "mismatch"):
+            raise ValueError(f"config['label_insertion'] must be 'and' or 'mismatch', got {cfg['label_insertion']!r}")
         cap = cfg["capacity"]
         if isinstance(cap, bool) or not isinstance(cap, (int, np.integer)) or cap < 2:
             raise ValueError(f"config['capacity'] must be an integer >= 2, got {cap!r}")
@@ -199,7 +202,7 @@ class DMARM:
 
         Neurons that never received a label are skipped, so they cannot dominate; the
         ``belief_k`` nearest labelled ones vote with their normalised label rows, weighted by
-        activation ``exp(-T)`` relative to the best of them.
+        ``exp(-(T_j - T_min) / T_min)`` (scale-free: a neuron twice as far weighs ``1/e``).
         """
         L = len(self.labels)
         out = np.zeros(L)
@@ -214,7 +217,7 @@ class DMARM:
         k = min(int(self.config["belief_k"]), n_lab)
         rows = np.argpartition(Tl, k - 1)[:k] if k < len(Tl) else np.flatnonzero(tot > 0)
         t = Tl[rows]
-        w = np.exp(-(t - t.min()) * 50.0)
+        w = np.exp(-(t - t.min()) / max(float(t.min()), 1e-12))  # twice as far: weight 1/e
         out = w @ (votes[rows] / tot[rows, None])
         return out / out.sum()
 
@@ -296,7 +299,9 @@ class DMARM:
             pred = self._bmu_label(ms.b)
             allow = li < 0 or pred != li
             rate = sm.params.psi if (li >= 0 and pred == li) else 1.0
-            s_id, s_ins, removed["semantic"] = sm.adapt(ms, allow_insert=allow, rate=rate)
+            force = self.config["label_insertion"] == "mismatch" and li >= 0 and pred != li
+            s_id, s_ins, removed["semantic"] = sm.adapt(ms, allow_insert=allow, rate=rate,
+                                                        force_novel=force)
             if li >= 0:
                 v = sm.extra("votes")[sm.row_of(s_id)]
                 v -= 0.1
