@@ -132,7 +132,9 @@ def test_unlabelled_semantic_bmus_do_not_dominate_the_belief(trained, route) -> 
     tot = votes.sum(axis=1)
     for c in range(len(PLACES)):
         rows = np.flatnonzero((tot > 0) & (votes.argmax(axis=1) == c))
-        votes[rows[1::2]] = 0.0
+        mem.forget_labels(mem.sm.ids[rows[1::2]])
+    with pytest.raises(ValueError, match="not a live semantic"):
+        mem.forget_labels([10**6])
     mem.reset_context()
     hits = []
     for i in np.flatnonzero(T == 3):

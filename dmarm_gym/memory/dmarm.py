@@ -118,6 +118,8 @@ class DMARM:
         self.em.register_extra("loc_n", (), 0.0)
         self.sm.register_extra("votes", (max(len(labels), 1),), 0.0)
         self.n_steps = 0
+        self._label_version = 0
+        self._belief_cache: tuple | None = None
 
     # ------------------------------------------------------------------ config
     @staticmethod
@@ -205,20 +207,23 @@ class DMARM:
         ``exp(-(T_j - T_min) / T_min)`` (scale-free: a neuron twice as far weighs ``1/e``).
         """
         L = len(self.labels)
-        out = np.zeros(L)
         if T is None or L == 0:
-            return out
-        votes = self.sm.extra("votes")[:, :L]
-        tot = votes.sum(axis=1)
-        n_lab = int(np.count_nonzero(tot))
-        if n_lab == 0:
-            return out
-        Tl = np.where(tot > 0, T, math.inf)
-        k = min(int(self.config["belief_k"]), n_lab)
-        rows = np.argpartition(Tl, k - 1)[:k] if k < len(Tl) else np.flatnonzero(tot > 0)
-        t = Tl[rows]
+            return np.zeros(L)
+        key = (self.sm.version, self._label_version, self.sm.n)
+        if self._belief_cache is None or self._belief_cache[0] != key:
+            votes = self.sm.extra("votes")[:, :L]
+            tot = votes.sum(axis=1)
+            rows = np.flatnonzero(tot > 0)
+            self._belief_cache = (key, rows, votes[rows] / tot[rows, None])
+        _, rows, nv = self._belief_cache
+        if rows.size == 0:
+            return np.zeros(L)
+        Tl = T[rows]
+        k = min(int(self.config["belief_k"]), rows.size)
+        near = np.argpartition(Tl, k - 1)[:k] if k < rows.size else slice(None)
+        t = Tl[near]
         w = np.exp(-(t - t.min()) / max(float(t.min()), 1e-12))  # twice as far: weight 1/e
-        out = w @ (votes[rows] / tot[rows, None])
+        out = w @ nv[near]
         return out / out.sum()
 
     def _bmu_label(self, row: int) -> int:
@@ -303,6 +308,7 @@ class DMARM:
             s_id, s_ins, removed["semantic"] = sm.adapt(ms, allow_insert=allow, rate=rate,
                                                         force_novel=force)
             if li >= 0:
+                self._label_version += 1
                 v = sm.extra("votes")[sm.row_of(s_id)]
                 v -= 0.1
                 np.maximum(v, 0.0, out=v)
@@ -322,6 +328,17 @@ class DMARM:
     def _empty_result(self, a: float) -> StepResult:
         return StepResult(-1, -1, -1, a, 0.0, 0.0, False, False, False, None, 0.0,
                           np.zeros(len(self.labels)), None, math.inf, {})
+
+    def forget_labels(self, semantic_ids: Iterable[int]) -> None:
+        """Clear the label associations of the given semantic neurons (they become unlabelled)."""
+        ids = [int(i) for i in semantic_ids]
+        for i in ids:
+            if i not in self.sm._row:
+                raise ValueError(f"{i} is not a live semantic neuron id")
+        votes = self.sm.extra("votes")
+        for i in ids:
+            votes[self.sm.row_of(i)] = 0.0
+        self._label_version += 1
 
     def replay_sequence(self, start: int, length: int | None = None) -> list[int]:
         """Episodic ids ``u(0)=start, u(i)=argmax_n P[u(i-1), n]`` (eqs. 12-14).

@@ -191,6 +191,7 @@ class SOARIN:
         self._row: dict[int, int] = {}
         self._extras: dict[str, tuple[np.ndarray, float]] = {}
         self.n = 0
+        self.version = 0  # bumped on every insertion/removal (row layout change)
         self.next_id = 0
         self.adj: dict[int, dict[int, int]] = {}
         self.temporal = bool(temporal)
@@ -301,6 +302,7 @@ class SOARIN:
         self.next_id += 1
         self._ids[row] = nid
         self._row[nid] = row
+        self.version += 1
         for a, fill in self._extras.values():
             a[row] = fill
         self.adj[nid] = {}
@@ -338,6 +340,7 @@ class SOARIN:
         return removed
 
     def _remove_one(self, nid: int) -> None:
+        self.version += 1
         row = self._row.pop(nid)
         for m in self.adj.pop(nid):
             self.adj[m].pop(nid, None)
