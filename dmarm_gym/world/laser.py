@@ -39,11 +39,16 @@ class Laser:
         self._a0 = float(self.angles[0])
         self._step = float(self.angles[1] - self.angles[0])
         self._turn = 2.0 * math.pi / self._step
+        self._beam_ids = np.arange(self.n_beams)
 
-    def set_segments(self, seg_a: np.ndarray, seg_b: np.ndarray, seg_tex: np.ndarray) -> None:
+    def set_segments(self, seg_a: np.ndarray, seg_b: np.ndarray, seg_tex: np.ndarray,
+                     one_sided: np.ndarray | None = None) -> None:
         """Set the static segments (walls, furniture edges) that every later scan sees.
 
         :param seg_a: (m, 2) segment starts; ``seg_b`` (m, 2) ends; ``seg_tex`` (m,) texture ids.
+        :param one_sided: optional (m,) bool, True for edges of counter-clockwise convex
+            polygons: a beam from outside enters through a front face first, so back faces
+            are skipped (about half the furniture work).
         """
         a = np.asarray(seg_a, dtype=np.float64).reshape(-1, 2)
         b = np.asarray(seg_b, dtype=np.float64).reshape(-1, 2)
@@ -55,12 +60,19 @@ class Laser:
         if np.any((e * e).sum(axis=1) == 0.0):
             raise ValueError("laser segments must have non-zero length")
         self._m = len(a)
-        self._ends = np.concatenate([a, b])              # (2m, 2) endpoints
-        self._ex = e[:, 0].copy()
-        self._ey = e[:, 1].copy()
-        self._cross_ae = a[:, 0] * e[:, 1] - a[:, 1] * e[:, 0]
+        ends = np.concatenate([a, b])                    # (2m, 2): all starts, then all ends
+        self._end_x = ends[:, 0].copy()
+        self._end_y = ends[:, 1].copy()
+        # Per segment: cross(a, e), e_x, e_y (one gather per scan).
+        self._seg_data = np.stack([a[:, 0] * e[:, 1] - a[:, 1] * e[:, 0], e[:, 0], e[:, 1]], axis=1)
         self._seg_tex = np.asarray(seg_tex, dtype=np.int64).copy()
         self._seg_ids = np.arange(self._m)
+        self._one_sided = (np.zeros(self._m, dtype=bool) if one_sided is None
+                           else np.asarray(one_sided, dtype=bool).copy())
+        if self._one_sided.shape != (self._m,):
+            raise ValueError("one_sided must have one flag per segment")
+        self._lo_xy = np.minimum(a, b)
+        self._hi_xy = np.maximum(a, b)
 
     def cast(
         self,
@@ -78,97 +90,103 @@ class Laser:
         :return: ranges (n_beams,) in [0, max_range] and texture ids (n_beams,), -1 for no hit.
         """
         x, y, th = float(pose[0]), float(pose[1]), float(pose[2])
-        c, s = math.cos(th), math.sin(th)
-        dx = c * self._cos - s * self._sin
-        dy = s * self._cos + c * self._sin
-        rmax = self.max_range
-        beams, ts, texs = [], [], []
-        if getattr(self, "_m", 0):
-            self._segment_pairs(x, y, th, dx, dy, beams, ts, texs)
+        n, rmax = self.n_beams, self.max_range
+        world_angles = self.angles + th
+        dx, dy = np.cos(world_angles), np.sin(world_angles)
         if centres is not None and len(centres):
-            self._circle_pairs(x, y, th, dx, dy, centres, radii, circle_tex, beams, ts, texs)
-        best = np.full(self.n_beams, np.inf)
-        tex = np.full(self.n_beams, -1, dtype=np.int64)
-        if beams:
-            beam = np.concatenate(beams) if len(beams) > 1 else beams[0]
-            t = np.concatenate(ts) if len(ts) > 1 else ts[0]
-            np.minimum.at(best, beam, t)
-            win = (t == best[beam]) & (t <= rmax)
-            tex[beam[win]] = (np.concatenate(texs) if len(texs) > 1 else texs[0])[win]
+            best, tex = self._cast_circles(x, y, dx, dy, centres, radii, circle_tex)
+        else:
+            best, tex = np.full(n, np.inf), np.full(n, -1, dtype=np.int64)
+        if getattr(self, "_m", 0):
+            self._cast_segments(x, y, th, dx, dy, best, tex)
         hit = best <= rmax
+        tex[~hit] = -1
         ranges = np.where(hit, best, rmax)
         if rng is not None and self.noise_std > 0.0:
-            noisy = ranges + rng.normal(0.0, self.noise_std, self.n_beams)
+            noisy = ranges + rng.normal(0.0, self.noise_std, n)
             ranges = np.where(hit, np.minimum(np.maximum(noisy, 0.0), rmax), rmax)
         return ranges, tex
 
-    def _pairs(self, start: np.ndarray, stop: np.ndarray,
-               ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(beam, object) index pairs for angular intervals given in beam-index units.
-
-        ``start`` lies in [0, 2 pi / step) counted from the first beam, ``stop >= start``;
-        intervals that run past a full turn continue at beam 0.
-        """
+    def _cast_circles(self, x: float, y: float, dx: np.ndarray, dy: np.ndarray,
+                      centres: np.ndarray, radii: np.ndarray,
+                      circle_tex: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Nearest circle hit per beam (dense over beams x circles; circles are few)."""
         n = self.n_beams
-        lo = np.ceil(start)
-        hi = np.minimum(np.floor(stop), n - 1)
-        hi2 = np.minimum(np.floor(stop - self._turn), n - 1)
-        if hi2.max() >= 0.0:
-            keep = hi2 >= 0.0
-            lo = np.concatenate([lo, np.zeros(int(keep.sum()))])
-            hi = np.concatenate([hi, hi2[keep]])
-            ids = np.concatenate([ids, ids[keep]])
-        cnt = np.maximum(hi - lo + 1.0, 0.0).astype(np.int64)
-        total = int(cnt.sum())
-        beam = np.repeat(lo.astype(np.int64) - (np.cumsum(cnt) - cnt), cnt) + np.arange(total)
-        return beam, np.repeat(ids, cnt)
-
-    def _segment_pairs(self, x: float, y: float, th: float, dx: np.ndarray, dy: np.ndarray,
-                       beams: list, ts: list, texs: list) -> None:
-        """Append (beam, range, texture) candidates for beams that cross each segment's span."""
-        m = self._m
-        two_pi = 2.0 * math.pi
-        ends = self._ends
-        # Endpoint bearings measured from the first beam.
-        ang = np.arctan2(ends[:, 1] - y, ends[:, 0] - x) - (th + self._a0)
-        ang_a, ang_b = ang[:m], ang[m:]
-        d = np.mod(ang_b - ang_a + math.pi, two_pi) - math.pi   # signed angular span
-        start = np.mod(ang_a + np.minimum(d, 0.0), two_pi) / self._step
-        beam, sj = self._pairs(start, start + np.abs(d) / self._step, self._seg_ids)
-        if len(beam) == 0:
-            return
-        ex, ey = self._ex[sj], self._ey[sj]
-        # t = cross(a - o, e) / cross(d, e)
-        num = self._cross_ae[sj] - (x * ey - y * ex)
-        den = dx[beam] * ey - dy[beam] * ex
-        t = np.divide(num, den, out=np.full(len(beam), np.inf), where=den != 0.0)
-        t[t < 0.0] = np.inf
-        beams.append(beam)
-        ts.append(t)
-        texs.append(self._seg_tex[sj])
-
-    def _circle_pairs(self, x: float, y: float, th: float, dx: np.ndarray, dy: np.ndarray,
-                      centres: np.ndarray, radii: np.ndarray, circle_tex: np.ndarray,
-                      beams: list, ts: list, texs: list) -> None:
-        """Append candidates for beams within each circle's angular width (sensor outside)."""
         fx = x - centres[:, 0]
         fy = y - centres[:, 1]
-        ff = fx * fx + fy * fy
-        rr = radii * radii
-        near = np.flatnonzero((ff > rr) & (ff < (self.max_range + radii) ** 2))
-        if len(near) == 0:
-            return
-        fx, fy, ff, rr = fx[near], fy[near], ff[near], rr[near]
-        half = np.arcsin(np.sqrt(rr / ff))
-        bearing = np.arctan2(-fy, -fx) - (th + self._a0)
-        start = np.mod(bearing - half, 2.0 * math.pi) / self._step
-        beam, k = self._pairs(start, start + 2.0 * half / self._step, np.arange(len(near)))
-        if len(beam) == 0:
-            return
-        b = dx[beam] * fx[k] + dy[beam] * fy[k]
-        disc = b * b - (ff[k] - rr[k])
+        cc = fx * fx + fy * fy - radii * radii
+        reach = self.max_range + radii
+        near = (cc > 0.0) & (fx * fx + fy * fy < reach * reach)   # sensor outside, in range
+        if not near.any():
+            return np.full(n, np.inf), np.full(n, -1, dtype=np.int64)
+        fx, fy, cc, ctex = fx[near], fy[near], cc[near], circle_tex[near]
+        b = np.multiply.outer(dx, fx)
+        b += np.multiply.outer(dy, fy)
+        disc = b * b - cc
         t = -b - np.sqrt(np.maximum(disc, 0.0))
         t[(disc < 0.0) | (t < 0.0)] = np.inf
-        beams.append(beam)
-        ts.append(t)
-        texs.append(circle_tex[near[k]])
+        j = t.argmin(axis=1)
+        best = t[self._beam_ids, j]
+        return best, np.where(best < np.inf, ctex[j], -1)
+
+    def _cast_segments(self, x: float, y: float, th: float, dx: np.ndarray, dy: np.ndarray,
+                       best: np.ndarray, tex: np.ndarray) -> None:
+        """Lower ``best`` (and set ``tex``) with the segment hits, in place.
+
+        Only (beam, segment) pairs whose bearings overlap are tested: the angular span of each
+        segment seen from the sensor gives a run of beam indices.
+        """
+        m, n = self._m, self.n_beams
+        two_pi = 2.0 * math.pi
+        inv = 1.0 / self._step
+        ang = np.arctan2(self._end_y - y, self._end_x - x)
+        ang -= th + self._a0                        # bearings measured from the first beam
+        ang_a = ang[:m]
+        d = ang[m:] - ang_a
+        d += math.pi
+        np.remainder(d, two_pi, out=d)
+        d -= math.pi                                # signed angular span in (-pi, pi)
+        start = ang_a + np.minimum(d, 0.0)
+        np.remainder(start, two_pi, out=start)
+        start *= inv
+        stop = np.abs(d)
+        stop *= inv
+        stop += start
+        lo = np.ceil(start)
+        hi = np.minimum(np.floor(stop), n - 1)
+        hi2 = np.floor(stop - self._turn)            # part of a span past a full turn
+        ids = self._seg_ids
+        if hi2.max() >= 0.0:
+            wrap = np.flatnonzero(hi2 >= 0.0)
+            lo = np.concatenate([lo, np.zeros(len(wrap))])
+            hi = np.concatenate([hi, np.minimum(hi2[wrap], n - 1)])
+            ids = np.concatenate([ids, wrap])
+        # Skip segments whose bounding box is out of range and back faces of furniture.
+        r = self.max_range
+        lo_xy, hi_xy, data = self._lo_xy, self._hi_xy, self._seg_data
+        skip = (lo_xy[:, 0] > x + r) | (hi_xy[:, 0] < x - r) | (lo_xy[:, 1] > y + r)
+        skip |= hi_xy[:, 1] < y - r
+        skip |= self._one_sided & (data[:, 0] - x * data[:, 2] + y * data[:, 1] >= 0.0)
+        cnt = hi - lo
+        cnt += 1.0
+        cnt[skip[ids]] = 0.0
+        cnt = np.maximum(cnt, 0.0).astype(np.int64)
+        total = int(cnt.sum())
+        if total == 0:
+            return
+        first = np.cumsum(cnt)
+        first -= cnt
+        beam = np.repeat(lo.astype(np.int64) - first, cnt)
+        beam += np.arange(total)
+        sj = np.repeat(ids, cnt)
+        seg = self._seg_data[sj]
+        ex, ey = seg[:, 1], seg[:, 2]
+        # t = cross(a - o, e) / cross(d, e)
+        num = seg[:, 0] - x * ey + y * ex
+        den = dx[beam] * ey - dy[beam] * ex
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = num / den
+        t[~(t >= 0.0)] = np.inf
+        np.minimum.at(best, beam, t)
+        win = t == best[beam]
+        tex[beam[win]] = self._seg_tex[sj[win]]

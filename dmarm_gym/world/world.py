@@ -184,7 +184,7 @@ class World:
         self._seg_e = b - a
         self._seg_tex = tex
         self._seg_kind = kind
-        self.laser.set_segments(a, b, tex)
+        self.laser.set_segments(a, b, tex, one_sided=kind == 1)
 
         space = pymunk.Space()
         space.gravity = (0.0, 0.0)
@@ -320,11 +320,15 @@ class World:
             vel = self.people.velocities(self._people_pos, dt)
             for ctrl, (a, b) in zip(self._person_ctrls, vel.tolist(), strict=True):
                 ctrl.velocity = (a, b)
-        body, ctrl, step = self._body, self._robot_ctrl, self.space.step
+        # Command the chord of the unicycle arc: the mid-step heading and the chord speed, so
+        # a free robot ends the step exactly where (v, omega) would take it.
+        th = self._pose[2] + 0.5 * omega * dt
+        half = 0.5 * omega * dt
+        chord = v * (math.sin(half) / half if half != 0.0 else 1.0)
+        self._robot_ctrl.velocity = (chord * math.cos(th), chord * math.sin(th))
+        self._body.angular_velocity = omega
+        step = self.space.step
         for _ in range(n_sub):
-            th = body.angle
-            ctrl.velocity = (v * math.cos(th), v * math.sin(th))
-            body.angular_velocity = omega
             step(h)
         if self.people.n:
             self._people_pos = np.array([tuple(pb.position) for pb in self._person_bodies])
@@ -345,8 +349,9 @@ class World:
     def _integrate_odometry(self, ds: float, dth: float) -> None:
         oc = self.config["odometry"]
         rng = self._rng_odo
-        ds_m = ds + rng.normal(0.0, 1.0) * oc["trans_noise"] * abs(ds)
-        dth_m = dth + rng.normal(0.0, 1.0) * (oc["rot_noise"] * abs(dth) + oc["rot_per_m"] * abs(ds))
+        n_s, n_th = rng.standard_normal(2)
+        ds_m = ds + n_s * oc["trans_noise"] * abs(ds)
+        dth_m = dth + n_th * (oc["rot_noise"] * abs(dth) + oc["rot_per_m"] * abs(ds))
         x, y, th = self._odom
         mid = th + 0.5 * dth_m
         self._odom = (x + ds_m * math.cos(mid), y + ds_m * math.sin(mid), wrap_angle(th + dth_m))
