@@ -21,6 +21,7 @@ FORMAT_NAME = "dmarm-gym-memory"
 FORMAT_VERSION = 1
 LAYERS = ("working", "episodic", "semantic")
 VARIANTS = ("soarin", "gamma-gwr")
+LABEL_INSERTION = ("and", "mismatch", "always")
 
 
 @dataclass
@@ -133,7 +134,9 @@ class DMARM:
             "location_cap": 20,     # running-mean count cap of stored locations
             "replay_length": None,  # None: K_sm + K_em + 1 (eqs. 13-14)
             "capacity": 64,         # initial rows per layer (grows by doubling)
-            "label_insertion": "mismatch",  # "mismatch": a wrong label alone is novel; "and": both
+            # labelled SML insertion: "and" novelty AND wrong label (+ regularity); "mismatch": a
+            # wrong label alone is novel (+ regularity); "always": a wrong label always inserts
+            "label_insertion": "mismatch",
         })
         return cfg
 
@@ -168,8 +171,9 @@ class DMARM:
         rl = cfg["replay_length"]
         if rl is not None and (isinstance(rl, bool) or not isinstance(rl, (int, np.integer)) or rl < 1):
             raise ValueError(f"config['replay_length'] must be None or an integer >= 1, got {rl!r}")
-        if cfg["label_insertion"] not in ("and", "mismatch"):
-            raise ValueError(f"config['label_insertion'] must be 'and' or 'mismatch', got {cfg['label_insertion']!r}")
+        if cfg["label_insertion"] not in LABEL_INSERTION:
+            raise ValueError(f"config['label_insertion'] must be one of {LABEL_INSERTION}, "
+                             f"got {cfg['label_insertion']!r}")
         cap = cfg["capacity"]
         if isinstance(cap, bool) or not isinstance(cap, (int, np.integer)) or cap < 2:
             raise ValueError(f"config['capacity'] must be an integer >= 2, got {cap!r}")
@@ -304,9 +308,11 @@ class DMARM:
             pred = self._bmu_label(ms.b)
             allow = li < 0 or pred != li
             rate = sm.params.psi if (li >= 0 and pred == li) else 1.0
-            force = self.config["label_insertion"] == "mismatch" and li >= 0 and pred != li
-            s_id, s_ins, removed["semantic"] = sm.adapt(ms, allow_insert=allow, rate=rate,
-                                                        force_novel=force)
+            mode = self.config["label_insertion"]
+            wrong = li >= 0 and pred != li
+            s_id, s_ins, removed["semantic"] = sm.adapt(
+                ms, allow_insert=allow, rate=rate, force_novel=wrong and mode == "mismatch",
+                force_insert=wrong and mode == "always")
             if li >= 0:
                 self._label_version += 1
                 v = sm.extra("votes")[sm.row_of(s_id)]

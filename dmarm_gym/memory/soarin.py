@@ -445,7 +445,7 @@ class SOARIN:
         return dist * np.exp(-(1.0 - cos[:, 0] + cos[:, 1:].sum(axis=1)))
 
     def adapt(self, m: Match, allow_insert: bool = True, rate: float = 1.0,
-              force_novel: bool = False) -> tuple[int, bool, list[int]]:
+              force_novel: bool = False, force_insert: bool = False) -> tuple[int, bool, list[int]]:
         """Learn from a match: insert (eqs. 5-6) or update (eqs. 7-8), edges, regularity, eq. 9.
 
         :param m: the match returned by :meth:`match` for this input (same state).
@@ -453,6 +453,7 @@ class SOARIN:
         :param rate: extra factor on the learning rates (``psi`` of eqs. 18-19).
         :param force_novel: treat the input as novel whatever its activation (label mismatch
             under ``label_insertion="mismatch"``); the regularity condition still applies.
+        :param force_insert: insert whatever the activation and regularity (``"always"``).
         :return: (winner id, inserted, removed ids). The winner is the new neuron on insertion.
         """
         p = self.params
@@ -470,7 +471,8 @@ class SOARIN:
         novel = a_b < self.rho
         if novel and p.threshold_rule == "r2":
             novel = a_b < (1.0 - r_b) * a_b + r_b * self.rho - p.margin
-        insert = (novel or force_novel) and allow_insert and (not p.use_regularity or r_b < p.r_T)
+        insert = force_insert or ((novel or force_novel) and allow_insert
+                                  and (not p.use_regularity or r_b < p.r_T))
         nbrs = list(self.adj[b_id])
         nrows = np.fromiter((self._row[k] for k in nbrs), dtype=np.int64, count=len(nbrs))
         ctx_b = self._context_after(b)  # eq. 3 uses the BMU's vectors before its update
