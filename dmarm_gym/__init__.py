@@ -12,3 +12,8 @@ Subpackages:
 """
 
 __version__ = "0.1.0"
+
+# Register the Gymnasium environments (idempotent; Gymnasium 1.x does not load entry points).
+from dmarm_gym.envs.registration import register_envs as _register_envs  # noqa: E402
+
+_register_envs()

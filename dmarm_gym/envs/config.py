@@ -37,16 +37,22 @@ def default_config() -> dict[str, Any]:
         "waypoint_radius": 0.5,  # metres: a route waypoint counts as reached inside this radius
         "dock_radius": 0.4,  # metres: docked when the last waypoint is reached and this close to the dock
         "plan_lookahead": 0.75,  # metres: the plan's next waypoint is the first node farther than this
+        "plan_goal_radius": 1.5,  # metres: the map can plan only if a node lies this close to the target
         "replan_interval": 1.0,  # seconds of simulated time between rebuilds of the map graph
         # episode
         "max_episode_time": 600.0,  # seconds of simulated time, then truncated
-        "terminate_on": ("person",),  # collision kinds that end the episode (serious collisions)
+        "terminate_on": ("person",),  # collision kinds that can end the episode ...
+        "serious_speed": 0.3,  # ... when the robot hits at >= this speed (m/s; 0: any contact)
         # reward
         "reward_progress": 1.0,  # per metre of progress along the route
-        "reward_time": -0.05,  # per second
+        "reward_time": -0.1,  # per second
         "reward_wall": -0.5,  # per new wall contact
         "reward_furniture": -0.5,  # per new furniture contact
-        "reward_person": -5.0,  # per new person contact
+        "reward_person": -2.0,  # per new person contact
+        "reward_serious": -10.0,  # once, when a serious collision ends the episode
+        "slow_places": (),  # places with a speed limit (people step out from behind furniture)
+        "speed_limit": 0.25,  # m/s allowed in slow places
+        "reward_speeding": -2.0,  # per (m/s above the limit) per second in slow places
         # memory lifecycle
         "memory_path": None,  # start from a saved DM-ARM map file
         "memory_config": None,  # dict passed to DMARM(config=...) for a fresh memory
@@ -76,6 +82,7 @@ _POSITIVE_FLOATS = (
     "waypoint_radius",
     "dock_radius",
     "plan_lookahead",
+    "plan_goal_radius",
     "replan_interval",
     "max_episode_time",
 )
@@ -85,7 +92,10 @@ _FINITE_FLOATS = (
     "reward_wall",
     "reward_furniture",
     "reward_person",
+    "reward_serious",
+    "reward_speeding",
 )
+_NON_NEGATIVE_FLOATS = ("serious_speed", "speed_limit")
 _PROBABILITIES = ("label_typo_prob", "label_garble_prob")
 _OPTIONAL_DICTS = ("world_config", "memory_config")
 
@@ -147,6 +157,13 @@ def validate_config(config: Mapping[str, Any] | None, base: Mapping[str, Any] | 
         if not math.isfinite(value):
             raise ValueError(f"config[{key!r}] must be finite, got {value}")
         cfg[key] = float(value)
+    for key in _NON_NEGATIVE_FLOATS:
+        value = cfg[key]
+        if not _is_number(value):
+            raise TypeError(f"config[{key!r}] must be a number, got {value!r}")
+        if not (math.isfinite(value) and value >= 0):
+            raise ValueError(f"config[{key!r}] must be finite and >= 0, got {value}")
+        cfg[key] = float(value)
     for key in _PROBABILITIES:
         value = cfg[key]
         if not _is_number(value):
@@ -179,4 +196,12 @@ def validate_config(config: Mapping[str, Any] | None, base: Mapping[str, Any] | 
     if bad:
         raise ValueError(f"config['terminate_on'] has unknown collision kind(s) {bad}; known: {COLLISION_KINDS}")
     cfg["terminate_on"] = kinds
+    slow = cfg["slow_places"]
+    if isinstance(slow, str) or not hasattr(slow, "__iter__"):
+        raise TypeError(f"config['slow_places'] must be a list of place names, got {slow!r}")
+    slow = tuple(slow)
+    for place in slow:
+        if not isinstance(place, str):
+            raise TypeError(f"config['slow_places'] must contain place names (str), got {place!r}")
+    cfg["slow_places"] = slow
     return cfg

@@ -1,0 +1,441 @@
+"""Gymnasium environments: choose the robot's behaviour mode from DM-ARM's semantic map.
+
+One episode is one traverse of the floor's route (study -> corridor -> rest -> back to the
+dock). Every control step (0.1 s) the chosen fuzzy behaviour drives the robot, the world steps,
+and the DM-ARM memory is fed ``world.features()``, the true pose and, sparsely, a place label
+parsed from a simulated speech-to-text utterance. The memory persists across episodes
+(continual learning) and is consolidated by replay when the robot docks.
+
+See ``docs/env.md`` for the observation entries, the reward and the configuration keys.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from typing import Any, SupportsFloat
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from dmarm_gym.envs.config import COLLISION_KINDS, default_config, validate_config
+from dmarm_gym.envs.labels import UtteranceGenerator, parse_utterance
+from dmarm_gym.envs.observation import MEMORY_KEYS, ObservationSpec
+from dmarm_gym.envs.route import RouteTracker
+from dmarm_gym.navigation.planner import TopoPlanner
+
+__all__ = ["DMARMEnv", "DMARMOfficeBEnv", "DMARMOfficeEnv"]
+
+_TWO_PI = 2.0 * math.pi
+
+
+def _wrap(angle: float) -> float:
+    return (angle + math.pi) % _TWO_PI - math.pi
+
+
+class DMARMEnv(gym.Env):
+    """Behaviour switching on an office floor with a continually learned DM-ARM map.
+
+    :param config: dict merged over :meth:`default_config` (unknown keys raise ``ValueError``).
+    :param render_mode: None, ``"rgb_array"`` or ``"human"``.
+
+    Action: ``Discrete(3)``, a :class:`dmarm_gym.control.Mode` (0 obstacle avoidance,
+    1 wall following, 2 fast speed) held for ``decision_interval`` control steps.
+    Attributes ``memory`` (:class:`dmarm_gym.memory.DMARM`) and ``world``
+    (:class:`dmarm_gym.world.World`) are public.
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 10}
+    #: floor used when the config does not name one
+    default_floor = "office"
+    #: the floor's places with a speed limit (where people step out from behind furniture)
+    default_slow_places: tuple[str, ...] = ("study area", "rest area")
+
+    @classmethod
+    def default_config(cls) -> dict[str, Any]:
+        """The default configuration of this environment (a fresh dict)."""
+        cfg = default_config()
+        cfg["floor"] = cls.default_floor
+        cfg["slow_places"] = cls.default_slow_places
+        return cfg
+
+    def __init__(self, config: dict[str, Any] | None = None, render_mode: str | None = None) -> None:
+        from dmarm_gym.control import Behaviours, Mode
+        from dmarm_gym.world import World
+
+        self.config = validate_config(config, base=self.default_config())
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}"
+            )
+        self.render_mode = render_mode
+        cfg = self.config
+        self._modes = tuple(Mode)
+        self.world = World(floor=cfg["floor"], config=cfg["world_config"], seed=0)
+        self.floor = self.world.floor
+        self.places: tuple[str, ...] = tuple(self.floor.place_names)
+        self.dt = float(self.world.config["dt"])
+        unknown = [p for p in cfg["slow_places"] if p not in self.places]
+        if unknown:
+            raise ValueError(
+                f"config['slow_places'] has unknown place(s) {unknown}; floor "
+                f"{self.floor.name!r} has {list(self.places)}"
+            )
+        self._slow = frozenset(cfg["slow_places"])
+        self.memory = self._make_memory()
+        self.behaviours = Behaviours()
+        self._angles = np.asarray(self.world.laser.angles, dtype=np.float64)
+        self._max_range = float(self.world.laser.max_range)
+        n = self._angles.shape[0]
+        k = min(cfg["laser_sectors"], n)
+        self._sector_starts = np.linspace(0, n, k + 1).round().astype(np.int64)[:-1]
+        self.spec_obs = ObservationSpec(n_places=len(self.memory.labels), n_sectors=k)
+        self.observation_space = (
+            self.spec_obs.dict_space if cfg["observation"] == "dict" else self.spec_obs.flat_space
+        )
+        self.action_space = spaces.Discrete(len(self._modes))
+        self.metadata = {**type(self).metadata, "render_fps": max(1, round(1.0 / (self.dt * cfg["decision_interval"])))}
+        self.route = RouteTracker(self.floor.route, self.floor.dock, cfg["waypoint_radius"], cfg["dock_radius"])
+        self.speaker = UtteranceGenerator(
+            self.places, cfg["label_rate"], self.dt, cfg["label_typo_prob"], cfg["label_garble_prob"]
+        )
+        self.planner = TopoPlanner(self.memory.to_networkx())
+        self._graph_time = -math.inf
+        self._graph_version = 0
+        self._plan_key: tuple | None = None
+        self._plan_path: list | None = None
+        self._graph_dirty = False
+        self.n_replays = 0
+        self._last = None
+        self._region: str | None = None
+        self._reset_episode_state()
+
+    # ------------------------------------------------------------------ setup
+    def _make_memory(self) -> Any:
+        from dmarm_gym.memory import DMARM
+
+        cfg = self.config
+        path = cfg["memory_path"]
+        if path is None:
+            return DMARM(
+                input_dim=self.world.feature_dim,
+                labels=self.places,
+                config=cfg["memory_config"],
+                variant=cfg["memory_variant"],
+                seed=cfg["memory_seed"],
+            )
+        if not os.path.isfile(path):
+            raise ValueError(f"config['memory_path'] {os.fspath(path)!r} is not a file")
+        memory = DMARM.load(path)
+        if memory.input_dim != self.world.feature_dim:
+            raise ValueError(
+                f"config['memory_path']: the saved map has input_dim={memory.input_dim} but floor "
+                f"{self.floor.name!r} produces {self.world.feature_dim} features"
+            )
+        if set(memory.labels) != set(self.places):
+            raise ValueError(
+                f"config['memory_path']: the saved map's labels {list(memory.labels)} differ from "
+                f"the places of floor {self.floor.name!r}: {list(self.places)}"
+            )
+        return memory
+
+    def _reset_episode_state(self) -> None:
+        self._serious = False
+        self._mode: int | None = None
+        self._steps = 0
+        self._prev_remaining = self.route.remaining(*self.world.pose[:2])
+        self._inserted = np.zeros(3)
+        self._plan_ok = False
+        self._plan_wp: np.ndarray | None = None
+        self._episode_collisions = dict.fromkeys(COLLISION_KINDS, 0)
+
+    # ------------------------------------------------------------------ gym API
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[Any, dict[str, Any]]:
+        """Start a traverse: robot on the dock, people re-spawned; the map is kept.
+
+        :param seed: seeds the episode (world, utterances); None continues the random stream.
+        :param options: unused (must be None or a dict).
+        """
+        super().reset(seed=seed)
+        if options is not None and not isinstance(options, dict):
+            raise TypeError(f"options must be None or a dict, got {type(options).__name__}")
+        self.world.reset(seed=int(self.np_random.integers(2**31 - 1)))
+        self.memory.reset_context()
+        self.route.reset()
+        self.route.update(*self.world.pose[:2])
+        self._reset_episode_state()
+        self._region = self.world.region
+        # recognise the dock view without learning, so the first observation reflects the map
+        self._last = self.memory.step(self.world.features(), pose=self.world.pose, learn=False)
+        self._refresh_graph(force=self._graph_dirty)
+        obs = self._observe()
+        if self.render_mode == "human":
+            self.render()
+        return obs, self._info(label=None, utterance=None, progress=0.0, collisions=None, replayed=0)
+
+    def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
+        """Hold the chosen mode for ``decision_interval`` control steps.
+
+        :param action: an int in ``{0, 1, 2}`` (a :class:`dmarm_gym.control.Mode`).
+        :return: ``(obs, reward, terminated, truncated, info)``.
+        """
+        if self._last is None:
+            raise RuntimeError("call reset() before step()")
+        mode = self._check_action(action)
+        cfg = self.config
+        world, memory, route = self.world, self.memory, self.route
+        learn = cfg["learn"]
+        collisions = dict.fromkeys(COLLISION_KINDS, 0)
+        inserted = np.zeros(3)
+        progress = 0.0
+        speeding = 0.0
+        n_steps = 0
+        label_seen: str | None = None
+        utterance_seen: str | None = None
+        terminated = truncated = False
+        serious = False
+        for _ in range(cfg["decision_interval"]):
+            bearing, distance = self._steer_goal()
+            v, omega = self.behaviours.command(mode, world.scan(), self._angles, bearing, distance)
+            speed_before = world.velocity[0]
+            sinfo = world.step(v, omega)
+            for kind, count in sinfo.collisions.items():
+                if count:
+                    collisions[kind] = collisions.get(kind, 0) + int(count)
+                    if kind in cfg["terminate_on"] and self._impact_speed(kind, speed_before) >= cfg["serious_speed"]:
+                        serious = True
+            self._region = sinfo.region
+            if sinfo.region in self._slow:
+                speeding += max(0.0, abs(world.velocity[0]) - cfg["speed_limit"]) * self.dt
+            utterance = self.speaker.maybe_utter(sinfo.region, self.np_random)
+            label = None
+            if utterance is not None:
+                label = parse_utterance(utterance, self.places)
+                utterance_seen = utterance
+                if label is not None:
+                    label_seen = label
+            pose = world.pose
+            r = memory.step(world.features(), label=label, pose=pose, learn=learn)
+            self._last = r
+            inserted += (r.wm_inserted, r.em_inserted, r.sm_inserted)
+            route.update(pose[0], pose[1])
+            remaining = route.remaining(pose[0], pose[1])
+            progress += self._prev_remaining - remaining
+            self._prev_remaining = remaining
+            n_steps += 1
+            self._steps += 1
+            if route.done or serious:
+                terminated = True
+                break
+            if world.time >= cfg["max_episode_time"] - 1e-9:
+                truncated = True
+                break
+        if inserted.any():
+            self._graph_dirty = True
+        self._inserted = inserted / n_steps
+        self._mode = int(mode)
+        for kind, count in collisions.items():
+            self._episode_collisions[kind] += count
+        reward = (
+            cfg["reward_progress"] * progress
+            + cfg["reward_time"] * n_steps * self.dt
+            + cfg["reward_wall"] * collisions["wall"]
+            + cfg["reward_furniture"] * collisions["furniture"]
+            + cfg["reward_person"] * collisions["person"]
+            + (cfg["reward_serious"] if serious else 0.0)
+            + cfg["reward_speeding"] * speeding
+        )
+        self._serious = serious
+        replayed = 0
+        if route.done and learn and cfg["replay_on_dock"]:
+            replayed = int(memory.replay(sweeps=cfg["replay_sweeps"]))
+            self.n_replays += 1
+            self._graph_dirty = True
+        self._refresh_graph(force=replayed > 0)
+        obs = self._observe()
+        info = self._info(label_seen, utterance_seen, progress, collisions, replayed)
+        if self.render_mode == "human":
+            self.render()
+        return obs, float(reward), terminated, truncated, info
+
+    def render(self) -> np.ndarray | None:
+        """Draw the floor with the memory graph overlaid (``rgb_array``: (H, W, 3) uint8)."""
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode to the constructor")
+            return None
+        self._refresh_graph(force=self._graph_dirty)
+        return self.world.render(mode=self.render_mode, memory_graph=self.planner.graph)
+
+    def close(self) -> None:
+        """Close the render window (safe to call twice)."""
+        self.world.close()
+
+    # ------------------------------------------------------------------ helpers
+    def _check_action(self, action: Any) -> int:
+        if isinstance(action, np.ndarray):
+            if action.size != 1:
+                raise ValueError(f"action must be a single mode, got array of shape {action.shape}")
+            action = action.reshape(()).item()
+        if isinstance(action, (bool, np.bool_)) or not isinstance(action, (int, np.integer)):
+            raise TypeError(f"action must be an int in [0, {len(self._modes) - 1}], got {action!r}")
+        if not 0 <= int(action) < len(self._modes):
+            raise ValueError(f"action must be in [0, {len(self._modes) - 1}], got {action}")
+        return int(action)
+
+    def _impact_speed(self, kind: str, speed: float) -> float:
+        """The robot's own speed towards what it hit (m/s): its forward speed times the cosine of
+        the bearing of the nearest person (for "person" contacts; walls/furniture: the speed).
+
+        A person walking into the back or side of the robot gives an impact speed <= 0.
+        """
+        if kind != "person":
+            return abs(speed)
+        people = self.world.people_positions
+        if people.shape[0] == 0:
+            return abs(speed)
+        x, y, th = self.world.pose
+        i = int(np.argmin((people[:, 0] - x) ** 2 + (people[:, 1] - y) ** 2))
+        bearing = math.atan2(people[i, 1] - y, people[i, 0] - x) - th
+        return float(speed * math.cos(bearing))
+
+    def _robot_frame(self, target: np.ndarray) -> tuple[float, float]:
+        x, y, th = self.world.pose
+        dx, dy = float(target[0]) - x, float(target[1]) - y
+        return _wrap(math.atan2(dy, dx) - th), math.hypot(dx, dy)
+
+    def _steer_goal(self) -> tuple[float, float]:
+        if self.config["goal_source"] == "plan" and self._plan_ok and self._plan_wp is not None:
+            return self._robot_frame(self._plan_wp)
+        return self._robot_frame(self.route.target)
+
+    def _refresh_graph(self, force: bool = False) -> None:
+        """Rebuild the planner's graph when the map changed and ``replan_interval`` has passed."""
+        now = self.world.time
+        stale = self._graph_dirty and now - self._graph_time >= self.config["replan_interval"]
+        if force or stale:
+            self.planner.update(self.memory.to_networkx())
+            self._graph_version += 1
+            self._graph_time = now
+            self._graph_dirty = False
+
+    def _plan(self) -> None:
+        """Plan from the current episodic node towards the route target (sets ``_plan_*``).
+
+        The path is cached per (graph version, start node, route target); each call then only
+        walks the path for the next waypoint.
+        """
+        self._plan_ok, self._plan_wp = False, None
+        r = self._last
+        planner = self.planner
+        if r is None or r.em_bmu < 0 or not planner.graph.number_of_nodes():
+            return
+        x, y, _ = self.world.pose
+        start = r.em_bmu
+        if start not in planner.graph:  # inserted after the last graph rebuild
+            start = planner.nearest_node(r.location if r.location is not None else (x, y))
+        key = (self._graph_version, start, self.route.index)
+        if key != self._plan_key:
+            self._plan_key = key
+            self._plan_path = None
+            target = self.route.target
+            goal = planner.nearest_node(target)
+            goal_pos = None if goal is None else planner.position(goal)
+            # plan only if the map has learned the place the route goes to
+            if goal_pos is not None and math.hypot(*(goal_pos - target)) <= self.config["plan_goal_radius"]:
+                self._plan_path = planner.plan_to_position(start, target)
+        path = self._plan_path
+        if path is None:
+            return
+        lookahead = self.config["plan_lookahead"]
+        wp = planner.next_waypoint(path, (x, y), lookahead)
+        if wp is None:
+            return
+        if math.hypot(wp[0] - x, wp[1] - y) <= lookahead:
+            wp = np.array(self.route.target, dtype=np.float64)  # at the goal node: head for the target
+        self._plan_ok, self._plan_wp = True, wp
+
+    def _waypoint_entry(self, target: np.ndarray) -> np.ndarray:
+        bearing, distance = self._robot_frame(target)
+        rng = self.config["waypoint_range"]
+        return np.array([math.sin(bearing), math.cos(bearing), min(distance, rng) / rng])
+
+    def _observe(self) -> Any:
+        cfg = self.config
+        world = self.world
+        spec = self.spec_obs
+        sl = spec.slices
+        flat = np.zeros(spec.size, dtype=np.float32)
+        ranges = world.scan()
+        flat[sl["laser"]] = np.minimum.reduceat(ranges, self._sector_starts) / self._max_range
+        v, omega = world.velocity
+        flat[sl["speed"]] = (v / cfg["max_speed"], omega / cfg["max_turn_rate"])
+        if self._mode is not None:
+            flat[sl["mode"].start + self._mode] = 1.0
+        x, y, _ = world.pose
+        flat[sl["progress"]] = self.route.fraction_done(x, y)
+        if cfg["use_memory_obs"]:
+            r = self._last
+            self._plan()
+            flat[sl["place_belief"]] = r.label_belief
+            flat[sl["place_confidence"]] = r.confidence
+            flat[sl["activation"]] = (r.wm_activation, r.em_activation, r.sm_activation)
+            flat[sl["novelty"]] = self._inserted
+            flat[sl["plan_ok"]] = float(self._plan_ok)
+        else:
+            self._plan_ok, self._plan_wp = False, None
+        target = self._plan_wp if self._plan_ok else self.route.target
+        flat[sl["waypoint"]] = self._waypoint_entry(target)
+        if np.isnan(flat).any():
+            bad = [k for k, s in sl.items() if np.isnan(flat[s]).any()]
+            raise RuntimeError(f"observation entries {bad} are NaN (a bug: please report)")
+        np.clip(flat, spec.flat_space.low, spec.flat_space.high, out=flat)
+        if cfg["observation"] == "flat":
+            return flat
+        return {k: flat[s] for k, s in sl.items()}
+
+    def _info(
+        self,
+        label: str | None,
+        utterance: str | None,
+        progress: float,
+        collisions: dict[str, int] | None,
+        replayed: int,
+    ) -> dict[str, Any]:
+        x, y, _ = self.world.pose
+        return {
+            "time": float(self.world.time),
+            "region": self._region,
+            "place": None if self._last is None else self._last.label,
+            "docked": bool(self.route.done),
+            "serious_collision": bool(self._serious),
+            "route_fraction": self.route.fraction_done(x, y),
+            "progress": float(progress),
+            "collisions": dict.fromkeys(COLLISION_KINDS, 0) if collisions is None else dict(collisions),
+            "episode_collisions": dict(self._episode_collisions),
+            "plan_ok": bool(self._plan_ok),
+            "utterance": utterance,
+            "label": label,
+            "replayed": int(replayed),
+            "n_neurons": dict(self.memory.n_neurons),
+        }
+
+    @property
+    def memory_obs_keys(self) -> tuple[str, ...]:
+        """Observation entries derived from the map (zeroed when ``use_memory_obs`` is False)."""
+        return MEMORY_KEYS
+
+
+class DMARMOfficeEnv(DMARMEnv):
+    """``DMARMOffice-v0``: the paper's office floor (study area, corridor, rest area)."""
+
+    default_floor = "office"
+
+
+class DMARMOfficeBEnv(DMARMEnv):
+    """``DMARMOfficeB-v0``: the second floor ``office_b`` (lab, hallway, kitchen)."""
+
+    default_floor = "office_b"
+    default_slow_places = ("lab", "kitchen")

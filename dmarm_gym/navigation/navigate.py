@@ -1,0 +1,135 @@
+"""Drive the simulated robot to a named place using DM-ARM's topological map.
+
+Backs ``dmarm navigate --to "rest area"``: localise with the memory (episodic BMU), plan on
+``memory.to_networkx()`` to the nearest node labelled with the place, and follow the path's
+stored locations with the fuzzy behaviours until the robot is near the goal node.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from dmarm_gym.navigation.planner import TopoPlanner
+
+__all__ = ["navigate_to"]
+
+#: behaviour mode per place name when none is given: fast in corridors, careful elsewhere
+DEFAULT_FAST_PLACES = ("corridor", "hallway")
+
+
+def _world_of(env_or_world: Any) -> Any:
+    base = getattr(env_or_world, "unwrapped", env_or_world)
+    world = getattr(base, "world", base)
+    for attr in ("step", "scan", "features", "pose", "laser"):
+        if not hasattr(world, attr):
+            raise TypeError(
+                f"env_or_world must be a World or an env with a .world, got {type(env_or_world).__name__}"
+            )
+    return world
+
+
+def navigate_to(
+    env_or_world: Any,
+    memory: Any,
+    place: str,
+    max_time: float = 120.0,
+    *,
+    arrive_radius: float = 0.75,
+    lookahead: float = 0.75,
+    learn: bool = False,
+    modes: Mapping[str, int] | None = None,
+    replan_interval: float = 1.0,
+) -> dict[str, Any]:
+    """Drive from the robot's current pose to the place ``place`` on the memory's map.
+
+    Every control step the memory localises the robot (episodic BMU), the planner gives the
+    shortest path to the nearest node labelled ``place`` and the behaviours steer towards the
+    first stored location on the path farther than ``lookahead``. The mode is chosen from the
+    current node's label (``modes``; default fast speed in corridors/hallways, obstacle
+    avoidance elsewhere).
+
+    :param env_or_world: a :class:`dmarm_gym.world.World` or an env exposing ``.world``.
+    :param memory: a :class:`dmarm_gym.memory.DMARM` whose map has nodes labelled ``place``.
+    :param place: the destination's place name.
+    :param max_time: give up after this many simulated seconds.
+    :param arrive_radius: arrived when the true position is this close to the goal node (m).
+    :param lookahead: waypoint lookahead along the path (m).
+    :param learn: let the memory learn while driving (default: frozen map).
+    :param modes: place name -> :class:`dmarm_gym.control.Mode` (int).
+    :param replan_interval: seconds between graph rebuilds when ``learn`` is True.
+    :return: dict with ``arrived`` (bool), ``time`` (s spent), ``path_nodes`` (first plan),
+        ``goal_node``, ``distance`` (m driven), ``final_pose``, ``region`` (ground truth at
+        the end), ``collisions`` (counts by kind) and ``reason`` ("arrived", "timeout" or
+        "unreachable").
+    :raises ValueError: unknown place (lists the places on the map), bad ``max_time``.
+    """
+    from dmarm_gym.control import Behaviours, Mode
+
+    world = _world_of(env_or_world)
+    for name, val in (("max_time", max_time), ("arrive_radius", arrive_radius), ("lookahead", lookahead)):
+        if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val) or val <= 0:
+            raise ValueError(f"{name} must be a finite number > 0, got {val!r}")
+    planner = TopoPlanner(memory.to_networkx())
+    planner.nodes_of(place)  # raises ValueError listing the known places
+    mode_of: dict[str, int] = {p: int(Mode.FAST) for p in DEFAULT_FAST_PLACES}
+    if modes is not None:
+        mode_of = {str(k): int(Mode(int(v))) for k, v in modes.items()}
+    behaviours = Behaviours()
+    angles = np.asarray(world.laser.angles, dtype=np.float64)
+    dt = float(world.config["dt"]) if hasattr(world, "config") else 0.1
+    collisions: dict[str, int] = {"wall": 0, "furniture": 0, "person": 0}
+    t0 = float(world.time)
+    last_graph = t0
+    first_path: list | None = None
+    goal_node = None
+    distance = 0.0
+    reason = "timeout"
+    arrived = False
+    while float(world.time) - t0 < max_time - 1e-9:
+        x, y, th = world.pose
+        r = memory.step(world.features(), pose=world.pose, learn=learn)
+        if learn and float(world.time) - last_graph >= replan_interval:
+            planner.update(memory.to_networkx())
+            last_graph = float(world.time)
+        start = r.em_bmu if r.em_bmu in planner.graph else planner.nearest_node((x, y))
+        path = None if start is None else planner.plan_to_place(start, place)
+        if path is None:
+            reason = "unreachable"
+            break
+        if first_path is None:
+            first_path = list(path)
+        goal_node = path[-1]
+        goal_pos = planner.position(goal_node)
+        if goal_pos is not None and math.hypot(goal_pos[0] - x, goal_pos[1] - y) <= arrive_radius:
+            arrived, reason = True, "arrived"
+            break
+        wp = planner.next_waypoint(path, (x, y), lookahead)
+        if wp is None:
+            reason = "unreachable"
+            break
+        bearing = math.remainder(math.atan2(wp[1] - y, wp[0] - x) - th, 2 * math.pi)
+        dist = math.hypot(wp[0] - x, wp[1] - y)
+        node_label = planner.graph.nodes[start].get("label")
+        mode = mode_of.get(node_label, int(Mode.AVOID))
+        v, omega = behaviours.command(mode, world.scan(), angles, bearing, dist)
+        info = world.step(v, omega)
+        for kind, count in info.collisions.items():
+            collisions[kind] = collisions.get(kind, 0) + int(count)
+        nx_, ny_, _ = world.pose
+        distance += math.hypot(nx_ - x, ny_ - y)
+    return {
+        "arrived": arrived,
+        "reason": reason,
+        "time": float(world.time) - t0,
+        "steps": int(round((float(world.time) - t0) / dt)),
+        "path_nodes": first_path or [],
+        "goal_node": goal_node,
+        "distance": distance,
+        "final_pose": tuple(float(v) for v in world.pose),
+        "region": world.region,
+        "collisions": collisions,
+    }

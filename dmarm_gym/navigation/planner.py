@@ -1,0 +1,251 @@
+"""Shortest paths on DM-ARM's topological map (``DMARM.to_networkx()``).
+
+Nodes are episodic neurons with attributes ``pos`` ((x, y) or None) and ``label`` (place name
+or None); edge attribute ``weight`` is the distance in metres between stored locations (1.0 when
+unknown). Paths are lists of node ids from the start node to a goal node.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from collections.abc import Collection, Hashable, Iterable, Sequence
+from typing import Any
+
+import networkx as nx
+import numpy as np
+
+__all__ = ["TopoPlanner", "plan_path", "shortest_path_tree"]
+
+
+def _check_graph(graph: Any) -> None:
+    if not isinstance(graph, nx.Graph):
+        raise TypeError(f"graph must be a networkx.Graph, got {type(graph).__name__}")
+
+
+def _goal_set(graph: nx.Graph, goal: Hashable | Collection[Hashable]) -> list[Hashable]:
+    if isinstance(goal, (set, frozenset, list, tuple)):
+        goals = list(goal)
+    else:
+        goals = [goal]
+    if not goals:
+        raise ValueError("goal must name at least one node")
+    missing = [g for g in goals if g not in graph]
+    if missing:
+        raise ValueError(f"goal node(s) {missing[:5]} not in the graph")
+    return goals
+
+
+def _edge_weight(data: dict[str, Any], weight: str) -> float:
+    w = data.get(weight, 1.0)
+    try:
+        w = float(w)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"edge attribute {weight!r} must be a number, got {w!r}") from exc
+    if not (math.isfinite(w) and w >= 0.0):
+        raise ValueError(f"edge attribute {weight!r} must be finite and >= 0, got {w}")
+    return w
+
+
+def shortest_path_tree(
+    graph: nx.Graph, goals: Iterable[Hashable], weight: str = "weight"
+) -> tuple[dict[Hashable, float], dict[Hashable, Hashable | None]]:
+    """Multi-source Dijkstra from ``goals``: distance to the nearest goal and next hop towards it.
+
+    :param graph: undirected map graph.
+    :param goals: goal nodes (all must be in ``graph``).
+    :param weight: edge attribute holding the length (missing: 1.0).
+    :return: ``(dist, next_hop)``; ``next_hop[n]`` is the neighbour of ``n`` one step closer
+        to a goal (None for goals). Unreachable nodes are absent.
+    """
+    _check_graph(graph)
+    goals = _goal_set(graph, list(goals))
+    dist: dict[Hashable, float] = {}
+    next_hop: dict[Hashable, Hashable | None] = {}
+    heap: list[tuple[float, int, Hashable, Hashable | None]] = []
+    counter = 0
+    for g in goals:
+        heapq.heappush(heap, (0.0, counter, g, None))
+        counter += 1
+    adj = graph.adj
+    while heap:
+        d, _, node, hop = heapq.heappop(heap)
+        if node in dist:
+            continue
+        dist[node] = d
+        next_hop[node] = hop
+        for nb, data in adj[node].items():
+            if nb not in dist:
+                heapq.heappush(heap, (d + _edge_weight(data, weight), counter, nb, node))
+                counter += 1
+    return dist, next_hop
+
+
+def _follow(next_hop: dict[Hashable, Hashable | None], start: Hashable) -> list[Hashable]:
+    path = [start]
+    hop = next_hop[start]
+    while hop is not None:
+        path.append(hop)
+        hop = next_hop[hop]
+    return path
+
+
+def plan_path(
+    graph: nx.Graph,
+    start_node: Hashable,
+    goal: Hashable | Collection[Hashable],
+    weight: str = "weight",
+) -> list[Hashable] | None:
+    """Shortest path from ``start_node`` to ``goal`` (a node, or the nearest of a set/list of nodes).
+
+    :param graph: undirected map graph (``DMARM.to_networkx()``).
+    :param start_node: node id to start from.
+    :param goal: goal node id, or a list/tuple/set of goal node ids (the nearest is used).
+    :param weight: edge attribute with the edge length.
+    :return: the node ids from ``start_node`` to a goal (inclusive), or None if unreachable.
+    :raises ValueError: if the start or a goal node is not in the graph, or a weight is bad.
+    """
+    _check_graph(graph)
+    if start_node not in graph:
+        raise ValueError(f"start_node {start_node!r} not in the graph")
+    dist, next_hop = shortest_path_tree(graph, _goal_set(graph, goal), weight)
+    if start_node not in dist:
+        return None
+    return _follow(next_hop, start_node)
+
+
+def _as_xy(position: Any, name: str = "position") -> np.ndarray:
+    xy = np.asarray(position, dtype=np.float64).reshape(-1)
+    if xy.shape[0] < 2:
+        raise ValueError(f"{name} must have at least (x, y), got shape {np.shape(position)}")
+    xy = xy[:2]
+    if not np.all(np.isfinite(xy)):
+        raise ValueError(f"{name} must be finite, got {xy}")
+    return xy
+
+
+class TopoPlanner:
+    """Plan on a topological map to a named place or to the node nearest a position.
+
+    The planner caches one shortest-path tree per goal, so repeated queries from changing start
+    nodes (a moving robot) cost a dictionary walk. Call :meth:`update` when the map changes.
+
+    :param graph: the map, e.g. ``memory.to_networkx()``.
+    :param weight: edge attribute with the edge length.
+    """
+
+    def __init__(self, graph: nx.Graph, weight: str = "weight") -> None:
+        self.weight = weight
+        self.update(graph)
+
+    def update(self, graph: nx.Graph) -> None:
+        """Replace the map (drops cached trees).
+
+        :raises ValueError: if a node has a malformed ``pos``.
+        """
+        _check_graph(graph)
+        self.graph = graph
+        self._trees: dict[Hashable, tuple[dict, dict]] = {}
+        ids, xy = [], []
+        places: dict[str, list[Hashable]] = {}
+        for node, data in graph.nodes(data=True):
+            pos = data.get("pos")
+            if pos is not None:
+                ids.append(node)
+                xy.append(_as_xy(pos, f"pos of node {node!r}"))
+            label = data.get("label")
+            if label is not None:
+                places.setdefault(str(label), []).append(node)
+        self._pos_ids = ids
+        self._pos_xy = np.array(xy, dtype=np.float64).reshape(-1, 2)
+        self._places = places
+
+    @property
+    def places(self) -> tuple[str, ...]:
+        """Place labels present on at least one node, sorted."""
+        return tuple(sorted(self._places))
+
+    def nodes_of(self, place: str) -> list[Hashable]:
+        """Nodes labelled ``place``.
+
+        :raises ValueError: if no node carries that label (the message lists the known places).
+        """
+        if not isinstance(place, str):
+            raise TypeError(f"place must be a str, got {type(place).__name__}")
+        if place not in self._places:
+            raise ValueError(f"unknown place {place!r}; places on the map: {list(self.places)}")
+        return list(self._places[place])
+
+    def position(self, node: Hashable) -> np.ndarray | None:
+        """Stored (x, y) of ``node`` or None if it has none.
+
+        :raises ValueError: if ``node`` is not in the map.
+        """
+        if node not in self.graph:
+            raise ValueError(f"node {node!r} not in the map")
+        pos = self.graph.nodes[node].get("pos")
+        return None if pos is None else _as_xy(pos)
+
+    def nearest_node(self, position: Sequence[float]) -> Hashable | None:
+        """The node whose stored location is nearest ``position`` (None if no node has one)."""
+        xy = _as_xy(position)
+        if not self._pos_ids:
+            return None
+        d2 = np.sum((self._pos_xy - xy) ** 2, axis=1)
+        return self._pos_ids[int(np.argmin(d2))]
+
+    def _tree(self, key: Hashable, goals: list[Hashable]) -> tuple[dict, dict]:
+        tree = self._trees.get(key)
+        if tree is None:
+            tree = shortest_path_tree(self.graph, goals, self.weight)
+            self._trees[key] = tree
+        return tree
+
+    def _path(self, start: Hashable, key: Hashable, goals: list[Hashable]) -> list[Hashable] | None:
+        if start not in self.graph:
+            raise ValueError(f"start node {start!r} not in the map")
+        dist, next_hop = self._tree(key, goals)
+        if start not in dist:
+            return None
+        return _follow(next_hop, start)
+
+    def plan_to_place(self, start: Hashable, place: str) -> list[Hashable] | None:
+        """Shortest path from ``start`` to the nearest node labelled ``place`` (None if unreachable).
+
+        :raises ValueError: unknown place (lists the known ones) or start not in the map.
+        """
+        goals = self.nodes_of(place)
+        return self._path(start, ("place", place), goals)
+
+    def plan_to_position(self, start: Hashable, position: Sequence[float]) -> list[Hashable] | None:
+        """Shortest path from ``start`` to the node nearest ``position`` (None if none/unreachable)."""
+        goal = self.nearest_node(position)
+        if goal is None:
+            return None
+        return self._path(start, ("node", goal), [goal])
+
+    def path_length(self, path: Sequence[Hashable]) -> float:
+        """Summed edge weights along ``path``."""
+        total = 0.0
+        for a, b in zip(path[:-1], path[1:], strict=True):
+            total += _edge_weight(self.graph.edges[a, b], self.weight)
+        return total
+
+    def next_waypoint(
+        self, path: Sequence[Hashable], position: Sequence[float], lookahead: float = 0.75
+    ) -> np.ndarray | None:
+        """First stored location along ``path`` farther than ``lookahead`` from ``position``.
+
+        Nodes without a stored location are skipped. When every node is within ``lookahead``,
+        the goal node's location is returned; None if no node on the path has a location.
+        """
+        xy = _as_xy(position)
+        last = None
+        for node in path:
+            pos = self.graph.nodes[node].get("pos")
+            if pos is None:
+                continue
+            last = _as_xy(pos)
+            if float(np.hypot(*(last - xy))) > lookahead:
+                return last
+        return last

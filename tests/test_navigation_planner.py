@@ -1,0 +1,114 @@
+"""Planning on hand-built topological maps (no memory or world needed)."""
+
+from __future__ import annotations
+
+import networkx as nx
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from dmarm_gym.navigation import TopoPlanner, plan_path
+
+
+def corridor_map() -> nx.Graph:
+    """Study (0-2) -- corridor (3-5) -- rest (6, 7); a long shortcut 0-7 of 20 m."""
+    g = nx.Graph()
+    labels = ["study area"] * 3 + ["corridor"] * 3 + ["rest area"] * 2
+    for i, lab in enumerate(labels):
+        g.add_node(i, pos=(float(i), 0.0), label=lab, confidence=1.0)
+    for i in range(7):
+        g.add_edge(i, i + 1, weight=1.0, kind="topology", count=1)
+    g.add_edge(0, 7, weight=20.0, kind="topology", count=0)
+    g.add_node(8, pos=None, label=None, confidence=0.0)  # isolated, no location
+    return g
+
+
+def test_plan_path_prefers_short_total_length() -> None:
+    g = corridor_map()
+    assert plan_path(g, 0, 7) == list(range(8))
+    g.edges[0, 7]["weight"] = 2.0
+    assert plan_path(g, 0, 7) == [0, 7]
+
+
+def test_plan_path_to_nearest_of_several_goals() -> None:
+    g = corridor_map()
+    assert plan_path(g, 4, [0, 6]) == [4, 5, 6]
+    assert plan_path(g, 2, {0, 6}) == [2, 1, 0]
+    assert plan_path(g, 3, 3) == [3]
+
+
+def test_plan_path_unreachable_and_bad_nodes() -> None:
+    g = corridor_map()
+    assert plan_path(g, 8, 0) is None
+    with pytest.raises(ValueError, match="start_node"):
+        plan_path(g, 99, 0)
+    with pytest.raises(ValueError, match="goal"):
+        plan_path(g, 0, 99)
+    with pytest.raises(ValueError, match="goal"):
+        plan_path(g, 0, [])
+    with pytest.raises(TypeError, match="networkx"):
+        plan_path({0: [1]}, 0, 1)  # type: ignore[arg-type]
+    g.edges[0, 1]["weight"] = float("nan")
+    with pytest.raises(ValueError, match="weight"):
+        plan_path(g, 0, 7)
+
+
+def test_planner_places_and_unknown_place() -> None:
+    planner = TopoPlanner(corridor_map())
+    assert planner.places == ("corridor", "rest area", "study area")
+    assert planner.plan_to_place(1, "rest area") == [1, 2, 3, 4, 5, 6]
+    with pytest.raises(ValueError, match=r"kitchen.*corridor.*rest area.*study area"):
+        planner.plan_to_place(1, "kitchen")
+    with pytest.raises(ValueError, match="start node"):
+        planner.plan_to_place(42, "corridor")
+
+
+def test_planner_to_position_and_waypoints() -> None:
+    planner = TopoPlanner(corridor_map())
+    assert planner.nearest_node((5.2, 0.4)) == 5
+    path = planner.plan_to_position(0, (5.2, 0.4))
+    assert path == [0, 1, 2, 3, 4, 5]
+    assert planner.path_length(path) == pytest.approx(5.0)
+    wp = planner.next_waypoint(path, (0.1, 0.0), lookahead=1.5)
+    np.testing.assert_allclose(wp, (2.0, 0.0))
+    np.testing.assert_allclose(planner.next_waypoint(path, (5.0, 0.0), lookahead=1.5), (5.0, 0.0))
+    with pytest.raises(ValueError, match="position"):
+        planner.nearest_node((np.nan, 0.0))
+    with pytest.raises(ValueError, match="position"):
+        planner.nearest_node((1.0,))
+
+
+def test_planner_update_drops_stale_trees() -> None:
+    g = corridor_map()
+    planner = TopoPlanner(g)
+    assert planner.plan_to_place(0, "rest area") == [0, 1, 2, 3, 4, 5, 6]
+    g2 = g.copy()
+    g2.remove_edge(2, 3)
+    planner.update(g2)
+    assert planner.plan_to_place(0, "rest area") == [0, 7]
+
+
+def test_empty_map_has_no_places() -> None:
+    planner = TopoPlanner(nx.Graph())
+    assert planner.places == ()
+    assert planner.nearest_node((0.0, 0.0)) is None
+    with pytest.raises(ValueError, match="places on the map: \\[\\]"):
+        planner.nodes_of("corridor")
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(min_value=2, max_value=25), st.integers(min_value=0, max_value=10_000))
+def test_plan_path_matches_networkx(n: int, seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    g = nx.gnp_random_graph(n, 0.3, seed=seed)
+    for a, b in g.edges:
+        g.edges[a, b]["weight"] = float(rng.uniform(0.1, 5.0))
+    start, goal = int(rng.integers(n)), int(rng.integers(n))
+    path = plan_path(g, start, goal)
+    if nx.has_path(g, start, goal):
+        expected = nx.shortest_path_length(g, start, goal, weight="weight")
+        assert path is not None and path[0] == start and path[-1] == goal
+        assert nx.path_weight(g, path, "weight") == pytest.approx(expected)
+    else:
+        assert path is None
