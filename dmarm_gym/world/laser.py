@@ -39,7 +39,8 @@ class Laser:
         self._a0 = float(self.angles[0])
         self._step = float(self.angles[1] - self.angles[0])
         self._turn = 2.0 * math.pi / self._step
-        self._beam_ids = np.arange(self.n_beams)
+        self._inv_step = 1.0 / self._step
+        self._m = 0
 
     def set_segments(self, seg_a: np.ndarray, seg_b: np.ndarray, seg_tex: np.ndarray,
                      one_sided: np.ndarray | None = None) -> None:
@@ -71,8 +72,6 @@ class Laser:
                            else np.asarray(one_sided, dtype=bool).copy())
         if self._one_sided.shape != (self._m,):
             raise ValueError("one_sided must have one flag per segment")
-        self._lo_xy = np.minimum(a, b)
-        self._hi_xy = np.maximum(a, b)
 
     def cast(
         self,
@@ -93,12 +92,12 @@ class Laser:
         n, rmax = self.n_beams, self.max_range
         world_angles = self.angles + th
         dx, dy = np.cos(world_angles), np.sin(world_angles)
-        if centres is not None and len(centres):
-            best, tex = self._cast_circles(x, y, dx, dy, centres, radii, circle_tex)
-        else:
-            best, tex = np.full(n, np.inf), np.full(n, -1, dtype=np.int64)
-        if getattr(self, "_m", 0):
+        best = np.full(n, np.inf)
+        tex = np.full(n, -1, dtype=np.int64)
+        if self._m:
             self._cast_segments(x, y, th, dx, dy, best, tex)
+        if centres is not None and len(centres):
+            self._cast_circles(x, y, th, dx, dy, centres, radii, circle_tex, best, tex)
         hit = best <= rmax
         tex[~hit] = -1
         ranges = np.where(hit, best, rmax)
@@ -107,38 +106,46 @@ class Laser:
             ranges = np.where(hit, np.minimum(np.maximum(noisy, 0.0), rmax), rmax)
         return ranges, tex
 
-    def _cast_circles(self, x: float, y: float, dx: np.ndarray, dy: np.ndarray,
-                      centres: np.ndarray, radii: np.ndarray,
-                      circle_tex: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Nearest circle hit per beam (dense over beams x circles; circles are few)."""
+    def _runs(self, start: np.ndarray, stop: np.ndarray, ids: np.ndarray,
+              skip: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(beam, object) index pairs of angular intervals in beam-index units.
+
+        ``start`` lies in [0, 2 pi / step) counted from the first beam and ``stop >= start``;
+        the part of an interval past a full turn continues at beam 0. ``skip`` (bool per
+        interval) drops intervals.
+        """
         n = self.n_beams
-        fx = x - centres[:, 0]
-        fy = y - centres[:, 1]
-        cc = fx * fx + fy * fy - radii * radii
-        reach = self.max_range + radii
-        near = (cc > 0.0) & (fx * fx + fy * fy < reach * reach)   # sensor outside, in range
-        if not near.any():
-            return np.full(n, np.inf), np.full(n, -1, dtype=np.int64)
-        fx, fy, cc, ctex = fx[near], fy[near], cc[near], circle_tex[near]
-        b = np.multiply.outer(dx, fx)
-        b += np.multiply.outer(dy, fy)
-        disc = b * b - cc
-        t = -b - np.sqrt(np.maximum(disc, 0.0))
-        t[(disc < 0.0) | (t < 0.0)] = np.inf
-        j = t.argmin(axis=1)
-        best = t[self._beam_ids, j]
-        return best, np.where(best < np.inf, ctex[j], -1)
+        lo = np.ceil(start)
+        hi = np.minimum(np.floor(stop), n - 1)
+        hi2 = np.floor(stop - self._turn)
+        if skip is not None:
+            hi[skip] = -1.0
+            hi2[skip] = -1.0
+        if hi2.max() >= 0.0:
+            wrap = np.flatnonzero(hi2 >= 0.0)
+            lo = np.concatenate([lo, np.zeros(len(wrap))])
+            hi = np.concatenate([hi, np.minimum(hi2[wrap], n - 1)])
+            ids = np.concatenate([ids, ids[wrap]])
+        cnt = hi - lo
+        cnt += 1.0
+        cnt = np.maximum(cnt, 0.0).astype(np.int64)
+        total = int(cnt.sum())
+        first = np.cumsum(cnt)
+        first -= cnt
+        beam = np.repeat(lo.astype(np.int64) - first, cnt)
+        beam += np.arange(total)
+        return beam, np.repeat(ids, cnt)
 
     def _cast_segments(self, x: float, y: float, th: float, dx: np.ndarray, dy: np.ndarray,
                        best: np.ndarray, tex: np.ndarray) -> None:
         """Lower ``best`` (and set ``tex``) with the segment hits, in place.
 
         Only (beam, segment) pairs whose bearings overlap are tested: the angular span of each
-        segment seen from the sensor gives a run of beam indices.
+        segment seen from the sensor gives a run of beam indices. Back faces of furniture are
+        skipped; hits beyond max_range are discarded by the caller.
         """
-        m, n = self._m, self.n_beams
+        m = self._m
         two_pi = 2.0 * math.pi
-        inv = 1.0 / self._step
         ang = np.arctan2(self._end_y - y, self._end_x - x)
         ang -= th + self._a0                        # bearings measured from the first beam
         ang_a = ang[:m]
@@ -148,38 +155,16 @@ class Laser:
         d -= math.pi                                # signed angular span in (-pi, pi)
         start = ang_a + np.minimum(d, 0.0)
         np.remainder(start, two_pi, out=start)
-        start *= inv
+        start *= self._inv_step
         stop = np.abs(d)
-        stop *= inv
+        stop *= self._inv_step
         stop += start
-        lo = np.ceil(start)
-        hi = np.minimum(np.floor(stop), n - 1)
-        hi2 = np.floor(stop - self._turn)            # part of a span past a full turn
-        ids = self._seg_ids
-        if hi2.max() >= 0.0:
-            wrap = np.flatnonzero(hi2 >= 0.0)
-            lo = np.concatenate([lo, np.zeros(len(wrap))])
-            hi = np.concatenate([hi, np.minimum(hi2[wrap], n - 1)])
-            ids = np.concatenate([ids, wrap])
-        # Skip segments whose bounding box is out of range and back faces of furniture.
-        r = self.max_range
-        lo_xy, hi_xy, data = self._lo_xy, self._hi_xy, self._seg_data
-        skip = (lo_xy[:, 0] > x + r) | (hi_xy[:, 0] < x - r) | (lo_xy[:, 1] > y + r)
-        skip |= hi_xy[:, 1] < y - r
-        skip |= self._one_sided & (data[:, 0] - x * data[:, 2] + y * data[:, 1] >= 0.0)
-        cnt = hi - lo
-        cnt += 1.0
-        cnt[skip[ids]] = 0.0
-        cnt = np.maximum(cnt, 0.0).astype(np.int64)
-        total = int(cnt.sum())
-        if total == 0:
+        data = self._seg_data
+        skip = self._one_sided & (data[:, 0] - x * data[:, 2] + y * data[:, 1] >= 0.0)
+        beam, sj = self._runs(start, stop, self._seg_ids, skip)
+        if len(beam) == 0:
             return
-        first = np.cumsum(cnt)
-        first -= cnt
-        beam = np.repeat(lo.astype(np.int64) - first, cnt)
-        beam += np.arange(total)
-        sj = np.repeat(ids, cnt)
-        seg = self._seg_data[sj]
+        seg = data[sj]
         ex, ey = seg[:, 1], seg[:, 2]
         # t = cross(a - o, e) / cross(d, e)
         num = seg[:, 0] - x * ey + y * ex
@@ -190,3 +175,33 @@ class Laser:
         np.minimum.at(best, beam, t)
         win = t == best[beam]
         tex[beam[win]] = self._seg_tex[sj[win]]
+
+    def _cast_circles(self, x: float, y: float, th: float, dx: np.ndarray, dy: np.ndarray,
+                      centres: np.ndarray, radii: np.ndarray, circle_tex: np.ndarray,
+                      best: np.ndarray, tex: np.ndarray) -> None:
+        """Lower ``best`` (and set ``tex``) with circle hits, testing only beams within each
+        circle's angular width. A sensor inside a circle does not see that circle."""
+        fx = x - centres[:, 0]
+        fy = y - centres[:, 1]
+        ff = fx * fx + fy * fy
+        rr = radii * radii
+        reach = self.max_range + radii
+        near = np.flatnonzero((ff > rr) & (ff < reach * reach))
+        if len(near) == 0:
+            return
+        fx, fy, ff, rr = fx[near], fy[near], ff[near], rr[near]
+        half = np.arcsin(np.sqrt(rr / ff))
+        start = np.arctan2(-fy, -fx) - (th + self._a0) - half
+        np.remainder(start, 2.0 * math.pi, out=start)
+        start *= self._inv_step
+        beam, k = self._runs(start, start + (2.0 * self._inv_step) * half, np.arange(len(near)))
+        if len(beam) == 0:
+            return
+        fxk, fyk = fx[k], fy[k]
+        b = dx[beam] * fxk + dy[beam] * fyk
+        disc = b * b - (ff[k] - rr[k])
+        t = -b - np.sqrt(np.maximum(disc, 0.0))
+        t[(disc < 0.0) | (t < 0.0)] = np.inf
+        np.minimum.at(best, beam, t)
+        win = t == best[beam]
+        tex[beam[win]] = circle_tex[near[k[win]]]
