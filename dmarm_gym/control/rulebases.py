@@ -89,13 +89,10 @@ def avoid_rulebase() -> RuleBase:
         R({"omega": "PS"}, front="mid", left="far", right="near"),
         R({"omega": "NS"}, front="mid", left="near", right="far"),
     ]
-    for side, pos in (("near", "PB"), ("far", "PB")):
-        rules.append(R({"omega": pos}, front="near", left=side, right=side, bearing="PB"))
-        rules.append(R({"omega": pos}, front="near", left=side, right=side, bearing="PS"))
-        rules.append(R({"omega": pos}, front="near", left=side, right=side, bearing="Z"))
-        neg = "NB"
-        rules.append(R({"omega": neg}, front="near", left=side, right=side, bearing="NS"))
-        rules.append(R({"omega": neg}, front="near", left=side, right=side, bearing="NB"))
+    for side in ("near", "far"):
+        for b, o in (("PB", "PB"), ("PS", "PB"), ("Z", "PS"), ("NS", "NB"), ("NB", "NB")):
+            # Blocked with no freer side: towards the goal; dead ahead: a gentle left turn.
+            rules.append(R({"omega": o}, front="near", left=side, right=side, bearing=b))
     for b, o in (("NB", "NB"), ("NS", "NS"), ("Z", "Z"), ("PS", "PS"), ("PB", "PB")):
         rules.append(R({"omega": o}, front="mid", left="far", right="far", bearing=b))
         rules.append(R({"omega": o}, front="mid", left="near", right="near", bearing=b))
@@ -128,7 +125,8 @@ def fast_rulebase() -> RuleBase:
         R({"omega": "NS"}, front="mid", left="near", right="far"),
     ]
     for side in ("near", "far"):
-        for b in ("Z", "PS", "PB"):
+        rules.append(R({"omega": "PS"}, front="near", left=side, right=side, bearing="Z"))
+        for b in ("PS", "PB"):
             rules.append(R({"omega": "PB"}, front="near", left=side, right=side, bearing=b))
         for b in ("NS", "NB"):
             rules.append(R({"omega": "NB"}, front="near", left=side, right=side, bearing=b))
