@@ -165,6 +165,7 @@ READINGS: dict[str, tuple[str, dict | None]] = {
     "eq16-printed": ("soarin", {"semantic": {"distance": "cosine-printed"}}),
     "sml-insert-and": ("soarin", {"label_insertion": "and"}),
     "sml-insert-and-gamma": ("soarin", {"label_insertion": "and", "semantic": {"distance": "gamma"}}),
+    "sml-insert-mismatch": ("soarin", {"label_insertion": "mismatch"}),
 }
 
 

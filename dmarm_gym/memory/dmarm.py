@@ -136,7 +136,7 @@ class DMARM:
             "capacity": 64,         # initial rows per layer (grows by doubling)
             # labelled SML insertion: "and" novelty AND wrong label (+ regularity); "mismatch": a
             # wrong label alone is novel (+ regularity); "always": a wrong label always inserts
-            "label_insertion": "mismatch",
+            "label_insertion": "always",
         })
         return cfg
 
