@@ -57,29 +57,47 @@ def _edit_distance(a: str, b: str, limit: int) -> int:
     return prev[-1]
 
 
-def _similar(word: str, target: str, min_len: int = 4) -> bool:
-    """True if ``word`` is ``target`` up to one typo (two for targets of 8+ letters)."""
+def _typo_distance(word: str, target: str, min_len: int = 4) -> int | None:
+    """Edits between ``word`` and ``target`` if it is at most one typo (two for 8+ letters), else None."""
     if word == target:
-        return True
+        return 0
     if len(target) < min_len:
-        return False
+        return None
     limit = 2 if len(target) >= 8 else 1
-    return _edit_distance(word, target, limit) <= limit
+    d = _edit_distance(word, target, limit)
+    return d if d <= limit else None
 
 
-def _place_score(words: list[str], place: tuple[str, ...], distinctive: frozenset[str]) -> int:
-    """How well ``words`` name ``place``: 0 (not at all), 1 (a distinctive word), 2+len (the name)."""
+def _place_score(words: list[str], place: tuple[str, ...], distinctive: frozenset[str]) -> tuple[int, int]:
+    """How well ``words`` name ``place`` as ``(level, -edits)``; higher is better.
+
+    Levels: 0 not named, 1 a word only this place has ("study"), 2 the name written as one word
+    ("restarea"), 2 + len(name) the name itself (longer names win over names they contain).
+    """
     n = len(place)
-    joined = "".join(place)
+    best: tuple[int, int] = (0, 0)
     for i in range(len(words) - n + 1):
-        if all(_similar(words[i + k], place[k]) for k in range(n)):
-            return 2 + n
-    if n > 1 and any(_similar(w, joined) for w in words):
-        return 2 + n
-    for token in distinctive:
-        if any(_similar(w, token, min_len=5) for w in words):
-            return 1
-    return 0
+        ds = [_typo_distance(words[i + k], place[k]) for k in range(n)]
+        if all(d is not None for d in ds):
+            best = max(best, (2 + n, -sum(ds)))  # type: ignore[arg-type]
+    if n > 1:
+        joined = "".join(place)
+        for w in words:
+            d = _typo_distance(w, joined)
+            if d is not None and w not in place:
+                best = max(best, (2 + n if d == 0 else 2, -d))
+    if best[0] == 0:
+        for token in distinctive:
+            for w in words:
+                d = _typo_distance(w, token, min_len=5)
+                if d is not None:
+                    best = max(best, (1, -d))
+    return best
+
+
+def _contains(longer: tuple[str, ...], shorter: tuple[str, ...]) -> bool:
+    n = len(shorter)
+    return len(longer) > n and any(longer[i : i + n] == shorter for i in range(len(longer) - n + 1))
 
 
 @functools.lru_cache(maxsize=4096)
@@ -96,9 +114,15 @@ def _parse(text: str, places: tuple[str, ...]) -> tuple[str | None, str]:
         distinctive = frozenset(t for t in tokens if t not in others)
         scores.append(_place_score(words, tokens, distinctive))
     best = max(scores)
-    if best == 0:
+    if best[0] == 0:
         return None, "no known place named"
-    winners = [p for p, s in zip(places, scores, strict=True) if s == best]
+    # two different places named in full ("the corridor or the rest area") is ambiguous; a name
+    # inside a longer one ("corridor" in "corridor b") is not
+    full = [i for i, sc in enumerate(scores) if sc[0] >= 3]
+    full = [i for i in full if not any(j != i and _contains(split[j], split[i]) for j in full)]
+    if len(full) > 1:
+        return None, f"ambiguous between {[places[i] for i in full]}"
+    winners = [p for p, sc in zip(places, scores, strict=True) if sc == best]
     if len(winners) > 1:
         return None, f"ambiguous between {winners}"
     return winners[0], ""

@@ -23,7 +23,7 @@ from dmarm_gym.envs.config import COLLISION_KINDS, default_config, validate_conf
 from dmarm_gym.envs.labels import UtteranceGenerator, parse_utterance
 from dmarm_gym.envs.observation import MEMORY_KEYS, ObservationSpec
 from dmarm_gym.envs.route import RouteTracker
-from dmarm_gym.navigation.planner import TopoPlanner
+from dmarm_gym.navigation.planner import TopoPlanner, waypoint_along
 
 __all__ = ["DMARMEnv", "DMARMOfficeBEnv", "DMARMOfficeEnv"]
 
@@ -104,7 +104,7 @@ class DMARMEnv(gym.Env):
         self._graph_time = -math.inf
         self._graph_version = 0
         self._plan_key: tuple | None = None
-        self._plan_path: list | None = None
+        self._plan_path: np.ndarray | None = None
         self._graph_dirty = False
         self.n_replays = 0
         self._last = None
@@ -345,12 +345,14 @@ class DMARMEnv(gym.Env):
             goal_pos = None if goal is None else planner.position(goal)
             # plan only if the map has learned the place the route goes to
             if goal_pos is not None and math.hypot(*(goal_pos - target)) <= self.config["plan_goal_radius"]:
-                self._plan_path = planner.plan_to_position(start, target)
-        path = self._plan_path
-        if path is None:
+                path = planner.plan_to_position(start, target)
+                if path is not None:
+                    self._plan_path = planner.path_positions(path)
+        points = self._plan_path
+        if points is None:
             return
         lookahead = self.config["plan_lookahead"]
-        wp = planner.next_waypoint(path, (x, y), lookahead)
+        wp = waypoint_along(points, (x, y), lookahead)
         if wp is None:
             return
         if math.hypot(wp[0] - x, wp[1] - y) <= lookahead:

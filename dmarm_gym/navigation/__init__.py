@@ -6,6 +6,6 @@
 """
 
 from dmarm_gym.navigation.navigate import navigate_to
-from dmarm_gym.navigation.planner import TopoPlanner, plan_path, shortest_path_tree
+from dmarm_gym.navigation.planner import TopoPlanner, plan_path, shortest_path_tree, waypoint_along
 
-__all__ = ["TopoPlanner", "navigate_to", "plan_path", "shortest_path_tree"]
+__all__ = ["TopoPlanner", "navigate_to", "plan_path", "shortest_path_tree", "waypoint_along"]

@@ -15,7 +15,7 @@ from typing import Any
 import networkx as nx
 import numpy as np
 
-__all__ = ["TopoPlanner", "plan_path", "shortest_path_tree"]
+__all__ = ["TopoPlanner", "plan_path", "shortest_path_tree", "waypoint_along"]
 
 
 def _check_graph(graph: Any) -> None:
@@ -231,21 +231,34 @@ class TopoPlanner:
             total += _edge_weight(self.graph.edges[a, b], self.weight)
         return total
 
+    def path_positions(self, path: Sequence[Hashable]) -> np.ndarray:
+        """``(k, 2)`` stored locations of the nodes of ``path`` that have one, in path order."""
+        pts = [p for p in (self.graph.nodes[n].get("pos") for n in path) if p is not None]
+        return np.array(pts, dtype=np.float64).reshape(-1, 2)
+
     def next_waypoint(
         self, path: Sequence[Hashable], position: Sequence[float], lookahead: float = 0.75
     ) -> np.ndarray | None:
-        """First stored location along ``path`` farther than ``lookahead`` from ``position``.
+        """Stored location to steer to along ``path`` from ``position`` (see :func:`waypoint_along`)."""
+        return waypoint_along(self.path_positions(path), position, lookahead)
 
-        Nodes without a stored location are skipped. When every node is within ``lookahead``,
-        the goal node's location is returned; None if no node on the path has a location.
-        """
-        xy = _as_xy(position)
-        last = None
-        for node in path:
-            pos = self.graph.nodes[node].get("pos")
-            if pos is None:
-                continue
-            last = _as_xy(pos)
-            if float(np.hypot(*(last - xy))) > lookahead:
-                return last
-        return last
+
+def waypoint_along(points: np.ndarray, position: Sequence[float], lookahead: float = 0.75) -> np.ndarray | None:
+    """Lookahead point on a polyline of path locations.
+
+    Finds the point nearest ``position`` and returns the first later point farther than
+    ``lookahead``; when every later point is within ``lookahead``, the last point (the goal).
+
+    :param points: ``(k, 2)`` locations in path order.
+    :param position: the robot's (x, y).
+    :param lookahead: metres.
+    :return: a copy of the chosen point, or None if ``points`` is empty.
+    """
+    xy = _as_xy(position)
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    if pts.shape[0] == 0:
+        return None
+    d = np.hypot(pts[:, 0] - xy[0], pts[:, 1] - xy[1])
+    nearest = int(np.argmin(d))
+    far = np.flatnonzero(d[nearest:] > lookahead)
+    return (pts[nearest + int(far[0])] if far.size else pts[-1]).copy()
