@@ -1,8 +1,9 @@
 """World benchmark: steps per second and the laser against pymunk's own ray queries.
 
 ``python -m dmarm_gym.bench world [--quick] [--json]``. Single process, 180 beams, default
-config. Each figure is the best of several repeats (the machine may be shared); the load
-average at the start is reported beside them. Target: >= 3,000 world steps/s.
+config. Rates are measured in process CPU time (``time.process_time``), best of several
+repeats, so other jobs on a shared machine disturb them less; the wall-clock rate of world
+steps and the load average are reported beside them. Target: >= 3,000 world steps/s.
 """
 
 from __future__ import annotations
@@ -21,15 +22,16 @@ TARGET_STEPS_PER_S = 3000.0
 """The speed target for one world step (physics substeps + laser + behaviour)."""
 
 
-def _best_rate(fn: Callable[[int], Any], n: int, repeats: int) -> float:
+def _best_rate(fn: Callable[[int], Any], n: int, repeats: int,
+               clock: Callable[[], float] = time.process_time) -> float:
     """Best calls per second of ``fn(i)`` over ``repeats`` runs of ``n`` calls."""
     best = math.inf
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = clock()
         for i in range(n):
             fn(i)
-        best = min(best, time.perf_counter() - t0)
-    return n / best
+        best = min(best, clock() - t0)
+    return n / max(best, 1e-9)
 
 
 def _wander(world: World, n: int) -> list[tuple[float, float]]:
@@ -71,6 +73,7 @@ def _bench_floor(floor: str, quick: bool) -> dict[str, Any]:
         world.step(*cmds[i])
 
     out["world_steps_per_s"] = _best_rate(run_step, n, repeats)
+    out["world_steps_per_s_wall"] = _best_rate(run_step, n, repeats, time.perf_counter)
 
     # 2. world.step + Behaviours.command (+ route goal), the loop an agent runs.
     try:
@@ -161,12 +164,14 @@ def table(results: dict[str, Any]) -> str:
     target = results["target_steps_per_s"]
     lines = [
         f"load average {results['load_average_1min']:.2f} on {results['cpus']} cpus; "
-        f"best of repeats; target {target:,.0f} steps/s",
+        f"CPU time, best of repeats; target {target:,.0f} steps/s",
         "",
-        "| floor    | people | world steps/s | + behaviour steps/s | behaviour us | laser us "
-        "| pymunk 180 queries us | laser vs pymunk max diff m | physics us | features us |",
-        "|----------|-------:|--------------:|--------------------:|-------------:|---------:"
-        "|----------------------:|---------------------------:|-----------:|------------:|",
+        "| floor    | people | world steps/s | (wall clock) | + behaviour steps/s | behaviour us "
+        "| laser us | pymunk 180 queries us | laser vs pymunk max diff m | physics us "
+        "| features us |",
+        "|----------|-------:|--------------:|-------------:|--------------------:|-------------:"
+        "|---------:|----------------------:|---------------------------:|-----------:"
+        "|------------:|",
     ]
     for r in results["floors"]:
         beh = r.get("behaviour_steps_per_s")
@@ -175,7 +180,7 @@ def table(results: dict[str, Any]) -> str:
         ws = r["world_steps_per_s"]
         lines.append(
             f"| {r['floor']:<8} | {r['people']:>6} | {ws:>10,.0f}{'' if ws >= target else ' (!)':>3} "
-            f"| {beh_s:>19} | {beh_us:>12} | {r['laser_us']:>8.0f} "
+            f"| {r['world_steps_per_s_wall']:>12,.0f} | {beh_s:>19} | {beh_us:>12} | {r['laser_us']:>8.0f} "
             f"| {r['pymunk_180_queries_us']:>21.0f} | {r['laser_max_abs_diff_m']:>26.1e} "
             f"| {r['physics_us']:>10.0f} | {r['features_us']:>11.0f} |")
     lines.append("")
