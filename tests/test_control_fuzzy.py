@@ -256,3 +256,37 @@ def test_random_scans_give_bounded_commands(beh):
         mode = Mode(int(rng.integers(3)))
         v, w = beh.command(mode, r, ANGLES, float(rng.uniform(-4, 4)), float(rng.uniform(0, 9)))
         assert 0.05 <= v <= 0.5 and abs(w) <= 1.5
+
+
+# ---------------------------------------------------------------- disk cache
+def test_table_cache_round_trip_and_corrupt_file(tmp_path, monkeypatch):
+    from dmarm_gym.control import behaviours as B
+
+    monkeypatch.setenv(B.CACHE_ENV, str(tmp_path))
+    rb = _tiny()
+    first = B._load_or_build(rb, {"x": 3})
+    files = list(tmp_path.glob("table_tiny_*.npz"))
+    assert len(files) == 1 and not list(tmp_path.glob("*.tmp"))
+    again = B._load_or_build(rb, {"x": 3})
+    np.testing.assert_array_equal(again.values, first.values)
+    assert again(0.37) == pytest.approx(first(0.37))
+    files[0].write_bytes(b"not a numpy file")             # corrupt: rebuilt and rewritten
+    fixed = B._load_or_build(rb, {"x": 3})
+    np.testing.assert_array_equal(fixed.values, first.values)
+    with np.load(files[0]) as z:
+        np.testing.assert_array_equal(z["values"], first.values)
+    monkeypatch.setenv(B.CACHE_ENV, "0")
+    assert B.cache_dir() is None
+
+
+def test_from_arrays_validates():
+    rb = _tiny()
+    tab = LookupTable(rb)
+    with pytest.raises(ValueError, match="values"):
+        LookupTable.from_arrays(rb, tab.axes, tab.values[:-1])
+    with pytest.raises(ValueError, match="axes"):
+        LookupTable.from_arrays(rb, [tab.axes[0][::-1]], tab.values)
+    bad = tab.values.copy()
+    bad[0, 0] = np.nan
+    with pytest.raises(ValueError, match="finite"):
+        LookupTable.from_arrays(rb, tab.axes, bad)

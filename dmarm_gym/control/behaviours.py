@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+import hashlib
 import math
+import os
+import tempfile
 from enum import IntEnum
 from numbers import Integral, Real
+from pathlib import Path
 
 import numpy as np
 
@@ -28,6 +32,10 @@ TABLE_REFINE: dict[str, dict[str, int]] = {
     "wall": {"goal_distance": 0},
 }
 
+#: Environment variable naming the table cache folder; empty or "0" disables the cache.
+CACHE_ENV = "DMARM_GYM_CACHE"
+_CACHE_VERSION = 1
+
 _RULEBASES = {Mode.AVOID: rulebases.avoid_rulebase, Mode.WALL: rulebases.wall_rulebase,
               Mode.FAST: rulebases.fast_rulebase}
 _TABLES: dict[Mode, LookupTable] = {}   # built lazily, once per process
@@ -38,12 +46,53 @@ def rulebase(mode: Mode | int) -> RuleBase:
     return _RULEBASES[_check_mode(mode)]()
 
 
+def cache_dir() -> Path | None:
+    """Folder of cached tables: ``$DMARM_GYM_CACHE`` or ``~/.cache/dmarm_gym``; None if off."""
+    env = os.environ.get(CACHE_ENV)
+    if env is not None:
+        return None if env in ("", "0") else Path(env)
+    return Path.home() / ".cache" / "dmarm_gym"
+
+
+def _cache_file(rb: RuleBase, refine: dict[str, int]) -> Path | None:
+    folder = cache_dir()
+    if folder is None:
+        return None
+    key = repr((_CACHE_VERSION, rb.inputs, rb.outputs, rb.rules, sorted(refine.items())))
+    return folder / f"table_{rb.name}_{hashlib.sha256(key.encode()).hexdigest()[:16]}.npz"
+
+
+def _load_or_build(rb: RuleBase, refine: dict[str, int]) -> LookupTable:
+    path = _cache_file(rb, refine)
+    if path is not None and path.is_file():
+        try:
+            with np.load(path) as z:
+                n = len(rb.inputs)
+                return LookupTable.from_arrays(rb, [z[f"axis{i}"] for i in range(n)], z["values"])
+        except (OSError, ValueError, KeyError):
+            pass                            # corrupt or stale: rebuild and overwrite
+    table = LookupTable(rb, refine=refine)
+    if path is not None:
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
+            with os.fdopen(fd, "wb") as fh:
+                np.savez(fh, values=table.values, **{f"axis{i}": a for i, a in enumerate(table.axes)})
+            os.replace(tmp, path)           # atomic: readers never see a half-written file
+        except OSError:
+            pass                            # read-only home: the table still works in memory
+    return table
+
+
 def lookup_table(mode: Mode | int) -> LookupTable:
-    """The process-wide lookup table of ``mode`` (built on first use, ~1 s)."""
+    """The process-wide lookup table of ``mode``.
+
+    Built on first use (~1-3 s per mode) and cached on disk (see :func:`cache_dir`).
+    """
     mode = _check_mode(mode)
     if mode not in _TABLES:
         rb = _RULEBASES[mode]()
-        _TABLES[mode] = LookupTable(rb, refine=TABLE_REFINE[rb.name])
+        _TABLES[mode] = _load_or_build(rb, TABLE_REFINE[rb.name])
     return _TABLES[mode]
 
 

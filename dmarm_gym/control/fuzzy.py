@@ -284,6 +284,28 @@ class LookupTable:
         self._lo = [a[0] for a in self._axes_list]
         self._hi = [a[-1] for a in self._axes_list]
 
+    @classmethod
+    def from_arrays(cls, rulebase: RuleBase, axes: Sequence[np.ndarray], values: np.ndarray
+                    ) -> LookupTable:
+        """Rebuild a table from saved ``axes`` and ``values`` (validated, no evaluation)."""
+        axes = [np.asarray(a, dtype=np.float64) for a in axes]
+        values = np.asarray(values, dtype=np.float64)
+        if len(axes) != len(rulebase.inputs):
+            raise ValueError(f"axes: expected {len(rulebase.inputs)} arrays, got {len(axes)}")
+        for v, a in zip(rulebase.inputs, axes, strict=True):
+            if a.ndim != 1 or len(a) < 2 or not np.all(np.diff(a) > 0) or \
+                    not np.isclose(a[0], v.low) or not np.isclose(a[-1], v.high):
+                raise ValueError(f"axes: bad grid for input {v.name!r}")
+        shape = (*[len(a) for a in axes], len(rulebase.outputs))
+        if values.shape != shape or not np.all(np.isfinite(values)):
+            raise ValueError(f"values: expected finite array of shape {shape}, got {values.shape}")
+        self = cls.__new__(cls)
+        self.rulebase, self.axes, self.values = rulebase, axes, values
+        self._axes_list = [a.tolist() for a in axes]
+        self._lo = [a[0] for a in self._axes_list]
+        self._hi = [a[-1] for a in self._axes_list]
+        return self
+
     @property
     def size(self) -> int:
         """Number of grid points."""
