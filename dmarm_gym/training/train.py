@@ -82,6 +82,7 @@ def train(
     checkpoint_freq: int = 50_000,
     progress: bool = True,
     tensorboard: bool = True,
+    torch_threads: int | None = 1,
     verbose: int = 0,
 ) -> TrainResult:
     """Train ``algo`` for ``timesteps`` env steps and save everything under ``run_dir``.
@@ -97,6 +98,8 @@ def train(
     :param eval_freq: evaluate every this many env steps (0: never).
     :param eval_episodes: episodes per periodic evaluation.
     :param checkpoint_freq: save a checkpoint every this many env steps (0: never).
+    :param torch_threads: ``torch.set_num_threads`` for the run (None: leave torch's default);
+        one thread is fastest for these small MLPs on a busy 2-core machine.
     :raises ValueError: on bad arguments, unknown config keys or a missing map file.
     """
     if algo not in ALGOS:
@@ -113,6 +116,9 @@ def train(
             raise ValueError(f"{name} must be >= {low}, got {value}")
     if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
         raise ValueError(f"seed must be a non-negative int or None, got {seed!r}")
+    if torch_threads is not None and (isinstance(torch_threads, bool) or not isinstance(torch_threads, int)
+                                      or torch_threads < 1):
+        raise ValueError(f"torch_threads must be None or an int >= 1, got {torch_threads!r}")
 
     from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
 
@@ -120,6 +126,10 @@ def train(
     from dmarm_gym.training.envs import make_vec_env
 
     cfg = merge_config(algo, overrides)
+    if torch_threads is not None:
+        import torch
+
+        torch.set_num_threads(torch_threads)
     env_cfg = env_config_for(map_path, env_config, use_memory_obs)
     out = Path(run_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -181,6 +191,7 @@ def train(
         "env_config": env_cfg,
         "config": cfg,
         "requested_timesteps": timesteps,
+        "torch_threads": torch_threads,
         **asdict(result),
     }
     tmp = out / "run.json.tmp"
@@ -219,6 +230,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--eval-episodes", type=int, default=5, help="episodes per evaluation (default: 5)")
     parser.add_argument("--checkpoint-freq", type=int, default=50_000, help="checkpoint every N steps, 0 = never (default: 50000)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument("--torch-threads", type=int, default=1, help="torch CPU threads (default: 1)")
     parser.add_argument("--verbose", type=int, default=0, help="SB3 verbosity (default: 0)")
 
 
@@ -247,6 +259,7 @@ def run(args: argparse.Namespace) -> int:
         eval_episodes=args.eval_episodes,
         checkpoint_freq=args.checkpoint_freq,
         progress=not args.no_progress,
+        torch_threads=args.torch_threads,
         verbose=args.verbose,
     )
     print(
