@@ -56,12 +56,12 @@ def _layer_defaults(variant: str) -> dict[str, dict[str, Any]]:
     if variant == "gamma-gwr":
         wm = LayerParams.gamma_gwr(a_T=0.999, use_regularity=False)
         em = LayerParams.gamma_gwr(a_T=0.999)
-        sm = LayerParams.gamma_gwr(a_T=0.997)
+        sm = LayerParams.gamma_gwr(a_T=0.997, max_age=500)
     else:
         wm = LayerParams(a_T=0.999, threshold_rule="r1", a_reset=0.997)
         em = LayerParams(a_T=0.999, threshold_rule="r1", a_reset=0.997, use_regularity=True)
         sm = LayerParams(a_T=0.997, threshold_rule="r1", a_reset=0.995, use_regularity=True,
-                         distance="cosine", psi=0.001)
+                         distance="cosine", psi=0.001, max_age=500)
     return {"working": wm.to_dict(), "episodic": em.to_dict(), "semantic": sm.to_dict()}
 
 
