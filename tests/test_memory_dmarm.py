@@ -272,6 +272,10 @@ def test_bad_input_raises_clear_errors() -> None:
         mem.partial_fit(np.zeros((3, 5)))
     with pytest.raises(ValueError, match="labels has 2 entries for 3 samples"):
         mem.partial_fit(np.zeros((3, 4)), labels=["a", None])
+    bad_poses = [(0.0, 0.0)] * 2 + [(np.nan, 0.0)]
+    with pytest.raises(ValueError, match="pose must be finite"):
+        mem.partial_fit(np.zeros((3, 4)), poses=bad_poses)
+    assert mem.n_neurons["episodic"] == 0  # validated before any learning
     with pytest.raises(ValueError, match="sweeps"):
         mem.replay(-1)
 

@@ -166,6 +166,8 @@ READINGS: dict[str, tuple[str, dict | None]] = {
     "sml-insert-and": ("soarin", {"label_insertion": "and"}),
     "sml-insert-and-gamma": ("soarin", {"label_insertion": "and", "semantic": {"distance": "gamma"}}),
     "sml-insert-mismatch": ("soarin", {"label_insertion": "mismatch"}),
+    "sml-max-age-50": ("soarin", {"semantic": {"max_age": 50}}),
+    "sml-and-max-age-50": ("soarin", {"label_insertion": "and", "semantic": {"max_age": 50}}),
 }
 
 

@@ -419,6 +419,7 @@ class DMARM:
         P = [None] * len(X) if poses is None else list(poses)
         if len(P) != len(X):
             raise ValueError(f"poses has {len(P)} entries for {len(X)} samples")
+        P = [self._check_pose(p) for p in P]  # validate everything before learning anything
         for xi, lab, pi in zip(X, labs, P, strict=True):
             self.step(xi, label=lab, pose=pi, learn=True)
         return self
