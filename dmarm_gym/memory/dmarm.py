@@ -309,7 +309,7 @@ class DMARM:
             allow = li < 0 or pred != li
             rate = sm.params.psi if (li >= 0 and pred == li) else 1.0
             mode = self.config["label_insertion"]
-            wrong = li >= 0 and pred != li
+            wrong = li >= 0 and pred >= 0 and pred != li  # an unlabelled BMU just gets the label
             s_id, s_ins, removed["semantic"] = sm.adapt(
                 ms, allow_insert=allow, rate=rate, force_novel=wrong and mode == "mismatch",
                 force_insert=wrong and mode == "always")
