@@ -158,7 +158,8 @@ class Behaviours:
         if side == "nearest":
             side = "left" if s["left"] < s["right"] else "right"
         self.last_side = side
-        est = wall_estimate(ranges, angles, side, cap=self.sectors.cap)
+        sec = self.sectors
+        est = wall_estimate(ranges, angles, side, cap=sec.cap, trig=(sec.cos, sec.sin, sec.deg))
         if est is None:                       # no wall in sight: "far", parallel
             err, heading = 0.6, 0.0
         else:

@@ -15,7 +15,7 @@ import warnings
 
 import numpy as np
 
-from dmarm_gym.control.behaviours import TABLE_REFINE, Behaviours, Mode, rulebase
+from dmarm_gym.control.behaviours import _TABLES, TABLE_REFINE, Behaviours, Mode, rulebase
 from dmarm_gym.control.fuzzy import LookupTable
 
 
@@ -29,8 +29,23 @@ def _scan(n: int = 180, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
     return r + np.random.default_rng(seed).normal(0, 0.01, n), angles
 
 
+def _best_us(fn, n: int, repeats: int = 5) -> float:
+    """Best-of-``repeats`` mean cost of ``fn()`` in microseconds (robust to a noisy machine)."""
+    fn()
+    best = float("inf")
+    for _ in range(repeats):
+        t = time.perf_counter()
+        for _ in range(n // repeats):
+            fn()
+        best = min(best, (time.perf_counter() - t) / (n // repeats))
+    return best * 1e6
+
+
 def run(quick: bool = False) -> dict:
-    """Measured figures per mode (times in seconds unless the key says otherwise)."""
+    """Measured figures per mode (times in seconds unless the key says otherwise).
+
+    Build times are wall-clock with the disk cache bypassed; per-call costs are best-of-5.
+    """
     from skfuzzy import control as ctrl
 
     n_sk = 20 if quick else 100
@@ -45,18 +60,9 @@ def run(quick: bool = False) -> dict:
         t = time.perf_counter()
         tab = LookupTable(rb, refine=TABLE_REFINE[rb.name])
         build = time.perf_counter() - t
-        from dmarm_gym.control import behaviours as _b
-        _b._TABLES[mode] = tab
-        beh.command(mode, ranges, angles, 0.1, 3.0)
-        t = time.perf_counter()
-        for _ in range(n_calls):
-            beh.command(mode, ranges, angles, 0.1, 3.0)
-        cmd_us = (time.perf_counter() - t) / n_calls * 1e6
-        x = np.array([0.3, 0.5, 1.0, 0.1, 3.0])
-        t = time.perf_counter()
-        for _ in range(n_calls):
-            tab(*x)
-        lut_us = (time.perf_counter() - t) / n_calls * 1e6
+        _TABLES[mode] = tab            # command() below uses this fresh table
+        cmd_us = _best_us(lambda m=mode: beh.command(m, ranges, angles, 0.1, 3.0), n_calls)
+        lut_us = _best_us(lambda t=tab: t(0.3, 0.5, 1.0, 0.1, 3.0), n_calls)
         lo = np.array([v.low for v in rb.inputs])
         hi = np.array([v.high for v in rb.inputs])
         xs = lo + (hi - lo) * rng.random((n_sk, len(lo)))

@@ -28,9 +28,9 @@ def check_scan(ranges: np.ndarray, angles: np.ndarray) -> tuple[np.ndarray, np.n
         raise ValueError(f"ranges must be a non-empty 1-D array, got shape {ranges.shape}")
     if angles.shape != ranges.shape:
         raise ValueError(f"angles must have the shape of ranges {ranges.shape}, got {angles.shape}")
-    if np.isnan(ranges).any():
-        raise ValueError("ranges contain NaN")
-    if (ranges < 0).any():
+    if not (ranges >= 0).all():            # one pass; NaN fails the comparison too
+        if np.isnan(ranges).any():
+            raise ValueError("ranges contain NaN")
         raise ValueError("ranges must be >= 0")
     if not np.isfinite(angles).all():
         raise ValueError("angles must be finite")
@@ -55,12 +55,14 @@ class SectorSummary:
                 raise ValueError(f"sector {name!r}: need low < high, got ({lo}, {hi})")
         self._key: bytes | None = None
         self._idx: dict[str, np.ndarray] = {}
+        self.cos = self.sin = self.deg = np.zeros(0)   #: trig of the last beam layout
 
     def _masks(self, angles: np.ndarray) -> dict[str, np.ndarray]:
         key = angles.tobytes()
         if key != self._key:
-            deg = np.degrees(np.arctan2(np.sin(angles), np.cos(angles)))
-            self._idx = {n: np.flatnonzero((deg >= lo) & (deg < hi))
+            self.cos, self.sin = np.cos(angles), np.sin(angles)
+            self.deg = np.degrees(np.arctan2(self.sin, self.cos))
+            self._idx = {n: np.flatnonzero((self.deg >= lo) & (self.deg < hi))
                          for n, (lo, hi) in self.sectors.items()}
             self._key = key
         return self._idx
@@ -78,26 +80,30 @@ class SectorSummary:
 
 
 def wall_estimate(ranges: np.ndarray, angles: np.ndarray, side: str, cap: float = 3.0,
-                  window: tuple[float, float] = (40.0, 140.0), min_points: int = 4
+                  window: tuple[float, float] = (40.0, 140.0), min_points: int = 4,
+                  trig: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
                   ) -> tuple[float, float] | None:
     """Fit a line to the returns on one side: ``(distance, heading)`` or ``None``.
 
     :param side: ``"left"`` or ``"right"``.
     :param window: absolute beam angles (degrees) on that side used for the fit.
+    :param trig: optional precomputed ``(cos, sin, degrees)`` of ``angles``.
     :return: perpendicular distance (m) from the laser centre to the fitted line and the
         robot heading relative to the line (rad, in ``[-pi/2, pi/2]``, positive = turned
         away from the wall), or ``None`` with fewer than ``min_points`` returns below ``cap``.
     """
     if side not in ("left", "right"):
         raise ValueError(f"side must be 'left' or 'right', got {side!r}")
-    deg = np.degrees(angles)
+    c, s, deg = trig if trig is not None else (np.cos(angles), np.sin(angles), np.degrees(angles))
     if side == "right":
-        deg = -deg
-    sel = (deg >= window[0]) & (deg <= window[1]) & (ranges < 0.98 * cap)
-    if int(sel.sum()) < min_points:
+        sel = (deg <= -window[0]) & (deg >= -window[1]) & (ranges < 0.98 * cap)
+    else:
+        sel = (deg >= window[0]) & (deg <= window[1]) & (ranges < 0.98 * cap)
+    idx = np.flatnonzero(sel)
+    if idx.size < min_points:
         return None
-    r, a = ranges[sel], angles[sel]
-    px, py = r * np.cos(a), r * np.sin(a)
+    r = ranges[idx]
+    px, py = r * c[idx], r * s[idx]
     mx, my = px.mean(), py.mean()
     dx, dy = px - mx, py - my
     sxx, syy, sxy = float(dx @ dx), float(dy @ dy), float(dx @ dy)
