@@ -233,3 +233,31 @@ def test_cli_train_and_eval(tmp_path, capsys):
     out = capsys.readouterr().out
     assert code == 0 and "learned" in out and "success_rate" in out
     assert (tmp_path / "ev" / "eval.csv").is_file() and not (tmp_path / "ev" / "eval.png").exists()
+
+
+def test_make_vec_env_validates_and_seeds():
+    from dmarm_gym.training.envs import make_vec_env
+
+    with pytest.raises(ValueError, match="vec_env"):
+        make_vec_env(TOY_ID, None, 1, 0, vec_env="ray")
+    with pytest.raises(ValueError, match="n_envs"):
+        make_vec_env(TOY_ID, None, 0, 0)
+    a, b = make_vec_env(TOY_ID, None, 2, 7), make_vec_env(TOY_ID, None, 2, 7)
+    try:
+        oa, ob = a.reset(), b.reset()
+        assert np.array_equal(oa["laser"], ob["laser"])
+        assert not np.array_equal(oa["laser"][0], oa["laser"][1])  # copies get seeds 7 and 8
+    finally:
+        a.close()
+        b.close()
+
+
+def test_bench_table_formats_rows():
+    from dmarm_gym.bench.train import table
+
+    results = {"steps": 10, "cpus": 2, "torch_threads": 1, "map": "m", "rows": [
+        {"env": "CartPole-v1", "vec_env": "dummy", "n_envs": 1, "steps": 10, "seconds": 0.5, "steps_per_s": 20.0},
+        {"env": "DMARMOffice-v0", "vec_env": "subproc", "n_envs": 2, "steps": 10, "seconds": 2.0, "steps_per_s": 5.0},
+    ]}
+    lines = table(results).splitlines()
+    assert len(lines) == 4 and "20.0" in lines[2] and lines[3].split()[:3] == ["DMARMOffice-v0", "subproc", "2"]
