@@ -219,3 +219,25 @@ def test_default_config_is_a_copy_and_region_tracks_pose() -> None:
     assert world.scan().shape == world.laser.angles.shape == (180,)
     with pytest.raises(TypeError, match="seed"):
         world.reset(seed=1.5)  # type: ignore[arg-type]
+
+
+def test_attentive_people_stop_in_front_of_the_robot() -> None:
+    person = [{"name": "p", "count": [1, 1], "speed": [0.8, 0.8], "dwell": [0.5, 0.5],
+               "goals": [[4.5, 2.0], [1.3, 2.0]]}]
+    floor = _box([1.0, 2.0, 0.0], people=person)
+
+    def run(people_cfg: dict) -> tuple[int, float]:
+        world = World(floor, config={"people": people_cfg}, seed=0)
+        hits, gap = 0, math.inf
+        for _ in range(100):
+            hits += world.step(0.0, 0.0).collisions["person"]
+            gap = min(gap, float(np.hypot(*(world.people_positions[0] - world.pose[:2])))
+                      - 0.22 - 0.17)
+        return hits, gap
+
+    hits, gap = run({"yield_gap": 0.0})
+    assert hits >= 1 and gap < 0.01          # default: people walk into the robot
+    hits, gap = run({"yield_gap": 0.3})
+    assert hits == 0 and 0.2 < gap < 0.3     # they stop about 0.3 m short
+    hits, _ = run({"yield_gap": 0.3, "attentive": 0.0})
+    assert hits >= 1                         # inattentive people do not

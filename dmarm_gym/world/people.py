@@ -27,11 +27,13 @@ class People:
     :param rng: generator used for spawning and for every later random choice.
     :param counts: optional {group name: count} overriding the floor's count ranges.
     :param avoid: (x, y) point spawns keep clear of (the robot's dock), with ``avoid_radius``.
+    :param attentive: probability that a person yields to the robot (see :meth:`velocities`).
     """
 
     def __init__(self, floor: Floor, rng: np.random.Generator,
                  counts: dict[str, int] | None = None,
-                 avoid: tuple[float, float] | None = None, avoid_radius: float = 1.0) -> None:
+                 avoid: tuple[float, float] | None = None, avoid_radius: float = 1.0,
+                 attentive: float = 1.0) -> None:
         self.rng = rng
         self.groups = floor.people
         group, goal, speed = [], [], []
@@ -61,6 +63,10 @@ class People:
         # Start dwelling for a random part of the dwell range so people do not move in step.
         self.dwell = np.array([rng.uniform(*self.groups[g].dwell) for g in group])
         self.target = self.start_positions.copy()
+        # Who looks where they walk (yields to a robot in front); drawn only when some are
+        # inattentive, so the default (all attentive) leaves the random stream unchanged.
+        self.attentive = (rng.random(self.n) < attentive if attentive < 1.0
+                          else np.ones(self.n, dtype=bool))
         self.leg_time = np.zeros(self.n)
 
     def _next_goal(self, i: int, pos: np.ndarray) -> None:
@@ -71,11 +77,17 @@ class People:
         dist = float(np.hypot(*(g.goals[k] - pos)))
         self.leg_time[i] = 2.0 * dist / self.speed[i] + 3.0
 
-    def velocities(self, pos: np.ndarray, dt: float) -> np.ndarray:
+    def velocities(self, pos: np.ndarray, dt: float, robot: tuple[float, float] | None = None,
+                   robot_radius: float = 0.17, yield_gap: float = 0.0) -> np.ndarray:
         """Advance timers by ``dt`` and return the desired (n, 2) velocities at ``pos``.
 
         Walls and furniture need no steering term: every goal link keeps a person's radius of
         clearance, and the physics (contacts) handles the rest.
+
+        :param robot: robot position; with ``yield_gap > 0`` a person whose walking direction
+            points within 60 degrees of the robot stops while the gap between them is below
+            ``yield_gap`` metres, if the person is attentive (people see a robot in front of
+            them, not beside or behind; inattentive ones walk on).
         """
         if self.n == 0:
             return np.zeros((0, 2))
@@ -106,4 +118,11 @@ class People:
                 vel += (diff * push[..., None]).sum(axis=1) * (0.25 / dt)
                 speed = np.hypot(vel[:, 0], vel[:, 1])
                 vel *= np.minimum(1.0, self.speed / np.maximum(speed, 1e-12))[:, None]
+        if robot is not None and yield_gap > 0.0:
+            rx = robot[0] - pos[:, 0]
+            ry = robot[1] - pos[:, 1]
+            rd = np.hypot(rx, ry)
+            vn = np.hypot(vel[:, 0], vel[:, 1])
+            ahead = (rx * vel[:, 0] + ry * vel[:, 1]) > 0.5 * rd * vn
+            vel[self.attentive & ahead & (rd - self.radius - robot_radius < yield_gap)] = 0.0
         return vel

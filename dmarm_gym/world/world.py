@@ -31,7 +31,8 @@ _DEFAULT_CONFIG: dict[str, Any] = {
     "robot": {"radius": 0.17, "mass": 3.6, "v_min": 0.05, "v_max": 0.5, "v_reverse": 0.1,
               "omega_max": 1.5, "friction": 0.3, "max_force": 200.0},
     "odometry": {"trans_noise": 0.05, "rot_noise": 0.05, "rot_per_m": 0.02},
-    "people": {"enabled": True, "count": None, "mass": 70.0, "max_force": 600.0},
+    "people": {"enabled": True, "count": None, "mass": 70.0, "max_force": 600.0,
+               "yield_gap": 0.0, "attentive": 1.0},
     "features": {"range_bins": 48, "appearance": True, "appearance_bins": 16},
     "furniture_jitter": True,
     "render": {"pixels_per_metre": 24, "margin": 0.5, "beams": True},
@@ -132,6 +133,8 @@ class World:
             _number(cfg, f"odometry.{k}", 0.0, 10.0)
         _number(cfg, "people.mass", 1.0, 1000.0)
         _number(cfg, "people.max_force", 0.0, 1e5)
+        _number(cfg, "people.yield_gap", 0.0, 5.0)
+        _number(cfg, "people.attentive", 0.0, 1.0)
         _number(cfg, "robot.max_force", 0.0, 1e5)
         if not isinstance(cfg["people"]["enabled"], bool):
             raise TypeError("config people.enabled must be a bool")
@@ -224,7 +227,8 @@ class World:
         counts = cfg["people"]["count"]
         if not cfg["people"]["enabled"]:
             counts = {g.name: 0 for g in self.floor.people}
-        self.people = People(self.floor, self._rng_people, counts, avoid=(x, y), avoid_radius=1.0)
+        self.people = People(self.floor, self._rng_people, counts, avoid=(x, y), avoid_radius=1.0,
+                             attentive=cfg["people"]["attentive"])
         self._person_bodies: list[pymunk.Body] = []
         self._person_ctrls: list[pymunk.Body] = []
         for i in range(self.people.n):
@@ -317,7 +321,9 @@ class World:
         for k in self._contacts:
             self._contacts[k] = 0
         if self.people.n:
-            vel = self.people.velocities(self._people_pos, dt)
+            pc = cfg["people"]
+            vel = self.people.velocities(self._people_pos, dt, self._pose[:2],
+                                         cfg["robot"]["radius"], pc["yield_gap"])
             for ctrl, (a, b) in zip(self._person_ctrls, vel.tolist(), strict=True):
                 ctrl.velocity = (a, b)
         # Command the chord of the unicycle arc: the mid-step heading and the chord speed, so
