@@ -106,13 +106,51 @@ def table(results: dict) -> str:
     return "\n".join(lines)
 
 
+def traverses(seeds: range = range(10)) -> dict:
+    """Paper switching on "office": one traverse per seed (limit: route length / 0.2 m/s)."""
+    from dmarm_gym.control.route import RouteFollower, paper_switch, run_traverse
+    from dmarm_gym.world import World
+
+    rows = []
+    for seed in seeds:
+        world = World("office", seed=seed)
+        limit = RouteFollower(world).length / 0.2
+        t = time.process_time()
+        r = run_traverse(world, paper_switch, max_time=limit)
+        rows.append({"seed": seed, "success": r.success, "time": r.time, "limit": limit,
+                     "collisions": r.collisions, "path_length": r.path_length,
+                     "mode_shares": r.mode_shares, "cpu_s": time.process_time() - t})
+    return {"rows": rows}
+
+
+def traverse_table(res: dict) -> str:
+    """Table of :func:`traverses`."""
+    lines = ["seed | ok | time s | limit s | wall/furn/person | path m | AVOID/WALL/FAST | cpu s"]
+    for r in res["rows"]:
+        c, m = r["collisions"], r["mode_shares"]
+        lines.append(f"{r['seed']:4d} | {'y' if r['success'] else 'n':2s} | {r['time']:6.1f} | "
+                     f"{r['limit']:7.1f} | {c['wall']}/{c['furniture']}/{c['person']:<10d} | "
+                     f"{r['path_length']:6.1f} | {m['AVOID']:.2f}/{m['WALL']:.2f}/{m['FAST']:.2f}"
+                     f"    | {r['cpu_s']:.1f}")
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Command line: print the table (or JSON)."""
     p = argparse.ArgumentParser(prog="python -m dmarm_gym.control.bench", description=__doc__)
     p.add_argument("--quick", action="store_true", help="fewer samples")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    p.add_argument("--traverse", action="store_true",
+                   help="also drive 10 office traverses with the paper's region rules")
     a = p.parse_args(argv)
     res = run(quick=a.quick)
+    if a.traverse:
+        trav = traverses()
+        if a.json:
+            res = {"behaviours": res, "traverses": trav}
+        else:
+            print(traverse_table(trav))
+            print()
     if a.json:
         json.dump(res, sys.stdout, indent=2)
         print()
