@@ -98,6 +98,8 @@ def test_people_goals_link_only_to_visible_goals() -> None:
         (lambda d: d["dock"].__setitem__(0, float("nan")), "dock contains a non-finite number"),
         (lambda d: d["furniture"][0].__setitem__("rect", [1, 2, 3]), "furniture[0] ('dock base').rect"),
         (lambda d: d["walls"][2]["points"].append([33, 5]), "walls[2].points repeats a point"),
+        (lambda d: d["people"][1].__setitem__("count", [0, 3]),
+         "people[1] ('corridor').count high (3) exceeds the number of goals (2)"),
     ],
 )
 def test_broken_floor_names_file_and_key(tmp_path: Path, mutate, needle: str) -> None:

@@ -219,6 +219,9 @@ def test_default_config_is_a_copy_and_region_tracks_pose() -> None:
     assert world.scan().shape == world.laser.angles.shape == (180,)
     with pytest.raises(TypeError, match="seed"):
         world.reset(seed=1.5)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="seed must be >= 0"):
+        world.reset(seed=-3)
+    assert world.region == "study area" and world.time == 0.0
 
 
 def test_attentive_people_stop_in_front_of_the_robot() -> None:

@@ -383,6 +383,8 @@ class _Validator:
         if not 0 <= d_lo <= d_hi:
             self.fail(f"{where}.dwell must satisfy 0 <= low <= high")
         goals = self.points(g["goals"], f"{where}.goals", min_len=2)
+        if hi > len(goals):
+            self.fail(f"{where}.count high ({int(hi)}) exceeds the number of goals ({len(goals)})")
         for j, p in enumerate(goals):
             self.clear_point(floor, p, f"{where}.goals[{j}]", seg_a, seg_b, float(radius))
         links = []

@@ -175,6 +175,8 @@ class World:
         if seed is not None or self._seed_seq is None:
             if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer))):
                 raise TypeError(f"seed must be an int or None, got {type(seed).__name__}")
+            if seed is not None and seed < 0:
+                raise ValueError(f"seed must be >= 0, got {seed}")
             self._seed_seq = np.random.SeedSequence(seed)
             layout, people, laser, odo = (np.random.default_rng(s) for s in self._seed_seq.spawn(4))
             self._rng_layout, self._rng_people = layout, people
