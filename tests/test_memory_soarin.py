@@ -227,3 +227,26 @@ def test_step_rejects_bad_input() -> None:
         layer.step(np.array([0.0, np.nan, 0.0]))
     with pytest.raises(ValueError, match="vectors must have shape"):
         layer.add_neuron(np.zeros((2, 3)))
+
+
+@pytest.mark.parametrize("distance", ["gamma", "cosine", "cosine-printed"])
+def test_blocked_bmu_search_matches_brute_force_on_a_large_layer(distance: str) -> None:
+    rng = np.random.default_rng(3)
+    layer = SOARIN(5, LayerParams(K=2, distance=distance), capacity=2)
+    V = rng.random((1500, 3, 5))   # > one block of rows
+    for v in V:
+        layer.add_neuron(v)
+    layer.context = rng.random((2, 5))
+    x = rng.random(5)
+    m = layer.match(x)
+    a = LayerParams(K=2).alpha
+    Xq = np.vstack([x, layer.context])
+    blockd = ((V - Xq[None]) ** 2).sum(axis=2)              # (n, 3)
+    T = (blockd * a).sum(axis=1) / 5
+    if distance != "gamma":
+        cos = (V * Xq[None]).sum(axis=2) / (np.linalg.norm(V, axis=2) * np.linalg.norm(Xq, axis=1))
+        S = cos.mean(axis=1) if distance == "cosine" else 1 - cos[:, 0] + cos[:, 1:].sum(axis=1)
+        T = T * np.exp(-S)
+    np.testing.assert_allclose(m.T, T, rtol=1e-9, atol=1e-12)
+    order = np.argsort(T)
+    assert (m.b, m.s) == (order[0], order[1])

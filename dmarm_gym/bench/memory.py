@@ -71,9 +71,9 @@ def _median_us(samples: list[int]) -> float:
 
 def run(quick: bool = False) -> dict[str, Any]:
     """Time full learning steps and BMU searches at each size; measure bytes per neuron."""
-    n_steps = 300 if quick else 3000
     rows = []
     for n in SIZES:
+        n_steps = (200 if quick else 2000) if n <= 1_000 else (100 if quick else 500)
         mem, traj = build(n)
         rng = np.random.default_rng(1)
         X = np.clip(traj + rng.normal(scale=0.005, size=traj.shape), 0, 1)

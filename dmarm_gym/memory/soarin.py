@@ -21,6 +21,24 @@ THRESHOLD_RULES = ("fixed", "literal", "r1", "r2")
 DISTANCES = ("gamma", "cosine", "cosine-printed")
 
 
+_CHUNK = 1024
+
+
+def _matvec(S: np.ndarray, n: int, q: np.ndarray) -> np.ndarray:
+    """``S[:n] @ q`` in row blocks of ``_CHUNK``.
+
+    Large single BLAS calls go multi-threaded, which on a small, busy machine is up to 10x
+    slower than the single-threaded blocks (measured 23 ms vs 2.3 ms at 10,000 x 192).
+    """
+    if n <= _CHUNK:
+        return S[:n] @ q
+    out = np.empty((n, *q.shape[1:]))
+    for i in range(0, n, _CHUNK):
+        j = min(i + _CHUNK, n)
+        np.dot(S[i:j], q, out=out[i:j])
+    return out
+
+
 @dataclass(frozen=True)
 class LayerParams:
     """Parameters of one SOARIN layer.
@@ -412,7 +430,7 @@ class SOARIN:
         if self.params.distance != "gamma":
             T = self._cosine_distance(q)
         else:
-            T = self._S[:n] @ q
+            T = _matvec(self._S, n, q)
             T *= -2.0
             T += self._sq[:n]
             T += float(q @ q)
@@ -435,7 +453,7 @@ class SOARIN:
             self._Q = np.zeros((B * d, B))
             self._Qidx = (np.arange(B * d), np.repeat(np.arange(B), d))
         self._Q[self._Qidx] = q                                   # block-diagonal query
-        dots = self._S[:n] @ self._Q                               # (n, B) block dot products
+        dots = _matvec(self._S, n, self._Q)                        # (n, B) block dot products
         qn = np.einsum("kd,kd->k", q.reshape(B, d), q.reshape(B, d))
         dist = self._sq[:n] - 2.0 * dots.sum(axis=1) + qn.sum()
         np.maximum(dist, 0.0, out=dist)
