@@ -30,21 +30,22 @@ def _scan(n: int = 180, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _best_us(fn, n: int, repeats: int = 5) -> float:
-    """Best-of-``repeats`` mean cost of ``fn()`` in microseconds (robust to a noisy machine)."""
+    """Best-of-``repeats`` mean CPU cost of ``fn()`` in microseconds (robust to a noisy machine)."""
     fn()
     best = float("inf")
     for _ in range(repeats):
-        t = time.perf_counter()
+        t = time.process_time()
         for _ in range(n // repeats):
             fn()
-        best = min(best, (time.perf_counter() - t) / (n // repeats))
+        best = min(best, (time.process_time() - t) / (n // repeats))
     return best * 1e6
 
 
 def run(quick: bool = False) -> dict:
     """Measured figures per mode (times in seconds unless the key says otherwise).
 
-    Build times are wall-clock with the disk cache bypassed; per-call costs are best-of-5.
+    Build times are CPU seconds with the disk cache bypassed; per-call costs are best-of-5
+    CPU time (``time.process_time``).
     """
     from skfuzzy import control as ctrl
 
@@ -57,9 +58,9 @@ def run(quick: bool = False) -> dict:
     out: dict = {}
     for mode in Mode:
         rb = rulebase(mode)
-        t = time.perf_counter()
+        t = time.process_time()
         tab = LookupTable(rb, refine=TABLE_REFINE[rb.name])
-        build = time.perf_counter() - t
+        build = time.process_time() - t
         _TABLES[mode] = tab            # command() below uses this fresh table
         cmd_us = _best_us(lambda m=mode: beh.command(m, ranges, angles, 0.1, 3.0), n_calls)
         lut_us = _best_us(lambda t=tab: t(0.3, 0.5, 1.0, 0.1, 3.0), n_calls)
@@ -69,9 +70,9 @@ def run(quick: bool = False) -> dict:
         sim = ctrl.ControlSystemSimulation(rb.to_skfuzzy())
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", DeprecationWarning)
-            t = time.perf_counter()
+            t = time.process_time()
             ref = np.array([rb.skfuzzy_compute(xi, sim) for xi in xs])
-            sk_ms = (time.perf_counter() - t) / n_sk * 1e3
+            sk_ms = (time.process_time() - t) / n_sk * 1e3
         vec_err = np.abs(rb.evaluate(xs) - ref)
         tab_sk = np.abs(tab.batch(xs) - ref)
         xt = lo + (hi - lo) * rng.random((n_table, len(lo)))

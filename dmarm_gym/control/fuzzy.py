@@ -14,8 +14,12 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from itertools import pairwise
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from skfuzzy.control import ControlSystem, ControlSystemSimulation
 
 _SHAPES = {"tri": 3, "trap": 4}
 
@@ -125,7 +129,7 @@ class RuleBase:
                 outs[var].term_index(term)
 
     # ----------------------------------------------------------------- scikit-fuzzy form
-    def to_skfuzzy(self):
+    def to_skfuzzy(self) -> ControlSystem:
         """Build the equivalent ``skfuzzy.control.ControlSystem``."""
         from skfuzzy import control as ctrl
 
@@ -151,8 +155,14 @@ class RuleBase:
             sk_rules.append(ctrl.Rule(antecedent, consequent, label=f"{self.name}_{k}"))
         return ctrl.ControlSystem(sk_rules)
 
-    def skfuzzy_compute(self, x: Sequence[float], sim=None) -> np.ndarray:
-        """One reference evaluation with ``ControlSystemSimulation.compute()`` (slow)."""
+    def skfuzzy_compute(self, x: Sequence[float], sim: ControlSystemSimulation | None = None
+                        ) -> np.ndarray:
+        """One reference evaluation with ``ControlSystemSimulation.compute()`` (slow).
+
+        :param x: ``(n_inputs,)`` crisp inputs.
+        :param sim: a simulation of :meth:`to_skfuzzy` to reuse (built if None).
+        :return: ``(n_outputs,)`` scikit-fuzzy's centroids.
+        """
         from skfuzzy import control as ctrl
 
         if sim is None:
@@ -165,6 +175,7 @@ class RuleBase:
 
     # ----------------------------------------------------------------- vectorised Mamdani
     def _compile(self) -> tuple:
+        """Sampled MFs and rule index lists for :meth:`evaluate` (cached)."""
         if self._compiled is None:
             in_mfs = [(v.universe, np.stack([t.membership(v.universe) for t in v.terms]))
                       for v in self.inputs]
@@ -326,10 +337,13 @@ class LookupTable:
             a0, a1 = ax[i], ax[i + 1]
             idx.append(slice(i, i + 2))
             ts.append((xi - a0) / (a1 - a0))
-        block = block[tuple(idx)]
+        # Contract the 2 x ... x 2 x n_out corner block axis by axis (C order: the first
+        # axis splits the flat list in halves); plain floats beat numpy at this size.
+        vals = block[tuple(idx)].ravel().tolist()
         for t in ts:
-            block = block[0] + t * (block[1] - block[0])
-        return block
+            h = len(vals) // 2
+            vals = [a + t * (b - a) for a, b in zip(vals[:h], vals[h:], strict=True)]
+        return np.array(vals)
 
     def batch(self, x: np.ndarray) -> np.ndarray:
         """Interpolated outputs for ``(n, n_inputs)`` points."""
