@@ -68,6 +68,8 @@ class People:
         self.attentive = (rng.random(self.n) < attentive if attentive < 1.0
                           else np.ones(self.n, dtype=bool))
         self.leg_time = np.zeros(self.n)
+        self._reach = self.radius[:, None] + self.radius[None, :] + PUSH_RANGE
+        self._self_gap = np.eye(self.n) * 1e9
 
     def _next_goal(self, i: int, pos: np.ndarray) -> None:
         g = self.groups[self.group[i]]
@@ -96,7 +98,8 @@ class People:
         self.leg_time -= dt
         arrived = dist < ARRIVE_RADIUS
         self.dwell[arrived] -= dt
-        done = np.flatnonzero((arrived & (self.dwell <= 0.0)) | (~arrived & (self.leg_time < 0)))
+        # Dwell over at the goal, or the leg is taking far too long: next goal.
+        done = np.flatnonzero(np.where(arrived, self.dwell, self.leg_time) <= 0.0)
         if len(done):
             for i in done:
                 self._next_goal(int(i), pos[i])
@@ -104,15 +107,17 @@ class People:
             to = self.target - pos
             dist = np.hypot(to[:, 0], to[:, 1])
         # Walk at the person's speed, slowing down to stop on the goal.
-        step = np.minimum(self.speed * dt, dist)
-        vel = to * np.where(dist >= ARRIVE_RADIUS, step / (dt * np.maximum(dist, 1e-9)), 0.0)[:, None]
+        scale = np.minimum(self.speed, dist / dt)
+        scale /= np.maximum(dist, 1e-9)
+        scale[dist < ARRIVE_RADIUS] = 0.0
+        vel = to * scale[:, None]
         if self.n > 1:
             # Close the overlap with any neighbour closer than radius + radius + PUSH_RANGE
             # within about four steps.
             diff = pos[:, None, :] - pos[None, :, :]
             dd = np.hypot(diff[..., 0], diff[..., 1])
-            np.fill_diagonal(dd, 1e9)
-            gap = self.radius[:, None] + self.radius[None, :] + PUSH_RANGE - dd
+            dd += self._self_gap
+            gap = self._reach - dd
             if gap.max() > 0.0:
                 push = np.where(gap > 0.0, gap / np.maximum(dd, 1e-6), 0.0)
                 vel += (diff * push[..., None]).sum(axis=1) * (0.25 / dt)
