@@ -137,3 +137,48 @@ def test_feature_config() -> None:
         World("office", config={"features": {"range_bins": 500}})
     with pytest.raises(ValueError, match="appearance_bins=8 is too small for texture id 15"):
         World("office", config={"features": {"appearance_bins": 8}})
+
+
+def _brute_force(pose, a, b, centres, radii, angles, rmax):
+    """Dense reference: every beam against every segment and circle."""
+    x, y, th = pose
+    d = np.stack([np.cos(angles + th), np.sin(angles + th)], axis=1)
+    out = np.full(len(angles), rmax)
+    for i, (dx, dy) in enumerate(d):
+        best = np.inf
+        for p, q in zip(a, b, strict=True):
+            e = q - p
+            den = dx * e[1] - dy * e[0]
+            if den == 0.0:
+                continue
+            w = p - (x, y)
+            t = (w[0] * e[1] - w[1] * e[0]) / den
+            u = (w[0] * dy - w[1] * dx) / den
+            if t >= 0.0 and 0.0 <= u <= 1.0:
+                best = min(best, t)
+        for c, r in zip(centres, radii, strict=True):
+            f = np.array([x, y]) - c
+            bb = dx * f[0] + dy * f[1]
+            disc = bb * bb - (f @ f - r * r)
+            if f @ f > r * r and disc >= 0.0 and -bb - math.sqrt(disc) >= 0.0:
+                best = min(best, -bb - math.sqrt(disc))
+        out[i] = min(best, rmax)
+    return out
+
+
+@pytest.mark.parametrize("fov", [240.0, 360.0, 90.0])
+def test_laser_matches_brute_force_on_random_segment_soups(fov: float) -> None:
+    rng = np.random.default_rng(5)
+    laser = Laser(fov_deg=fov, n_beams=37, max_range=4.0, noise_std=0.0)
+    for _ in range(15):
+        a = rng.uniform(-5, 5, (12, 2))
+        b = a + rng.uniform(-3, 3, (12, 2))
+        laser.set_segments(a, b, np.arange(12) % 16)
+        centres = rng.uniform(-4, 4, (3, 2))
+        radii = rng.uniform(0.1, 0.5, 3)
+        pose = (float(rng.uniform(-1, 1)), float(rng.uniform(-1, 1)),
+                float(rng.uniform(-math.pi, math.pi)))
+        ours, tex = laser.cast(pose, centres, radii, np.array([15, 15, 15]))
+        ref = _brute_force(pose, a, b, centres, radii, laser.angles, 4.0)
+        np.testing.assert_allclose(ours, ref, atol=1e-9)
+        assert np.all((tex >= 0) == (ref < 4.0))
