@@ -41,6 +41,12 @@ class Laser:
         self._turn = 2.0 * math.pi / self._step
         self._inv_step = 1.0 / self._step
         self._m = 0
+        self._seg_data = np.zeros((0, 3))
+        self._seg_tex = np.zeros(0, dtype=np.int64)
+        self._seg_ids = np.arange(0)
+        self._end_x = self._end_y = np.zeros(0)
+        self._one_sided = np.zeros(0, dtype=bool)
+        self._grow(8)
 
     def set_segments(self, seg_a: np.ndarray, seg_b: np.ndarray, seg_tex: np.ndarray,
                      one_sided: np.ndarray | None = None) -> None:
@@ -68,6 +74,7 @@ class Laser:
         self._seg_data = np.stack([a[:, 0] * e[:, 1] - a[:, 1] * e[:, 0], e[:, 0], e[:, 1]], axis=1)
         self._seg_tex = np.asarray(seg_tex, dtype=np.int64).copy()
         self._seg_ids = np.arange(self._m)
+        self._grow(self._m + 8)
         self._one_sided = (np.zeros(self._m, dtype=bool) if one_sided is None
                            else np.asarray(one_sided, dtype=bool).copy())
         if self._one_sided.shape != (self._m,):
@@ -94,10 +101,7 @@ class Laser:
         dx, dy = np.cos(world_angles), np.sin(world_angles)
         best = np.full(n, np.inf)
         tex = np.full(n, -1, dtype=np.int64)
-        if self._m:
-            self._cast_segments(x, y, th, dx, dy, best, tex)
-        if centres is not None and len(centres):
-            self._cast_circles(x, y, th, dx, dy, centres, radii, circle_tex, best, tex)
+        self._cast_all(x, y, th, dx, dy, centres, radii, circle_tex, best, tex)
         hit = best <= rmax
         tex[~hit] = -1
         ranges = np.where(hit, best, rmax)
@@ -136,72 +140,87 @@ class Laser:
         beam += np.arange(total)
         return beam, np.repeat(ids, cnt)
 
-    def _cast_segments(self, x: float, y: float, th: float, dx: np.ndarray, dy: np.ndarray,
-                       best: np.ndarray, tex: np.ndarray) -> None:
-        """Lower ``best`` (and set ``tex``) with the segment hits, in place.
+    def _cast_all(self, x: float, y: float, th: float, dx: np.ndarray, dy: np.ndarray,
+                  centres: np.ndarray | None, radii: np.ndarray | None,
+                  circle_tex: np.ndarray | None, best: np.ndarray, tex: np.ndarray) -> None:
+        """Fill ``best`` and ``tex`` with the nearest segment or circle hit of every beam.
 
-        Only (beam, segment) pairs whose bearings overlap are tested: the angular span of each
-        segment seen from the sensor gives a run of beam indices. Back faces of furniture are
-        skipped; hits beyond max_range are discarded by the caller.
+        Only (beam, object) pairs whose bearings overlap are tested: the angular span of each
+        segment seen from the sensor, and the angular width of each circle, give a run of
+        beam indices. Back faces of furniture are skipped; circles that contain the sensor
+        are ignored; hits beyond max_range are discarded by the caller.
         """
         m = self._m
         two_pi = 2.0 * math.pi
+        a0 = th + self._a0                          # bearings are measured from the first beam
         ang = np.arctan2(self._end_y - y, self._end_x - x)
-        ang -= th + self._a0                        # bearings measured from the first beam
+        ang -= a0
         ang_a = ang[:m]
         d = ang[m:] - ang_a
         d += math.pi
         np.remainder(d, two_pi, out=d)
         d -= math.pi                                # signed angular span in (-pi, pi)
         start = ang_a + np.minimum(d, 0.0)
-        np.remainder(start, two_pi, out=start)
-        start *= self._inv_step
         stop = np.abs(d)
-        stop *= self._inv_step
-        stop += start
         data = self._seg_data
         skip = self._one_sided & (data[:, 0] - x * data[:, 2] + y * data[:, 1] >= 0.0)
-        beam, sj = self._runs(start, stop, self._seg_ids, skip)
+        tab, tex_tab, ids = self._tab, self._tex_tab, self._seg_ids
+        q = 0
+        if centres is not None and len(centres):
+            fx = x - centres[:, 0]
+            fy = y - centres[:, 1]
+            ff = fx * fx + fy * fy
+            rr = radii * radii
+            reach = self.max_range + radii
+            near = np.flatnonzero((ff > rr) & (ff < reach * reach))
+            q = len(near)
+            if q:
+                fx, fy, ff, rr = fx[near], fy[near], ff[near], rr[near]
+                half = np.arcsin(np.sqrt(rr / ff))
+                c_start = np.arctan2(-fy, -fx) - a0 - half
+                start = np.concatenate([start, c_start])
+                stop = np.concatenate([stop, 2.0 * half])
+                skip = np.concatenate([skip, np.zeros(q, dtype=bool)])
+                if len(tab) < m + q:
+                    self._grow(m + q)
+                    tab, tex_tab = self._tab, self._tex_tab
+                # Circle rows of the pair table: (f_x, f_y, |f|^2 - r^2), f = sensor - centre.
+                tab[m: m + q] = np.stack([fx, fy, ff - rr], axis=1)
+                tex_tab[m: m + q] = circle_tex[near]
+                ids = np.arange(m + q)
+        if m + q == 0:
+            return
+        np.remainder(start, two_pi, out=start)
+        start *= self._inv_step
+        stop *= self._inv_step
+        stop += start
+        beam, j = self._runs(start, stop, ids, skip)
         if len(beam) == 0:
             return
-        seg = data[sj]
-        ex, ey = seg[:, 1], seg[:, 2]
-        # t = cross(a - o, e) / cross(d, e)
-        num = seg[:, 0] - x * ey + y * ex
-        den = dx[beam] * ey - dy[beam] * ex
+        row = tab[j]
+        c0, c1, c2 = row[:, 0], row[:, 1], row[:, 2]
+        dxb, dyb = dx[beam], dy[beam]
+        # Segments: t = cross(a - o, e) / cross(d, e), rows (cross(a, e), e_x, e_y).
         with np.errstate(divide="ignore", invalid="ignore"):
-            t = num / den
+            t = (c0 - x * c2 + y * c1) / (dxb * c2 - dyb * c1)
+        if q:
+            # Circles: t = -b - sqrt(b^2 - c) with b = d . f.
+            is_c = j >= m
+            b = dxb * c0 + dyb * c1
+            disc = b * b - c2
+            tc = -b - np.sqrt(np.maximum(disc, 0.0))
+            tc[disc < 0.0] = -1.0
+            t = np.where(is_c, tc, t)
         t[~(t >= 0.0)] = np.inf
         np.minimum.at(best, beam, t)
         win = t == best[beam]
-        tex[beam[win]] = self._seg_tex[sj[win]]
+        tex[beam[win]] = tex_tab[j[win]]
 
-    def _cast_circles(self, x: float, y: float, th: float, dx: np.ndarray, dy: np.ndarray,
-                      centres: np.ndarray, radii: np.ndarray, circle_tex: np.ndarray,
-                      best: np.ndarray, tex: np.ndarray) -> None:
-        """Lower ``best`` (and set ``tex``) with circle hits, testing only beams within each
-        circle's angular width. A sensor inside a circle does not see that circle."""
-        fx = x - centres[:, 0]
-        fy = y - centres[:, 1]
-        ff = fx * fx + fy * fy
-        rr = radii * radii
-        reach = self.max_range + radii
-        near = np.flatnonzero((ff > rr) & (ff < reach * reach))
-        if len(near) == 0:
-            return
-        fx, fy, ff, rr = fx[near], fy[near], ff[near], rr[near]
-        half = np.arcsin(np.sqrt(rr / ff))
-        start = np.arctan2(-fy, -fx) - (th + self._a0) - half
-        np.remainder(start, 2.0 * math.pi, out=start)
-        start *= self._inv_step
-        beam, k = self._runs(start, start + (2.0 * self._inv_step) * half, np.arange(len(near)))
-        if len(beam) == 0:
-            return
-        fxk, fyk = fx[k], fy[k]
-        b = dx[beam] * fxk + dy[beam] * fyk
-        disc = b * b - (ff[k] - rr[k])
-        t = -b - np.sqrt(np.maximum(disc, 0.0))
-        t[(disc < 0.0) | (t < 0.0)] = np.inf
-        np.minimum.at(best, beam, t)
-        win = t == best[beam]
-        tex[beam[win]] = circle_tex[near[k[win]]]
+    def _grow(self, rows: int) -> None:
+        """Make room for ``rows`` rows (segments first) in the per-pair lookup tables."""
+        m = self._m
+        tab = np.zeros((max(rows, m + 8), 3))
+        tab[:m] = self._seg_data
+        tex_tab = np.full(len(tab), -1, dtype=np.int64)
+        tex_tab[:m] = self._seg_tex
+        self._tab, self._tex_tab = tab, tex_tab
