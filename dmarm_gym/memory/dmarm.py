@@ -299,7 +299,8 @@ class DMARM:
             return res
         e_row = em.row_of(e_id)
         x_sm = em.weight(e_row)
-        qe = float(np.linalg.norm(x - x_sm))
+        diff = x - x_sm
+        qe = math.sqrt(float(diff @ diff))
         location = em.extra("loc")[e_row].copy() if em.extra("loc_n")[e_row] > 0 else None
         # semantic memory
         ms = sm.match(x_sm)

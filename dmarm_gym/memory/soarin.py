@@ -492,8 +492,8 @@ class SOARIN:
         insert = force_insert or ((novel or force_novel) and allow_insert
                                   and (not p.use_regularity or r_b < p.r_T))
         nbrs = list(self.adj[b_id])
-        nrows = np.fromiter((self._row[k] for k in nbrs), dtype=np.int64, count=len(nbrs))
-        ctx_b = self._context_after(b)  # eq. 3 uses the BMU's vectors before its update
+        rows = np.array([b] + [self._row[k] for k in nbrs], dtype=np.int64)  # BMU first
+        r_rows = self._r[rows]
         if insert:
             nid = self._append(0.5 * (q + self._S[b]))
             self.remove_edge(b_id, s_id)
@@ -501,24 +501,21 @@ class SOARIN:
         else:
             nid = -1
             winner = b_id
-            Sb = self._S[b]
-            Sb += (p.gamma_b * rate * r_b) * (q - Sb)
-            if nbrs and p.gamma_n > 0:
-                gn = (p.gamma_n * rate) * self._r[nrows]
-                Sn = self._S[nrows]
-                Sn += gn[:, None] * (q - Sn)
-                self._S[nrows] = Sn
-                nrows_b = np.empty(len(nrows) + 1, dtype=np.int64)
-                nrows_b[0] = b
-                nrows_b[1:] = nrows
-                self._set_norms(nrows_b)
-            else:
-                self._set_norms(b)
-        # regularity (eq. 10) of the BMU and its neighbours
-        self._r[b] += p.tau_b * (p.kappa * (1.0 - self._r[b]) - 1.0)
-        if nbrs:
-            rn = self._r[nrows]
-            self._r[nrows] = rn + p.tau_n * (p.kappa * (1.0 - rn) - 1.0)
+            ctx_b = self._context_after(b)  # eq. 3 uses the BMU's vectors before its update
+            # eqs. 7-8 for the BMU (gamma_b) and its neighbours (gamma_n), scaled by r_j
+            g = r_rows * (p.gamma_n * rate)
+            g[0] = p.gamma_b * rate * r_b
+            Sr = self._S[rows]
+            Sr += g[:, None] * (q - Sr)
+            self._S[rows] = Sr
+            blk = Sr.reshape(len(rows), self._blocks, self.dim)
+            bn = np.einsum("rkd,rkd->rk", blk, blk)
+            self._bn[rows] = bn
+            self._sq[rows] = bn.sum(axis=1)
+        # regularity (eq. 10) of the BMU (tau_b) and its neighbours (tau_n)
+        tau = np.full(len(rows), p.tau_n)
+        tau[0] = p.tau_b
+        self._r[rows] = r_rows + tau * (p.kappa * (1.0 - r_rows) - 1.0)
         # threshold (eq. 9 reading)
         if insert:
             self.rho = p.reset_value
