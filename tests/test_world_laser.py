@@ -103,6 +103,13 @@ def test_laser_rejects_bad_parameters() -> None:
         laser.set_segments(np.array([[0.0, np.inf]]), np.array([[1.0, 1.0]]), np.array([0]))
     with pytest.raises(ValueError, match="non-zero length"):
         laser.set_segments(np.array([[1.0, 1.0]]), np.array([[1.0, 1.0]]), np.array([0]))
+    with pytest.raises(ValueError, match="pose must be finite"):
+        laser.cast((0.0, float("nan"), 0.0))
+    with pytest.raises(ValueError, match="centres must be"):
+        laser.cast((0.0, 0.0, 0.0), np.zeros((2, 2)), np.ones(3), np.zeros(2, dtype=int))
+    # Nothing to hit: every beam returns max_range and no texture.
+    ranges, tex = Laser(n_beams=5, noise_std=0.0).cast((0.0, 0.0, 0.0))
+    assert np.all(ranges == 5.6) and np.all(tex == -1)
 
 
 def test_features_layout_and_range() -> None:

@@ -96,6 +96,13 @@ class Laser:
         :return: ranges (n_beams,) in [0, max_range] and texture ids (n_beams,), -1 for no hit.
         """
         x, y, th = float(pose[0]), float(pose[1]), float(pose[2])
+        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(th)):
+            raise ValueError(f"laser pose must be finite, got {pose!r}")
+        if centres is not None and len(centres):
+            p = len(centres)
+            if (np.shape(centres) != (p, 2) or np.shape(radii) != (p,)
+                    or np.shape(circle_tex) != (p,)):
+                raise ValueError("centres must be (p, 2) with radii and circle_tex of shape (p,)")
         n, rmax = self.n_beams, self.max_range
         world_angles = self.angles + th
         dx, dy = np.cos(world_angles), np.sin(world_angles)
