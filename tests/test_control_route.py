@@ -76,11 +76,12 @@ def test_wall_following_holds_its_band_along_the_corridor():
         assert abs(dist.mean() - 0.5) < 0.1
 
 
-def _study_collisions(mode: Mode, seeds) -> list[int]:
+def _study_collisions(mode: Mode, seeds, **people) -> list[int]:
+    """Contacts per seed on the outbound study-area leg (dock to x = 7.9 m), 6 people."""
     out = []
     for seed in seeds:
-        world = World("office", config={"people": {"count": {"study": 6, "corridor": 0, "rest": 0}}},
-                      seed=seed)
+        cfg = {"people": {"count": {"study": 6, "corridor": 0, "rest": 0}, **people}}
+        world = World("office", config=cfg, seed=seed)
         f = RouteFollower(world)
         n = 0
         for _, info in _drive(world, f, Behaviours(), lambda w, m=mode: m,
@@ -90,9 +91,18 @@ def _study_collisions(mode: Mode, seeds) -> list[int]:
     return out
 
 
-@pytest.mark.xfail(strict=True, reason="known gap: people in the world walk into a slow robot; "
-                   "AVOID spends twice as long in the study area and is hit more (docs/control.md)")
-def test_avoid_collides_less_than_fast_in_the_study_area():
+def test_avoid_collides_less_than_fast_with_people_who_see_the_robot():
+    """People yield to a robot ahead within 0.5 m (``people.yield_gap``): careful AVOID wins."""
+    seeds = range(10)
+    avoid = _study_collisions(Mode.AVOID, seeds, yield_gap=0.5)
+    fast = _study_collisions(Mode.FAST, seeds, yield_gap=0.5)
+    assert sum(avoid) < sum(fast), (avoid, fast)
+
+
+@pytest.mark.xfail(strict=True, reason="known gap: by default people ignore the robot and walk "
+                   "into it; AVOID spends twice as long in the study area and is hit as often "
+                   "or more (docs/control.md)")
+def test_avoid_collides_less_than_fast_with_people_who_ignore_the_robot():
     seeds = range(10)
     avoid, fast = _study_collisions(Mode.AVOID, seeds), _study_collisions(Mode.FAST, seeds)
     assert sum(avoid) < sum(fast), (avoid, fast)
