@@ -618,7 +618,8 @@ class DMARM:
         layer._ids[:n] = ids
         layer.n = n
         layer._row = {int(i): k for k, i in enumerate(ids)}
-        layer._set_norms(np.arange(n)) if n else None
+        if n:
+            layer._set_norms(np.arange(n))
         for k, (a, _) in layer._extras.items():
             a[:n] = arr(f"x_{k}", (n, *a.shape[1:]))
         live = set(layer._row)
