@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from dmarm_gym.navigation import TopoPlanner, plan_path
+from dmarm_gym.navigation import TopoPlanner, plan_path, waypoint_along
 
 
 def corridor_map() -> nx.Graph:
@@ -70,9 +70,45 @@ def test_planner_to_position_and_waypoints() -> None:
     path = planner.plan_to_position(0, (5.2, 0.4))
     assert path == [0, 1, 2, 3, 4, 5]
     assert planner.path_length(path) == pytest.approx(5.0)
-    wp = planner.next_waypoint(path, (0.1, 0.0), lookahead=1.5)
-    np.testing.assert_allclose(wp, (2.0, 0.0))
-    np.testing.assert_allclose(planner.next_waypoint(path, (5.0, 0.0), lookahead=1.5), (5.0, 0.0))
+    wp = planner.next_waypoint(path, (0.1, 0.3), lookahead=1.5)
+    np.testing.assert_allclose(wp, (1.6, 0.0))  # projection 0.1 plus 1.5 m along the path
+    np.testing.assert_allclose(planner.next_waypoint(path, (4.2, 0.0), lookahead=1.5), (5.0, 0.0))
+
+
+def test_waypoint_skips_path_nodes_behind_the_robot() -> None:
+    # map locations are averages: a path can start at a node behind the robot and then jump ahead
+    points = np.array([[9.5, 0.0], [9.0, 0.0], [15.0, 0.0], [16.0, 0.0]])
+    for x in (9.6, 9.75, 9.9, 10.5):
+        wp = waypoint_along(points, (x, 0.1), lookahead=0.75)
+        assert wp[0] == pytest.approx(x + 0.75)
+    # far from the path: project on its nearest point (9.0) and look ahead from there
+    np.testing.assert_allclose(waypoint_along(points, (0.0, 0.0), 0.75), (9.75, 0.0))
+    np.testing.assert_allclose(waypoint_along(points[:1], (0.0, 0.0), 0.75), (9.5, 0.0))
+    assert waypoint_along(np.zeros((0, 2)), (0.0, 0.0)) is None
+    # zero-length segments (two nodes at the same place) are harmless
+    dup = np.array([[0.0, 0.0], [0.0, 0.0], [2.0, 0.0]])
+    np.testing.assert_allclose(waypoint_along(dup, (0.0, 0.0), 1.0), (1.0, 0.0))
+
+
+def test_squared_costs_prefer_short_hops_and_max_edge_drops_long_edges() -> None:
+    g = corridor_map()
+    g.edges[0, 7]["weight"] = 6.5  # a shortcut shorter than the 7 m chain
+    assert TopoPlanner(g).plan_to_node(0, 7) == [0, 7]
+    assert TopoPlanner(g, power=2.0).plan_to_node(0, 7) == list(range(8))  # 7 < 6.5 ** 2
+    assert TopoPlanner(g, max_edge=3.0).plan_to_node(0, 7) == list(range(8))
+    assert TopoPlanner(g, max_edge=0.5).plan_to_node(0, 7) is None
+    with pytest.raises(ValueError, match="power"):
+        TopoPlanner(g, power=0.0)
+    with pytest.raises(ValueError, match="max_edge"):
+        TopoPlanner(g, max_edge=-1.0)
+
+
+def test_place_centre_is_the_medoid() -> None:
+    planner = TopoPlanner(corridor_map())
+    assert planner.place_centre("corridor") == 4
+    assert planner.place_centre("study area") == 1
+    with pytest.raises(ValueError, match="unknown place"):
+        planner.place_centre("kitchen")
     with pytest.raises(ValueError, match="position"):
         planner.nearest_node((np.nan, 0.0))
     with pytest.raises(ValueError, match="position"):

@@ -43,12 +43,20 @@ def navigate_to(
     learn: bool = False,
     modes: Mapping[str, int] | None = None,
     replan_interval: float = 1.0,
+    goal: str = "centre",
+    max_edge: float | None = None,
+    power: float = 2.0,
+    localise: str = "pose",
 ) -> dict[str, Any]:
     """Drive from the robot's current pose to the place ``place`` on the memory's map.
 
-    Every control step the memory localises the robot (episodic BMU), the planner gives the
-    shortest path to the nearest node labelled ``place`` and the behaviours steer towards the
-    first stored location on the path farther than ``lookahead``. The mode is chosen from the
+    Every control step the robot is localised on the map (the node nearest its pose, the role
+    SLAM plays in the paper, or the memory's episodic BMU, which aliases look-alike places such
+    as corridor stretches), the planner gives the
+    shortest path to the goal node of ``place`` (its most central node, or the nearest node
+    labelled ``place``), with edge costs ``length ** power`` over edges no longer than
+    ``max_edge`` (all edges if that leaves no path), and the behaviours steer towards the first stored location on the path farther
+    than ``lookahead``. The mode is chosen from the
     current node's label (``modes``; default fast speed in corridors/hallways, obstacle
     avoidance elsewhere).
 
@@ -61,6 +69,10 @@ def navigate_to(
     :param learn: let the memory learn while driving (default: frozen map).
     :param modes: place name -> :class:`dmarm_gym.control.Mode` (int).
     :param replan_interval: seconds between graph rebuilds when ``learn`` is True.
+    :param goal: ``"centre"`` (the place's medoid node) or ``"nearest"`` (nearest labelled node).
+    :param max_edge: longest edge (m) a path may use first; None: any.
+    :param power: plan with edge costs ``length ** power`` (2: prefer chains of short edges).
+    :param localise: ``"pose"`` (node nearest the true pose) or ``"memory"`` (episodic BMU).
     :return: dict with ``arrived`` (bool), ``time`` (s spent), ``path_nodes`` (first plan),
         ``goal_node``, ``distance`` (m driven), ``final_pose``, ``region`` (ground truth at
         the end), ``collisions`` (counts by kind) and ``reason`` ("arrived", "timeout" or
@@ -73,7 +85,13 @@ def navigate_to(
     for name, val in (("max_time", max_time), ("arrive_radius", arrive_radius), ("lookahead", lookahead)):
         if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val) or val <= 0:
             raise ValueError(f"{name} must be a finite number > 0, got {val!r}")
-    planner = TopoPlanner(memory.to_networkx())
+    if goal not in ("centre", "nearest"):
+        raise ValueError(f"goal must be 'centre' or 'nearest', got {goal!r}")
+    if localise not in ("pose", "memory"):
+        raise ValueError(f"localise must be 'pose' or 'memory', got {localise!r}")
+    graph = memory.to_networkx()
+    planner = TopoPlanner(graph, max_edge=max_edge, power=power)
+    fallback = TopoPlanner(graph, power=power) if max_edge is not None else planner
     planner.nodes_of(place)  # raises ValueError listing the known places
     mode_of: dict[str, int] = {p: int(Mode.FAST) for p in DEFAULT_FAST_PLACES}
     if modes is not None:
@@ -93,10 +111,22 @@ def navigate_to(
         x, y, th = world.pose
         r = memory.step(world.features(), pose=world.pose, learn=learn)
         if learn and float(world.time) - last_graph >= replan_interval:
-            planner.update(memory.to_networkx())
+            graph = memory.to_networkx()
+            planner.update(graph)
+            if fallback is not planner:
+                fallback.update(graph)
             last_graph = float(world.time)
-        start = r.em_bmu if r.em_bmu in planner.graph else planner.nearest_node((x, y))
-        path = None if start is None else planner.plan_to_place(start, place)
+        if localise == "memory" and r.em_bmu in planner.graph:
+            start = r.em_bmu
+        else:
+            start = planner.nearest_node((x, y))
+        path = None
+        for pl in (planner, fallback):
+            if start is None:
+                break
+            path = pl.plan_to_node(start, pl.place_centre(place)) if goal == "centre" else pl.plan_to_place(start, place)
+            if path is not None:
+                break
         if path is None:
             reason = "unreachable"
             break

@@ -132,18 +132,42 @@ class TopoPlanner:
 
     :param graph: the map, e.g. ``memory.to_networkx()``.
     :param weight: edge attribute with the edge length.
+    :param max_edge: ignore edges longer than this (m; None keeps all). Topology edges can link
+        similar-looking places far apart; a bound keeps paths to edges the robot can drive.
+    :param power: plan with edge costs ``length ** power``; ``power > 1`` prefers chains of short
+        edges (which follow where the robot actually drove) over long shortcuts.
     """
 
-    def __init__(self, graph: nx.Graph, weight: str = "weight") -> None:
+    def __init__(
+        self, graph: nx.Graph, weight: str = "weight", max_edge: float | None = None, power: float = 1.0
+    ) -> None:
+        if max_edge is not None and (isinstance(max_edge, bool) or not isinstance(max_edge, (int, float))
+                                     or not max_edge > 0):
+            raise ValueError(f"max_edge must be None or a number > 0, got {max_edge!r}")
+        if isinstance(power, bool) or not isinstance(power, (int, float)) or not 0.0 < power <= 4.0:
+            raise ValueError(f"power must be a number in (0, 4], got {power!r}")
         self.weight = weight
+        self.max_edge = None if max_edge is None else float(max_edge)
+        self.power = float(power)
+        self._cost = weight if self.power == 1.0 else "_planner_cost"
         self.update(graph)
 
     def update(self, graph: nx.Graph) -> None:
         """Replace the map (drops cached trees).
 
-        :raises ValueError: if a node has a malformed ``pos``.
+        :raises ValueError: if a node has a malformed ``pos`` or an edge a bad weight.
         """
         _check_graph(graph)
+        if self.max_edge is not None:
+            limit = self.max_edge
+            long_edges = [(a, b) for a, b, d in graph.edges(data=True) if _edge_weight(d, self.weight) > limit]
+            if long_edges:
+                graph = graph.copy()
+                graph.remove_edges_from(long_edges)
+        if self.power != 1.0:
+            graph = graph.copy()
+            for _, _, d in graph.edges(data=True):
+                d[self._cost] = _edge_weight(d, self.weight) ** self.power
         self.graph = graph
         self._trees: dict[Hashable, tuple[dict, dict]] = {}
         ids, xy = [], []
@@ -176,6 +200,29 @@ class TopoPlanner:
             raise ValueError(f"unknown place {place!r}; places on the map: {list(self.places)}")
         return list(self._places[place])
 
+    def place_centre(self, place: str) -> Hashable:
+        """The node of ``place`` whose stored location is most central (medoid) among the place's
+        located nodes; any node of the place if none has a location.
+
+        :raises ValueError: unknown place (lists the known ones).
+        """
+        nodes = self.nodes_of(place)
+        located = [(n, self.graph.nodes[n]["pos"]) for n in nodes if self.graph.nodes[n].get("pos") is not None]
+        if not located:
+            return nodes[0]
+        xy = np.array([_as_xy(p) for _, p in located])
+        d = np.hypot(xy[:, None, 0] - xy[None, :, 0], xy[:, None, 1] - xy[None, :, 1]).sum(axis=1)
+        return located[int(np.argmin(d))][0]
+
+    def plan_to_node(self, start: Hashable, goal: Hashable) -> list[Hashable] | None:
+        """Shortest path from ``start`` to ``goal`` (None if unreachable).
+
+        :raises ValueError: if either node is not in the map.
+        """
+        if goal not in self.graph:
+            raise ValueError(f"goal node {goal!r} not in the map")
+        return self._path(start, ("node", goal), [goal])
+
     def position(self, node: Hashable) -> np.ndarray | None:
         """Stored (x, y) of ``node`` or None if it has none.
 
@@ -197,7 +244,7 @@ class TopoPlanner:
     def _tree(self, key: Hashable, goals: list[Hashable]) -> tuple[dict, dict]:
         tree = self._trees.get(key)
         if tree is None:
-            tree = shortest_path_tree(self.graph, goals, self.weight)
+            tree = shortest_path_tree(self.graph, goals, self._cost)
             self._trees[key] = tree
         return tree
 
@@ -244,21 +291,35 @@ class TopoPlanner:
 
 
 def waypoint_along(points: np.ndarray, position: Sequence[float], lookahead: float = 0.75) -> np.ndarray | None:
-    """Lookahead point on a polyline of path locations.
+    """Pure-pursuit carrot on the polyline through a path's stored locations.
 
-    Finds the point nearest ``position`` and returns the first later point farther than
-    ``lookahead``; when every later point is within ``lookahead``, the last point (the goal).
+    Projects ``position`` on the nearest polyline segment (the later one on ties) and returns the
+    point ``lookahead`` metres further along the polyline (its end if that is shorter). Map
+    locations are running averages, so a path may start at a node that lies behind the robot;
+    projecting on segments keeps the robot from turning back to it.
 
     :param points: ``(k, 2)`` locations in path order.
     :param position: the robot's (x, y).
-    :param lookahead: metres.
-    :return: a copy of the chosen point, or None if ``points`` is empty.
+    :param lookahead: metres (>= 0).
+    :return: the carrot (a new array), or None if ``points`` is empty.
     """
     xy = _as_xy(position)
     pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
     if pts.shape[0] == 0:
         return None
-    d = np.hypot(pts[:, 0] - xy[0], pts[:, 1] - xy[1])
-    nearest = int(np.argmin(d))
-    far = np.flatnonzero(d[nearest:] > lookahead)
-    return (pts[nearest + int(far[0])] if far.size else pts[-1]).copy()
+    if pts.shape[0] == 1:
+        return pts[0].copy()
+    a, v = pts[:-1], np.diff(pts, axis=0)
+    length = np.hypot(v[:, 0], v[:, 1])
+    safe = np.where(length > 0, length, 1.0)
+    t = np.clip(((xy - a) * v).sum(axis=1) / safe**2, 0.0, 1.0)
+    proj = a + t[:, None] * v
+    dist = np.hypot(proj[:, 0] - xy[0], proj[:, 1] - xy[1])
+    i = int(np.flatnonzero(dist <= dist.min() + 1e-9)[-1])
+    cum = np.concatenate([[0.0], np.cumsum(length)])
+    s_target = cum[i] + t[i] * length[i] + max(float(lookahead), 0.0)
+    if s_target >= cum[-1]:
+        return pts[-1].copy()
+    j = int(np.searchsorted(cum, s_target, side="right") - 1)
+    frac = (s_target - cum[j]) / length[j] if length[j] > 0 else 0.0
+    return pts[j] + frac * v[j]
