@@ -289,3 +289,25 @@ def test_gamma_gwr_variant_uses_same_code_with_baseline_rules() -> None:
     X, L, P, _ = route_arrays(1, 4, seed=0)
     mem.partial_fit(X[:300], poses=P[:300])
     assert mem.wm.rho == mem.config["working"]["a_T"]  # threshold never moves
+
+
+@pytest.mark.parametrize("k", [1, 3])
+def test_two_places_fully_labelled_are_told_apart(k: int) -> None:
+    # Regression: with every neuron far from the input, two same-label neurons must not outvote
+    # the nearest labelled neuron (a relative T weighting once gave 0.53 here).
+    pats = {"a": np.array([0.9, 0.1, 0.8, 0.2]), "b": np.array([0.1, 0.9, 0.2, 0.8])}
+    rng = np.random.default_rng(0)
+    mem = DMARM(4, labels=("a", "b"), config={"belief_k": k}, seed=0)
+
+    def seq():
+        for t in range(60):
+            room = "ab"[(t // 15) % 2]
+            yield np.clip(pats[room] + rng.normal(0, 0.02, 4), 0, 1), room
+
+    for _ in range(2):
+        mem.reset_context()
+        for x, room in seq():
+            mem.step(x, label=room)
+    mem.reset_context()
+    hits = [mem.step(x, learn=False).label == room for x, room in seq()]
+    assert np.mean(hits) >= 0.95

@@ -121,6 +121,7 @@ class DMARM:
         self.n_steps = 0
         self._label_version = 0
         self._belief_cache: tuple | None = None
+        self._belief_scale = max(-math.log(max(self.sm.params.a_T, 1e-300)), 1e-12)
 
     # ------------------------------------------------------------------ config
     @staticmethod
@@ -130,7 +131,7 @@ class DMARM:
             raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
         cfg: dict[str, Any] = _layer_defaults(variant)
         cfg.update({
-            "belief_k": 3,          # labelled semantic neurons read for the label belief
+            "belief_k": 1,          # labelled semantic neurons read for the label belief
             "location_cap": 20,     # running-mean count cap of stored locations
             "replay_length": None,  # None: K_sm + K_em + 1 (eqs. 13-14)
             "capacity": 64,         # initial rows per layer (grows by doubling)
@@ -207,8 +208,8 @@ class DMARM:
         """Label belief from the labelled semantic neurons nearest to the input.
 
         Neurons that never received a label are skipped, so they cannot dominate; the
-        ``belief_k`` nearest labelled ones vote with their normalised label rows, weighted by
-        ``exp(-(T_j - T_min) / T_min)`` (scale-free: a neuron twice as far weighs ``1/e``).
+        ``belief_k`` nearest labelled ones (default 1: the nearest only) vote with their
+        normalised label rows, weighted by ``exp(-(T_j - T_min) / -ln(a_T))``.
         """
         L = len(self.labels)
         if T is None or L == 0:
@@ -226,7 +227,8 @@ class DMARM:
         k = min(int(self.config["belief_k"]), rows.size)
         near = np.argpartition(Tl, k - 1)[:k] if k < rows.size else slice(None)
         t = Tl[near]
-        w = np.exp(-(t - t.min()) / max(float(t.min()), 1e-12))  # twice as far: weight 1/e
+        # a neuron farther than the nearest by the layer's novelty distance -ln(a_T) weighs 1/e
+        w = np.exp(-(t - t.min()) / self._belief_scale)
         out = w @ nv[near]
         return out / out.sum()
 
