@@ -130,7 +130,7 @@ def test_learning_memory_persists_across_episodes() -> None:
     assert env.unwrapped.memory is env.memory and env.unwrapped.world is env.world
 
 
-def test_full_traverse_docks_and_replays(monkeypatch) -> None:
+def test_full_traverse_docks_and_replays(monkeypatch, tmp_path) -> None:
     env = DMARMOfficeEnv(config={"label_rate": 1.0})
     calls = []
     real_replay = env.memory.replay
@@ -159,15 +159,19 @@ def test_full_traverse_docks_and_replays(monkeypatch) -> None:
     assert {lab for lab, _ in labels} == set(env.places)  # every place was named on the way
     # labels name the region (the region is read at the end of the decision, so allow boundaries)
     assert np.mean([lab == reg for lab, reg in labels]) > 0.9
-    # second traverse: the map can plan at least part of the way
-    _, info = env.reset(seed=1001)
-    plan_ok = []
-    for _ in range(300):
-        _, _, term, trunc, info = env.step(AVOID)
+    # second traverse on the learned (now frozen) map, steering by the map's plan
+    path = tmp_path / "map.npz"
+    env.memory.save(path)
+    planned = DMARMOfficeEnv(config={"memory_path": str(path), "learn": False, "goal_source": "plan"})
+    _, info = planned.reset(seed=1001)
+    plan_ok, progress = [], 0.0
+    for _ in range(120):  # one minute
+        _, _, term, trunc, info = planned.step(AVOID)
         plan_ok.append(info["plan_ok"])
+        progress += info["progress"]
         if term or trunc:
             break
-    assert any(plan_ok)
+    assert np.mean(plan_ok) > 0.5 and progress > 8.0
 
 
 @pytest.mark.parametrize("cfg", [{"learn": False}, {"replay_on_dock": False}])
