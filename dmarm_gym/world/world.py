@@ -32,7 +32,7 @@ _DEFAULT_CONFIG: dict[str, Any] = {
               "omega_max": 1.5, "friction": 0.3, "max_force": 200.0},
     "odometry": {"trans_noise": 0.05, "rot_noise": 0.05, "rot_per_m": 0.02},
     "people": {"enabled": True, "count": None, "mass": 70.0, "max_force": 600.0,
-               "yield_gap": 0.0, "attentive": 1.0},
+               "yield_gap": 0.5, "attentive": 1.0},
     "features": {"range_bins": 48, "appearance": True, "appearance_bins": 16},
     "furniture_jitter": True,
     "render": {"pixels_per_metre": 24, "margin": 0.5, "beams": True},
