@@ -38,14 +38,14 @@ def default_config() -> dict[str, Any]:
         "dock_radius": 0.4,  # metres: docked when the last waypoint is reached and this close to the dock
         "plan_lookahead": 0.75,  # metres: the plan's next waypoint is the first node farther than this
         "plan_goal_radius": 1.5,  # metres: the map can plan only if a node lies this close to the target
-        "replan_interval": 1.0,  # seconds of simulated time between rebuilds of the map graph
+        "replan_interval": 2.0,  # seconds of simulated time between rebuilds of the map graph
         # episode
         "max_episode_time": 600.0,  # seconds of simulated time, then truncated
         "terminate_on": ("person",),  # collision kinds that can end the episode ...
         "serious_speed": 0.3,  # ... when the robot hits at >= this speed (m/s; 0: any contact)
         # reward
         "reward_progress": 1.0,  # per metre of progress along the route
-        "reward_time": -0.1,  # per second
+        "reward_time": -0.2,  # per second
         "reward_wall": -0.5,  # per new wall contact
         "reward_furniture": -0.5,  # per new furniture contact
         "reward_person": -2.0,  # per new person contact

@@ -28,6 +28,8 @@ from dmarm_gym.navigation.planner import TopoPlanner, waypoint_along
 __all__ = ["DMARMEnv", "DMARMOfficeBEnv", "DMARMOfficeEnv"]
 
 _TWO_PI = 2.0 * math.pi
+#: path locations searched for the pure-pursuit carrot (the path starts near the robot)
+_PLAN_WINDOW = 48
 
 
 def _wrap(angle: float) -> float:
@@ -189,7 +191,7 @@ class DMARMEnv(gym.Env):
         world, memory, route = self.world, self.memory, self.route
         learn = cfg["learn"]
         collisions = dict.fromkeys(COLLISION_KINDS, 0)
-        inserted = np.zeros(3)
+        ins_w = ins_e = ins_s = 0
         progress = 0.0
         speeding = 0.0
         n_steps = 0
@@ -220,7 +222,9 @@ class DMARMEnv(gym.Env):
             pose = world.pose
             r = memory.step(world.features(), label=label, pose=pose, learn=learn)
             self._last = r
-            inserted += (r.wm_inserted, r.em_inserted, r.sm_inserted)
+            ins_w += r.wm_inserted
+            ins_e += r.em_inserted
+            ins_s += r.sm_inserted
             route.update(pose[0], pose[1])
             remaining = route.remaining(pose[0], pose[1])
             progress += self._prev_remaining - remaining
@@ -233,9 +237,9 @@ class DMARMEnv(gym.Env):
             if world.time >= cfg["max_episode_time"] - 1e-9:
                 truncated = True
                 break
-        if inserted.any():
+        if learn:  # edges and stored locations change even without insertions
             self._graph_dirty = True
-        self._inserted = inserted / n_steps
+        self._inserted = np.array([ins_w, ins_e, ins_s], dtype=np.float64) / n_steps
         self._mode = int(mode)
         for kind, count in collisions.items():
             self._episode_collisions[kind] += count
@@ -352,7 +356,7 @@ class DMARMEnv(gym.Env):
         if points is None:
             return
         lookahead = self.config["plan_lookahead"]
-        wp = waypoint_along(points, (x, y), lookahead)
+        wp = waypoint_along(points[:_PLAN_WINDOW], (x, y), lookahead)
         if wp is None:
             return
         if math.hypot(wp[0] - x, wp[1] - y) <= lookahead:
