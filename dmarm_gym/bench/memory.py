@@ -81,13 +81,15 @@ def run(quick: bool = False) -> dict[str, Any]:
         idx = [start + (i % (n - start)) for i in range(n_steps)]
         for i in idx[:20]:  # warm-up: contexts and caches
             mem.step(X[i], pose=(0.0, 0.0))
-        t_step = []
-        pc = time.perf_counter_ns
+        t_step, c_step = [], []
+        pc, tc = time.perf_counter_ns, time.thread_time_ns
         for k, i in enumerate(idx):
             lab = PLACES[i % 3] if k % 20 == 0 else None
-            t0 = pc()
+            c0, t0 = tc(), pc()
             mem.step(X[i], label=lab, pose=(i * 0.05, 0.0))
-            t_step.append(pc() - t0)
+            t1, c1 = pc(), tc()
+            t_step.append(t1 - t0)
+            c_step.append(c1 - c0)
         t_bmu = []
         em = mem.em
         for i in idx[: max(n_steps // 2, 100)]:
@@ -100,6 +102,7 @@ def run(quick: bool = False) -> dict[str, Any]:
         rows.append({
             "n_episodic": em.n, "n_working": mem.wm.n, "n_semantic": mem.sm.n,
             "step_us": _median_us(t_step), "step_p90_us": float(np.percentile(t_step, 90)) / 1e3,
+            "step_cpu_us": _median_us(c_step),
             "bmu_us": _median_us(t_bmu),
             "bytes_per_episodic_neuron": em_bytes / em.n,
             "array_bytes_per_episodic_neuron_exact": exact / em.n,
@@ -115,15 +118,16 @@ def table(results: dict[str, Any]) -> str:
     lines = [f"DM-ARM memory, {results['dim']}-D input, K = {results['K']} "
              f"(median of timed steps; target <= {results['target_step_us_at_1000']:.0f} us "
              f"per full step at 1,000 episodic neurons: {'met' if results['meets_target'] else 'MISSED'})",
-             f"{'episodic':>9} {'working':>8} {'semantic':>9} {'step us':>9} {'p90 us':>8} "
+             f"{'episodic':>9} {'working':>8} {'semantic':>9} {'step us':>9} {'cpu us':>8} {'p90 us':>8} "
              f"{'BMU us':>8} {'B/neuron':>9} {'B/neuron arrays':>16}"]
     for r in results["rows"]:
         lines.append(f"{r['n_episodic']:>9,} {r['n_working']:>8,} {r['n_semantic']:>9,} "
-                     f"{r['step_us']:>9.1f} {r['step_p90_us']:>8.1f} {r['bmu_us']:>8.1f} "
+                     f"{r['step_us']:>9.1f} {r['step_cpu_us']:>8.1f} {r['step_p90_us']:>8.1f} {r['bmu_us']:>8.1f} "
                      f"{r['bytes_per_episodic_neuron']:>9,.0f} "
                      f"{r['array_bytes_per_episodic_neuron_exact']:>16,.0f}")
-    lines.append("B/neuron: allocated EML arrays (incl. doubling slack) + edge/link containers, "
-                 "per live neuron; arrays: exact-size rows only.")
+    lines.append("step us: wall-clock median (the target); cpu us: thread CPU time median (excludes "
+                 "time descheduled on a busy machine). B/neuron: allocated EML arrays (incl. doubling "
+                 "slack) + edge/link containers, per live neuron; arrays: exact-size rows only.")
     return "\n".join(lines)
 
 
