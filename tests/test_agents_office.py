@@ -100,20 +100,6 @@ def test_map_places_and_unknown_place(small_map):
         navigate(small_map, "kitchen")
 
 
-def test_core_nodes_lie_inside_the_place(small_map):
-    from dmarm_gym.agents.navigate import core_nodes
-    from dmarm_gym.memory import DMARM
-    from dmarm_gym.world import Floor
-
-    graph = DMARM.load(small_map).to_networkx()
-    floor = Floor.load("office")
-    core = core_nodes(graph, "rest area")
-    assert core and all(graph.nodes[n]["label"] == "rest area" for n in core)
-    assert all(floor.region_at(*graph.nodes[n]["pos"][:2]) == "rest area" for n in core)
-    with pytest.raises(ValueError, match="no node labelled 'kitchen'"):
-        core_nodes(graph, "kitchen")
-
-
 def test_navigate_reaches_rest_area(small_map):
     result = navigate(small_map, "rest area", seed=0, max_time=240.0)
     assert result["arrived"], result["reason"]
@@ -132,3 +118,13 @@ def test_navigate_cli_exit_codes(small_map, tmp_path, capsys):
     out = capsys.readouterr().out
     assert code == 0 and "arrived at 'corridor'" in out
     assert (tmp_path / "r.json").is_file()
+
+
+def test_eval_on_office_env(small_map):
+    from dmarm_gym.training.evaluate import COLUMNS, evaluate
+
+    result = evaluate(["fuzzy", "fixed:fast"], episodes=1, seed=0, map_path=small_map)
+    fuzzy, fast = result.rows
+    assert set(COLUMNS) <= set(fuzzy)
+    assert 0.2 < fuzzy["share_avoid"] < 0.9 and fast["share_fast"] == 1.0  # the switcher switches
+    assert fuzzy["time_s"] > 60 and fuzzy["path_length_m"] > 40  # drove the route (about 73 m)

@@ -261,3 +261,14 @@ def test_bench_table_formats_rows():
     ]}
     lines = table(results).splitlines()
     assert len(lines) == 4 and "20.0" in lines[2] and lines[3].split()[:3] == ["DMARMOffice-v0", "subproc", "2"]
+
+
+def test_eval_workers_give_the_same_episodes():
+    specs = ["fixed:avoid", "fixed:wall"]  # CartPole has two actions
+    serial = evaluate(specs, episodes=2, seed=3, env_id="CartPole-v1")
+    parallel = evaluate(specs, episodes=2, seed=3, env_id="CartPole-v1", workers=2)
+    key = [(e.policy, e.seed, e.mode_steps, e.ret) for e in serial.episodes]
+    assert key == [(e.policy, e.seed, e.mode_steps, e.ret) for e in parallel.episodes]
+    assert serial.config["source_sha256"] == parallel.config["source_sha256"]
+    with pytest.raises(ValueError, match="workers"):
+        evaluate(specs, episodes=1, env_id="CartPole-v1", workers=0)

@@ -57,6 +57,13 @@ class Policy(ABC):
         """Start a new episode; ``seed`` re-seeds any internal random generator."""
         return None
 
+    def bind(self, env: Any) -> Policy:
+        """Adapt to the env the policy will run in (e.g. read its observation layout).
+
+        :return: the policy itself.
+        """
+        return self
+
     def __repr__(self) -> str:
         return f"{type(self).__name__}(name={self.name!r})"
 

@@ -273,7 +273,7 @@ class FuzzySwitcher(Policy):
     """The paper's region rule as a fuzzy switching policy.
 
     :param layout: where the inputs are in the observation (default: ``DMARMOffice-v0``
-        defaults; use :meth:`from_env` to read it from an env).
+        defaults until :meth:`bind` reads the layout of the env it runs in).
     :param rule_base: a custom :class:`FuzzyRuleBase` (default rules otherwise).
     :param label_map: rule-base variable -> place label, default
         ``{"study": "study area", "corridor": "corridor", "rest": "rest area"}``.
@@ -287,6 +287,7 @@ class FuzzySwitcher(Policy):
         rule_base: FuzzyRuleBase | None = None,
         label_map: Mapping[str, str] | None = None,
     ) -> None:
+        self._auto_layout = layout is None
         self.layout = layout if layout is not None else ObsLayout()
         self.rule_base = rule_base if rule_base is not None else FuzzyRuleBase()
         self.label_map = dict(
@@ -300,6 +301,12 @@ class FuzzySwitcher(Policy):
     def from_env(cls, env: Any, **kwargs: Any) -> FuzzySwitcher:
         """A switcher reading the observation layout of ``env`` (see :meth:`ObsLayout.from_env`)."""
         return cls(layout=ObsLayout.from_env(env), **kwargs)
+
+    def bind(self, env: Any) -> FuzzySwitcher:
+        """Read the observation layout of ``env`` unless a layout was given explicitly."""
+        if self._auto_layout:
+            self.layout = ObsLayout.from_env(env)
+        return self
 
     def crisp(self, inputs: SwitchInputs) -> np.ndarray:
         """The rule base's input vector for ``inputs`` (ordered as :data:`VARIABLES`)."""

@@ -1,9 +1,11 @@
 """Drive the simulated robot to a named place using a saved semantic map.
 
 Loads the map (``dmarm map`` / ``DMARM.save``), puts the robot on the floor's dock, localises
-it on the map's current episodic node, plans the shortest path on the topological map to the nodes labelled
-with the place (``dmarm_gym.navigation``) and follows it with the fuzzy behaviours. Prints
-whether it arrived (exit code 0) or not (exit code 1). Unknown place names list the known ones.
+it on the map (the node nearest its pose, or the episodic BMU with ``--localise memory``),
+plans the shortest path on the topological map to the place's central node (or its nearest
+labelled node with ``--goal nearest``) with ``dmarm_gym.navigation`` and follows it with the
+fuzzy behaviours. Prints whether it arrived (exit code 0) or not (exit code 1) and the true
+region at the end. Unknown place names list the known ones.
 """
 
 from __future__ import annotations
@@ -15,8 +17,6 @@ import os
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
-
-import numpy as np
 
 from dmarm_gym.agents.base import MODE_NAMES, mode_index
 
@@ -40,47 +40,6 @@ def check_place(memory: Any, place: str) -> str:
     return place
 
 
-def core_nodes(graph: Any, place: str, radius: float = 1.0) -> list[Any]:
-    """Nodes labelled ``place`` within ``radius`` metres of the place's medoid node.
-
-    The medoid is the labelled node with the smallest summed distance to the other labelled
-    nodes (stored locations), so it lies inside the place rather than at its border; driving
-    to it instead of the nearest labelled node ends the trip inside the place.
-
-    :raises ValueError: if no node labelled ``place`` has a stored location.
-    """
-    nodes = [n for n, d in graph.nodes(data=True) if d.get("label") == place and d.get("pos") is not None]
-    if not nodes:
-        raise ValueError(f"no node labelled {place!r} has a stored location")
-    pos = np.array([graph.nodes[n]["pos"][:2] for n in nodes], dtype=np.float64)
-    dist = np.linalg.norm(pos[:, None, :] - pos[None, :, :], axis=-1)
-    medoid = int(np.argmin(dist.sum(axis=1)))
-    return [n for n, d in zip(nodes, dist[medoid], strict=True) if d <= radius]
-
-
-class _GoalMemory:
-    """A frozen memory whose exported map keeps the place label only on the goal nodes.
-
-    The place's other nodes get the label :attr:`alias` (driven in the place's mode).
-    """
-
-    def __init__(self, memory: Any, place: str, goals: list[Any]) -> None:
-        self._memory = memory
-        self.alias = f"{place} (en route)"
-        graph = memory.to_networkx()
-        goal_set = set(goals)
-        for node, data in graph.nodes(data=True):
-            if data.get("label") == place and node not in goal_set:
-                data["label"] = self.alias
-        self._graph = graph
-
-    def to_networkx(self) -> Any:
-        return self._graph.copy()
-
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self._memory, name)
-
-
 def navigate(
     map_path: str | os.PathLike,
     place: str,
@@ -90,6 +49,7 @@ def navigate(
     modes: Mapping[str, str | int] | None = None,
     world_config: Mapping[str, Any] | None = None,
     goal: str = "centre",
+    localise: str = "pose",
 ) -> dict[str, Any]:
     """Drive from the dock of ``floor`` to ``place`` on the frozen map in ``map_path``.
 
@@ -100,8 +60,10 @@ def navigate(
     :param max_time: give up after this many simulated seconds.
     :param modes: place name -> mode name/index for the behaviours (default: fast in the
         corridor, obstacle avoidance elsewhere).
-    :param goal: ``"centre"`` drives to the place's core nodes (:func:`core_nodes`),
-        ``"nearest"`` to the nearest node with the label (may stop at the place's border).
+    :param goal: ``"centre"`` drives to the place's most central node, ``"nearest"`` to the
+        nearest node with the label (may stop at the place's border).
+    :param localise: ``"pose"`` (map node nearest the true pose, the role SLAM plays in the
+        paper) or ``"memory"`` (the episodic BMU).
     :return: the result of :func:`dmarm_gym.navigation.navigate_to` plus ``place``, ``map``
         and ``in_place`` (ground truth: the true region at the end is ``place``).
     :raises ValueError: unknown place (lists the known ones), missing or corrupt map file.
@@ -116,19 +78,19 @@ def navigate(
         raise ValueError(f"map file not found: {str(map_path)!r}")
     if goal not in ("centre", "nearest"):
         raise ValueError(f"goal must be 'centre' or 'nearest', got {goal!r}")
+    if localise not in ("pose", "memory"):
+        raise ValueError(f"localise must be 'pose' or 'memory', got {localise!r}")
     memory = DMARM.load(path)
     check_place(memory, place)
-    target = memory if goal == "nearest" else _GoalMemory(memory, place, core_nodes(memory.to_networkx(), place))
     mode_map = {p: mode_index("fast") for p in DEFAULT_FAST_PLACES}
     if modes is not None:
         mode_map = {str(k): mode_index(v) for k, v in modes.items()}
-    if isinstance(target, _GoalMemory):
-        mode_map[target.alias] = mode_map.get(place, mode_index("avoid"))
     world = World(floor=floor, config=None if world_config is None else dict(world_config), seed=seed)
     try:
         world.reset(seed=seed)
         memory.reset_context()
-        result = navigate_to(world, target, place, max_time=max_time, learn=False, modes=mode_map)
+        result = navigate_to(world, memory, place, max_time=max_time, learn=False, modes=mode_map,
+                             goal=goal, localise=localise)
     finally:
         world.close()
     result.update(place=place, map=str(path), goal=goal, in_place=result["region"] == place)
@@ -159,6 +121,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"behaviour per place, MODE in {', '.join(MODE_NAMES)} (repeatable)")
     parser.add_argument("--goal", choices=("centre", "nearest"), default="centre",
                         help="drive to the place's centre nodes or to its nearest labelled node (default: centre)")
+    parser.add_argument("--localise", choices=("pose", "memory"), default="pose",
+                        help="localise on the node nearest the true pose or on the episodic BMU (default: pose)")
     parser.add_argument("--json", default=None, metavar="FILE", help="also write the result as JSON")
 
 
@@ -167,7 +131,7 @@ def run(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.max_time) and args.max_time > 0):
         raise ValueError(f"--max-time must be finite and > 0, got {args.max_time}")
     result = navigate(args.map, args.to, floor=args.floor, seed=args.seed, max_time=args.max_time,
-                      modes=_parse_modes(args.mode), goal=args.goal)
+                      modes=_parse_modes(args.mode), goal=args.goal, localise=args.localise)
     verdict = "arrived at" if result["arrived"] else f"did not reach ({result['reason']})"
     print(
         f"{verdict} {args.to!r} in {result['time']:.1f} s, {result['distance']:.1f} m driven, "

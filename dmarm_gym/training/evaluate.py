@@ -184,6 +184,53 @@ def _check_spaces(policy: Policy, env: Any) -> None:
         )
 
 
+def evaluate_policy(
+    policy: Policy,
+    episodes: int,
+    seed: int,
+    env_id: str,
+    env_config: Mapping[str, Any] | None,
+    progress: bool = False,
+) -> list[Episode]:
+    """Run ``policy`` for ``episodes`` episodes (seeds ``seed + i``) in its own env.
+
+    The env is ``env_config`` plus the policy's ``env_overrides``; the policy is bound to it.
+    """
+    overrides = dict(getattr(policy, "env_overrides", {}) or {})
+    cfg = {**(env_config or {}), **overrides} or None
+    env = make_env(env_id, cfg)
+    try:
+        _check_spaces(policy, env)
+        policy.bind(env)
+        iterator: Any = range(episodes)
+        if progress:
+            from tqdm.auto import tqdm
+
+            iterator = tqdm(iterator, desc=policy.name, unit="ep", dynamic_ncols=True)
+        return [run_episode(env, policy, seed + i) for i in iterator]
+    finally:
+        env.close()
+
+
+def _evaluate_spec(job: tuple[str, int, int, str, dict[str, Any] | None]) -> list[Episode]:
+    from dmarm_gym.agents.registry import load_policy
+
+    spec, episodes, seed, env_id, env_config = job
+    return evaluate_policy(load_policy(spec, seed=seed), episodes, seed, env_id, env_config)
+
+
+def source_digest() -> str:
+    """SHA-256 over the package's ``.py`` and ``.json`` sources (which code produced a table)."""
+    import hashlib
+
+    root = Path(__file__).resolve().parents[1]
+    h = hashlib.sha256()
+    for path in sorted(p for p in root.rglob("*") if p.suffix in (".py", ".json") and "__pycache__" not in p.parts):
+        h.update(str(path.relative_to(root)).encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()
+
+
 def evaluate(
     policies: Sequence[str | Policy],
     episodes: int = 20,
@@ -192,6 +239,7 @@ def evaluate(
     env_id: str = DEFAULT_ENV_ID,
     env_config: Mapping[str, Any] | None = None,
     progress: bool = False,
+    workers: int = 1,
 ) -> EvalResult:
     """Run every policy for ``episodes`` episodes with seeds ``seed .. seed + episodes - 1``.
 
@@ -199,8 +247,10 @@ def evaluate(
     :param map_path: frozen map file shared by all policies.
     :param env_config: extra env config; a policy's own ``env_overrides`` (e.g. the no-map
         ablation's ``use_memory_obs=False``, read from its ``run.json``) go on top.
-    :raises ValueError: on an empty policy list, duplicate names, bad ``episodes`` or a policy
-        whose observation space does not match its env.
+    :param workers: evaluate up to this many policies in parallel processes (specs only);
+        results do not depend on it.
+    :raises ValueError: on an empty policy list, duplicate names, bad ``episodes`` or
+        ``workers``, or a policy whose observation space does not match its env.
     """
     from dmarm_gym.agents.registry import load_policy
 
@@ -208,42 +258,30 @@ def evaluate(
         raise ValueError(f"episodes must be an int >= 1, got {episodes!r}")
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ValueError(f"seed must be a non-negative int, got {seed!r}")
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ValueError(f"workers must be an int >= 1, got {workers!r}")
     if not policies:
         raise ValueError("give at least one policy")
     base_cfg = env_config_for(map_path, env_config)
-    probe = make_env(env_id, base_cfg) if any(isinstance(p, str) for p in policies) else None
-    try:
-        loaded = [p if isinstance(p, Policy) else load_policy(p, env=probe, seed=seed) for p in policies]
-    finally:
-        if probe is not None:
-            probe.close()
+    loaded = [p if isinstance(p, Policy) else load_policy(p, seed=seed) for p in policies]
     names = [p.name for p in loaded]
     dupes = sorted({n for n in names if names.count(n) > 1})
     if dupes:
         raise ValueError(f"duplicate policy names {dupes}; rename with a '=NAME' suffix")
 
-    all_episodes: list[Episode] = []
-    rows = []
-    for policy in loaded:
-        overrides = dict(getattr(policy, "env_overrides", {}) or {})
-        cfg = {**(base_cfg or {}), **overrides} or None
-        env = make_env(env_id, cfg)
-        try:
-            _check_spaces(policy, env)
-            eps = []
-            iterator = range(episodes)
-            if progress:
-                from tqdm.auto import tqdm
+    if workers > 1 and len(loaded) > 1 and all(isinstance(p, str) for p in policies):
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
 
-                iterator = tqdm(iterator, desc=policy.name, unit="ep", dynamic_ncols=True)
-            for i in iterator:
-                eps.append(run_episode(env, policy, seed + i))
-        finally:
-            env.close()
-        all_episodes.extend(eps)
-        rows.append(summarise(eps))
+        jobs = [(p, episodes, seed, env_id, base_cfg) for p in policies]
+        with ProcessPoolExecutor(min(workers, len(jobs)), mp_context=mp.get_context("spawn")) as pool:
+            per_policy = list(pool.map(_evaluate_spec, jobs))
+    else:
+        per_policy = [evaluate_policy(p, episodes, seed, env_id, base_cfg, progress) for p in loaded]
+    all_episodes = [e for eps in per_policy for e in eps]
+    rows = [summarise(eps) for eps in per_policy]
     config = {"env_id": env_id, "map": None if map_path is None else str(map_path), "env_config": base_cfg,
-              "episodes": episodes, "seed": seed, "policies": names}
+              "episodes": episodes, "seed": seed, "policies": names, "source_sha256": source_digest()}
     return EvalResult(rows=rows, episodes=all_episodes, config=config)
 
 
@@ -325,6 +363,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", default="out/eval", metavar="DIR", help="output directory (default: out/eval)")
     parser.add_argument("--env", default=DEFAULT_ENV_ID, help=f"Gymnasium env id (default: {DEFAULT_ENV_ID})")
     parser.add_argument("--env-config", default=None, metavar="JSON", help="env config: JSON object or file")
+    parser.add_argument("--workers", type=int, default=1, help="policies evaluated in parallel processes (default: 1)")
     parser.add_argument("--no-plot", action="store_true", help="skip eval.png")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
 
@@ -339,6 +378,7 @@ def run(args: argparse.Namespace) -> int:
         env_id=args.env,
         env_config=parse_env_config(args.env_config),
         progress=not args.no_progress,
+        workers=args.workers,
     )
     paths = write_results(result, args.out, plot=not args.no_plot)
     print(result.table())
