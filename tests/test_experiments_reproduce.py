@@ -74,6 +74,13 @@ def test_forgetting_and_behaviour_tables(quick: Path) -> None:
         assert float(r["sim_time"]) > 0 and int(r["collisions"]) >= 0
 
 
+def test_forgetting_in_the_worker_process_matches_an_in_process_run(quick: Path) -> None:
+    rows = reproduce.forgetting_experiment(reproduce.Settings.make(quick=True), 0, progress=False)
+    worker = _rows(quick / "forgetting.csv")
+    assert [float(r["acc_after"]) for r in worker] == pytest.approx([r["acc_after"] for r in rows])
+    assert [int(r["neurons_episodic_after"]) for r in worker] == [r["neurons_episodic_after"] for r in rows]
+
+
 def test_every_figure_is_a_nonblank_png(quick: Path) -> None:
     import matplotlib.image as mpimg
 

@@ -93,7 +93,7 @@ def draw_semantic_map(ax: Any, floor: Any, graph: Any, labels: Sequence[str], ti
         ax.scatter(xy[:, 0], xy[:, 1], s=9, c=colours[lab], edgecolors="none", zorder=4,
                    label=f"{name} ({len(nodes)})")
     if counts:
-        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.22), ncol=min(len(counts), 4), fontsize=7,
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.38), ncol=min(len(counts), 4), fontsize=7,
                   markerscale=1.8, frameon=False)
     if title:
         ax.set_title(title, fontsize=9)

@@ -299,15 +299,28 @@ def write_plots(out: Path, map_rows: list[dict[str, Any]], forget_rows: list[dic
     return figs
 
 
+def _timed_forgetting(settings: Settings, seed: int, progress: bool = False) -> tuple[list[dict[str, Any]], float]:
+    t = time.perf_counter()
+    rows = forgetting_experiment(settings, seed, progress)
+    return rows, time.perf_counter() - t
+
+
 def reproduce(out: str | Path, settings: Settings, progress: bool = True,
-              experiments: Sequence[str] = ("mapping", "forgetting", "behaviour")) -> dict[str, Any]:
+              experiments: Sequence[str] = ("mapping", "forgetting", "behaviour"), jobs: int = 2) -> dict[str, Any]:
     """Run the selected experiments for every seed and write results and plots into ``out``.
 
+    :param out: output folder (created).
+    :param settings: sizes and seeds.
+    :param progress: tqdm progress bars (main process only).
+    :param experiments: subset of ``("mapping", "forgetting", "behaviour")``; mapping is required.
+    :param jobs: 2 runs the forgetting experiment in a second process, 1 runs everything here.
     :return: the summary written to ``results.json``.
     """
     from dmarm_gym.experiments.mapping import write_rows
 
     settings.validate()
+    if jobs not in (1, 2):
+        raise ValueError(f"jobs must be 1 or 2, got {jobs!r}")
     unknown = set(experiments) - {"mapping", "forgetting", "behaviour"}
     if unknown:
         raise ValueError(f"unknown experiments: {sorted(unknown)}")
@@ -324,22 +337,37 @@ def reproduce(out: str | Path, settings: Settings, progress: bool = True,
     behaviour_rows: list[dict[str, Any]] = []
     digests: dict[str, dict[str, str]] = {}
     first: dict[str, Any] = {}
-    for seed in settings.seeds:
-        t = time.perf_counter()
-        m = mapping_experiment(settings, seed, out, progress)
-        timings[f"mapping_seed{seed}"] = time.perf_counter() - t
-        map_rows += m["rows"]
-        digests[str(seed)] = m["digests"]
-        if not first:
-            first = m
-        if "forgetting" in experiments:
+    pool = None
+    futures = {}
+    if "forgetting" in experiments and jobs > 1:
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
+
+        # the forgetting runs are independent of the rest: one worker process does them
+        pool = ProcessPoolExecutor(max_workers=1, mp_context=mp.get_context("fork"))
+        futures = {seed: pool.submit(_timed_forgetting, settings, seed) for seed in settings.seeds}
+    try:
+        for seed in settings.seeds:
             t = time.perf_counter()
-            forget_rows += forgetting_experiment(settings, seed, progress)
-            timings[f"forgetting_seed{seed}"] = time.perf_counter() - t
-        if "behaviour" in experiments:
-            t = time.perf_counter()
-            behaviour_rows += behaviour_experiment(settings, seed, m["memory"])
-            timings[f"behaviour_seed{seed}"] = time.perf_counter() - t
+            m = mapping_experiment(settings, seed, out, progress)
+            timings[f"mapping_seed{seed}"] = time.perf_counter() - t
+            map_rows += m["rows"]
+            digests[str(seed)] = m["digests"]
+            if not first:
+                first = m
+            if "behaviour" in experiments:
+                t = time.perf_counter()
+                behaviour_rows += behaviour_experiment(settings, seed, m["memory"])
+                timings[f"behaviour_seed{seed}"] = time.perf_counter() - t
+            if "forgetting" in experiments and pool is None:
+                rows, timings[f"forgetting_seed{seed}"] = _timed_forgetting(settings, seed, progress)
+                forget_rows += rows
+        for seed, fut in futures.items():
+            rows, timings[f"forgetting_seed{seed}"] = fut.result()
+            forget_rows += rows
+    finally:
+        if pool is not None:
+            pool.shutdown(cancel_futures=True)
     t = time.perf_counter()
     figures = write_plots(out, map_rows, forget_rows, behaviour_rows, first["graphs"], first["labels"],
                           settings.floor_a, settings.seeds[0])
@@ -357,8 +385,11 @@ def reproduce(out: str | Path, settings: Settings, progress: bool = True,
         "claims": claims(map_rows, forget_rows),
         "figures": figures,
         "timings_s": {k: round(v, 2) for k, v in timings.items()},
+        "jobs": jobs,
+        "cpu_time_s": round(_cpu_seconds(), 2),
         "wall_time_s": round(time.perf_counter() - t0, 2),
         "machine": {"python": platform.python_version(), "processor": platform.processor() or platform.machine()},
+        "git_commit": _git_commit(),
         "mapping": map_rows,
         "forgetting": forget_rows,
         "behaviour": behaviour_rows,
@@ -366,7 +397,32 @@ def reproduce(out: str | Path, settings: Settings, progress: bool = True,
     tmp = out / "results.json.tmp"
     tmp.write_text(json.dumps(summary, indent=1, default=_json_default), encoding="utf-8")
     tmp.replace(out / "results.json")
+    (out / "tables.md").write_text(markdown_tables(summary), encoding="utf-8")
     return summary
+
+
+def _git_commit() -> str | None:
+    """Commit of the checkout the package runs from (None outside git), ``+dirty`` if modified."""
+    import subprocess
+
+    root = Path(__file__).resolve().parents[2]
+    try:
+        head = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True,
+                              timeout=10, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no", "dmarm_gym"],
+                               capture_output=True, text=True, timeout=10, check=True).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return head + ("+dirty" if dirty else "")
+
+
+def _cpu_seconds() -> float:
+    """CPU seconds used by this process and its finished children."""
+    import resource
+
+    own = resource.getrusage(resource.RUSAGE_SELF)
+    kids = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
 
 
 def _json_default(o: Any) -> Any:
@@ -388,15 +444,87 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seeds", type=int, nargs="+", default=None, help="seeds (default: 0)")
     parser.add_argument("--only", nargs="+", choices=("mapping", "forgetting", "behaviour"),
                         default=("mapping", "forgetting", "behaviour"), help="run only these experiments")
+    parser.add_argument("--jobs", type=int, choices=(1, 2), default=2,
+                        help="processes: 2 runs the forgetting experiment beside the others (default: 2)")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
 
 
 def run(args: argparse.Namespace) -> int:
     """Entry point of ``dmarm reproduce``."""
     settings = Settings.make(args.quick, args.seeds)
-    summary = reproduce(args.out, settings, progress=not args.quiet, experiments=args.only)
+    summary = reproduce(args.out, settings, progress=not args.quiet, experiments=args.only, jobs=args.jobs)
     print(f"wrote {args.out}/results.json, mapping.csv and {len(summary['figures'])} figures "
           f"in {summary['wall_time_s']:.1f} s")
     for key, c in summary["claims"].items():
         print(f"  [{'holds' if c['holds'] else 'FAILS'}] {key}: {c['claim']}")
     return 0
+
+
+def markdown_tables(summary: dict[str, Any]) -> str:
+    """Markdown tables of a ``results.json`` summary (seed means), for ``docs/results.md``."""
+    import numpy as np
+
+    rows = summary["mapping"]
+    seeds = sorted({r["seed"] for r in rows})
+    out = [f"Seeds: {seeds}; values are means over seeds.", "",
+           "| traverse | EM neurons SOARIN | EM neurons Gamma-GWR | all layers SOARIN | all layers Gamma-GWR "
+           "| TQE SOARIN | TQE Gamma-GWR | MQE SOARIN | MQE Gamma-GWR | place acc. SOARIN | place acc. Gamma-GWR |",
+           "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+
+    def mean(variant: str, t: int, key: str) -> float:
+        return float(np.mean([r[key] for r in rows if r["variant"] == variant and r["traverse"] == t]))
+
+    def total(variant: str, t: int) -> float:
+        return float(np.mean([r["neurons_working"] + r["neurons_episodic"] + r["neurons_semantic"]
+                              for r in rows if r["variant"] == variant and r["traverse"] == t]))
+
+    trav = sorted({r["traverse"] for r in rows})
+    for t in trav:
+        out.append(
+            f"| {t + 1} | {mean('soarin', t, 'neurons_episodic'):.0f} | {mean('gamma-gwr', t, 'neurons_episodic'):.0f} "
+            f"| {total('soarin', t):.0f} | {total('gamma-gwr', t):.0f} "
+            f"| {mean('soarin', t, 'tqe'):.0f} | {mean('gamma-gwr', t, 'tqe'):.0f} "
+            f"| {mean('soarin', t, 'mqe'):.3f} | {mean('gamma-gwr', t, 'mqe'):.3f} "
+            f"| {mean('soarin', t, 'place_accuracy'):.3f} | {mean('gamma-gwr', t, 'place_accuracy'):.3f} |")
+    out += ["", "Localization rate (share of steps whose episodic BMU's stored location is within the radius):", "",
+            "| traverse | " + " | ".join(f"{r:g} m SOARIN | {r:g} m Gamma-GWR" for r in (0.01, 0.1, 0.25, 0.5)) + " |",
+            "|---:|" + "---:|" * 8]
+    for t in trav:
+        cells = " | ".join(f"{mean('soarin', t, f'loc_{r:g}'):.3f} | {mean('gamma-gwr', t, f'loc_{r:g}'):.3f}"
+                           for r in (0.01, 0.1, 0.25, 0.5))
+        out.append(f"| {t + 1} | {cells} |")
+    f = summary.get("forgetting") or []
+    if f:
+        out += ["", "| condition | place acc. on A after A | after B | localization 0.5 m on A after A | after B "
+                "| EM neurons after A | after B |", "|---|---:|---:|---:|---:|---:|---:|"]
+        for c in FORGETTING_CONDITIONS:
+            sel = [r for r in f if r["condition"] == c]
+
+            def fm(key: str, sel: list[dict[str, Any]] = sel) -> float:
+                return float(np.mean([r[key] for r in sel]))
+
+            out.append(f"| {c} | {fm('acc_before'):.3f} | {fm('acc_after'):.3f} | {fm('loc0.5_before'):.3f} "
+                       f"| {fm('loc0.5_after'):.3f} | {fm('neurons_episodic_before'):.0f} | {fm('neurons_episodic_after'):.0f} |")
+    b = summary.get("behaviour") or []
+    if b:
+        out += ["", "| policy | traverses | docked | time [s] mean (min-max) | collisions mean (min-max) | path [m] |",
+                "|---|---:|---:|---:|---:|---:|"]
+        for p in dict.fromkeys(r["policy"] for r in b):
+            sel = [r for r in b if r["policy"] == p]
+            ts = [r["sim_time"] for r in sel]
+            cs = [r["collisions"] for r in sel]
+            out.append(f"| {p} | {len(sel)} | {sum(r['completed'] for r in sel)} | {np.mean(ts):.1f} ({min(ts):.1f}-{max(ts):.1f}) "
+                       f"| {np.mean(cs):.2f} ({min(cs)}-{max(cs)}) | {np.mean([r['path_length'] for r in sel]):.1f} |")
+    out += ["", "| claim | holds | measured |", "|---|---|---|"]
+    for c in summary["claims"].values():
+        vals = {k: v for k, v in c.items() if k not in ("claim", "holds")}
+        out.append(f"| {c['claim']} | {'yes' if c['holds'] else '**no**'} | {_fmt(vals)} |")
+    return "\n".join(out) + "\n"
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, dict):
+        return ", ".join(f"{k}: {_fmt(x)}" for k, x in v.items())
+    if isinstance(v, float):
+        return f"{v:.3g}"
+    return str(v)
