@@ -126,3 +126,16 @@ def test_semantic_map_picture_is_not_blank(tmp_path) -> None:
     assert sum(counts.values()) == sum(1 for _, d in mem.to_networkx().nodes(data=True) if d["pos"] is not None)
     img = mpimg.imread(path)
     assert img.ndim == 3 and img.shape[0] > 100 and img[..., :3].std() > 0.05
+
+
+def test_nearest_neighbour_reference() -> None:
+    s = _stream(1)
+    same = runner.nearest_neighbour_reference(s, s)
+    assert all(same[f"loc_{r:g}"] == 1.0 for r in runner.RADII) and same["place_accuracy"] == 1.0
+    other = _stream(1, seed=1)  # another traverse: features differ, so some lookups miss
+    ref = runner.nearest_neighbour_reference(s, other)
+    rates = [ref[f"loc_{r:g}"] for r in runner.RADII]
+    assert rates == sorted(rates) and rates[0] < 1.0
+    with pytest.raises(ValueError, match="dims"):
+        bad = runner.Stream("x", 0, s.features[:, :8], s.poses, s.regions, s.labels, s.traverse, s.info)
+        runner.nearest_neighbour_reference(s, bad)

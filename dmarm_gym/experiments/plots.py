@@ -185,6 +185,28 @@ def plot_localization(path: str | Path, rates: Mapping[str, Mapping[float, Seque
     _save(fig, path)
 
 
+def plot_panels(path: str | Path, panels: Mapping[str, Mapping[str, Sequence[float]]], ylabel: str,
+                title: str = "") -> None:
+    """One panel per entry (e.g. per memory layer), methods side by side, against the traverse."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, len(panels), figsize=(2.9 * len(panels) + 0.6, 3.0), squeeze=False)
+    for ax, (name, series) in zip(axes[0], panels.items(), strict=True):
+        for method, ys in series.items():
+            ys = np.asarray(ys, dtype=float)
+            style = dict(METHOD_STYLE.get(method, {"label": method}))
+            ax.plot(np.arange(1, len(ys) + 1), ys, ms=3, lw=1.2, **style)
+        n = max(len(v) for v in series.values())
+        ax.set_xticks(np.arange(1, n + 1, max(1, n // 5)))
+        ax.set_title(name, fontsize=8)
+        ax.set_xlabel("traverse")
+        ax.grid(alpha=0.3)
+    axes[0][0].set_ylabel(ylabel)
+    axes[0][0].legend(fontsize=6)
+    if title:
+        fig.suptitle(title, fontsize=9)
+    _save(fig, path)
+
+
 def plot_bars(path: str | Path, groups: Sequence[str], values: Mapping[str, Sequence[float]], ylabel: str,
               title: str = "", errors: Mapping[str, Sequence[float]] | None = None,
               ylim: tuple[float, float] | None = None) -> None:

@@ -128,6 +128,7 @@ def forgetting_experiment(s: Settings, seed: int, progress: bool = True) -> list
     test = runner.record(s.floor_a, 1, seed=seed + 10_000, label_rate=0.0, max_steps=s.max_steps)
     if a.features.shape[1] != b.features.shape[1]:
         raise RuntimeError(f"feature_dim differs between floors: {a.features.shape[1]} vs {b.features.shape[1]}")
+    ref = runner.nearest_neighbour_reference(a, test)
     rows = []
     for name, (variant, replay) in FORGETTING_CONDITIONS.items():
         mem = runner.make_memory(labels, a.features.shape[1], variant, seed)
@@ -145,6 +146,8 @@ def forgetting_experiment(s: Settings, seed: int, progress: bool = True) -> list
             "neurons_episodic_before": before.neurons_episodic,
             "neurons_episodic_after": after.neurons_episodic,
             "neurons_semantic_after": after.neurons_semantic,
+            "nn_reference_acc": ref["place_accuracy"], "nn_reference_loc0.5": ref["loc_0.5"],
+            "nn_reference_loc0.1": ref["loc_0.1"],
         })
     return rows
 
@@ -270,6 +273,11 @@ def write_plots(out: Path, map_rows: list[dict[str, Any]], forget_rows: list[dic
                                 spread=_spread_by(total, "traverse", "variant", col) if len({r['seed'] for r in rows}) > 1 else None,
                                 logy=logy, ylim=(-0.02, 1.02) if col == "place_accuracy" else None)
         figs[key] = f"{key}.png"
+    plots.plot_panels(out / "fig4_neurons_per_layer.png",
+                      {f"{layer} memory": {v: _mean_by(rows, "traverse", "variant", f"neurons_{layer}")[v] for v in VARIANTS}
+                       for layer in ("working", "episodic", "semantic")},
+                      "neurons at end of traverse", "Neurons per layer per traverse (Fig. 4)")
+    figs["fig4_neurons_per_layer"] = "fig4_neurons_per_layer.png"
     rates = {v: {r: _mean_by(rows, "traverse", "variant", f"loc_{r:g}")[v] for r in runner.RADII} for v in VARIANTS}
     plots.plot_localization(out / "fig6_localization.png", rates)
     figs["fig6_localization"] = "fig6_localization.png"
@@ -505,6 +513,9 @@ def markdown_tables(summary: dict[str, Any]) -> str:
 
             out.append(f"| {c} | {fm('acc_before'):.3f} | {fm('acc_after'):.3f} | {fm('loc0.5_before'):.3f} "
                        f"| {fm('loc0.5_after'):.3f} | {fm('neurons_episodic_before'):.0f} | {fm('neurons_episodic_after'):.0f} |")
+        nn = {k: float(np.mean([r[k] for r in f])) for k in ("nn_reference_acc", "nn_reference_loc0.5")}
+        out.append(f"| 1-NN on raw features of the A traverses (reference, not a memory) | {nn['nn_reference_acc']:.3f} | - "
+                   f"| {nn['nn_reference_loc0.5']:.3f} | - | - | - |")
     b = summary.get("behaviour") or []
     if b:
         out += ["", "| policy | traverses | docked | time [s] mean (min-max) | collisions mean (min-max) | path [m] |",

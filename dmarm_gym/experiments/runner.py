@@ -579,3 +579,29 @@ def record(floor: str, traverses: int, seed: int | None = 0, label_rate: float =
         else:
             rec.add(item.traverse, item.x, item.pose, item.region, item.label)
     return rec.finish()
+
+
+def nearest_neighbour_reference(train: Stream, test: Stream, chunk: int = 512) -> dict[str, float]:
+    """Localization and place accuracy of a 1-nearest-neighbour lookup on raw features.
+
+    Every test sample takes the pose and the true region of the closest training sample (all
+    training samples stored, every one with its ground-truth region): a reference for how much
+    the sensor features themselves tell apart places and positions, not a memory model.
+
+    :return: ``loc_<radius>`` for :data:`RADII` and ``place_accuracy`` (in-region test steps).
+    """
+    if train.features.shape[1] != test.features.shape[1]:
+        raise ValueError(f"feature dims differ: train {train.features.shape[1]}, test {test.features.shape[1]}")
+    if len(train) == 0 or len(test) == 0:
+        raise ValueError("train and test streams must not be empty")
+    X = train.features
+    xx = np.einsum("ij,ij->i", X, X)
+    nn = np.empty(len(test), dtype=np.int64)
+    for i in range(0, len(test), chunk):
+        Q = test.features[i:i + chunk]
+        nn[i:i + chunk] = np.argmin(xx[None, :] - 2.0 * Q @ X.T, axis=1)
+    err = np.hypot(*(train.poses[nn, :2] - test.poses[:, :2]).T)
+    out = {f"loc_{r:g}": float(np.mean(err <= r)) for r in RADII}
+    pairs = [(train.regions[j], t) for j, t in zip(nn, test.regions, strict=True) if t is not None]
+    out["place_accuracy"] = float(np.mean([p == t for p, t in pairs])) if pairs else float("nan")
+    return out
