@@ -57,6 +57,7 @@ def test_demo_prints_table_and_writes_picture(tmp_path, capsys) -> None:
     text = capsys.readouterr().out
     assert "semantic map picture" in text and "trav" in text
     _nonblank_png(out / "semantic_map.png")
+    _nonblank_png(out / "world_view.png")
     assert (out / "map.npz").stat().st_size > 0
 
 
