@@ -274,3 +274,15 @@ def test_unintelligible_utterances_warn_and_are_skipped() -> None:
             assert info["label"] is None
     assert any(issubclass(w.category, UnrecognisedUtteranceWarning) for w in caught)
     assert not obs["place_belief"].any()  # no label ever reached the memory
+
+
+def test_impact_speed_blames_the_robot_only_when_it_drives_into_someone(monkeypatch) -> None:
+    env = DMARMOfficeEnv(config={"learn": False})
+    env.reset(seed=0)
+    x, y, th = env.world.pose  # on the dock, facing +x (theta 0)
+    assert th == pytest.approx(0.0)
+    for person, expected in (((x + 0.4, y), 0.4), ((x - 0.4, y), -0.4), ((x, y + 0.4), 0.0)):
+        monkeypatch.setattr(type(env.world), "people_positions",
+                            property(lambda self, p=person: np.array([p])))
+        assert env._impact_speed("person", 0.4) == pytest.approx(expected, abs=1e-9)
+    assert env._impact_speed("wall", -0.2) == pytest.approx(0.2)

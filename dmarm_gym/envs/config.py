@@ -43,6 +43,7 @@ def default_config() -> dict[str, Any]:
         "max_episode_time": 600.0,  # seconds of simulated time, then truncated
         "terminate_on": ("person",),  # collision kinds that can end the episode ...
         "serious_speed": 0.3,  # ... when the robot hits at >= this speed (m/s; 0: any contact)
+        "fault_speed": 0.05,  # contacts are penalised when the robot hits at >= this speed (m/s)
         # reward
         "reward_progress": 1.0,  # per metre of progress along the route
         "reward_time": -0.2,  # per second
@@ -95,7 +96,7 @@ _FINITE_FLOATS = (
     "reward_serious",
     "reward_speeding",
 )
-_NON_NEGATIVE_FLOATS = ("serious_speed", "speed_limit")
+_NON_NEGATIVE_FLOATS = ("serious_speed", "fault_speed", "speed_limit")
 _PROBABILITIES = ("label_typo_prob", "label_garble_prob")
 _OPTIONAL_DICTS = ("world_config", "memory_config")
 

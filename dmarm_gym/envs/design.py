@@ -2,7 +2,8 @@
 
 ``python -m dmarm_gym.envs.design [--episodes 8] [--seed 1000] [--floor office]`` runs fixed-mode
 policies and place rules (mode chosen from the true region) on the same seeds with a frozen,
-empty map (so only the task is compared) and prints mean return, time and person contacts.
+empty map (so only the task is compared) and prints a markdown table of the mean return, time,
+person contacts (all, and those the robot caused) and the share of episodes that docked.
 If the task is designed as intended, the place rule "careful in slow places, fast elsewhere"
 beats every fixed mode, and the reversed rule is worst.
 """
@@ -50,7 +51,7 @@ def compare_policies(
     env = cls(config={**(config or {}), "learn": False})
     out: dict[str, dict[str, float]] = {}
     for name, rule in _rules(frozenset(env.config["slow_places"])).items():
-        returns, times, people, docked = [], [], [], []
+        returns, times, people, fault, docked = [], [], [], [], []
         for i in range(episodes):
             _, info = env.reset(seed=seed + i)
             total = 0.0
@@ -62,12 +63,14 @@ def compare_policies(
             returns.append(total)
             times.append(info["time"])
             people.append(info["episode_collisions"]["person"])
+            fault.append(info["episode_at_fault"]["person"])
             docked.append(info["docked"])
         out[name] = {
             "return_mean": float(np.mean(returns)),
             "return_se": float(np.std(returns, ddof=1) / np.sqrt(episodes)) if episodes > 1 else 0.0,
             "time_mean": float(np.mean(times)),
             "person_contacts_mean": float(np.mean(people)),
+            "person_at_fault_mean": float(np.mean(fault)),
             "docked_share": float(np.mean(docked)),
         }
     env.close()
@@ -82,10 +85,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--floor", default="office", choices=("office", "office_b"))
     args = parser.parse_args(argv)
     res = compare_policies(args.episodes, args.seed, args.floor)
-    print(f"{'policy':54s} {'return':>14s} {'time s':>7s} {'person':>7s} {'docked':>7s}")
+    print("| policy | return (± s.e.) | time s | person contacts | at fault | docked |")
+    print("|---|---|---|---|---|---|")
     for name, r in res.items():
-        print(f"{name:54s} {r['return_mean']:7.1f} ± {r['return_se']:4.1f} {r['time_mean']:7.0f} "
-              f"{r['person_contacts_mean']:7.1f} {r['docked_share']:7.2f}")
+        print(f"| {name} | {r['return_mean']:.1f} ± {r['return_se']:.1f} | {r['time_mean']:.0f} | "
+              f"{r['person_contacts_mean']:.1f} | {r['person_at_fault_mean']:.1f} | {r['docked_share']:.2f} |")
     return 0
 
 

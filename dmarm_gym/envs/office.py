@@ -151,6 +151,7 @@ class DMARMEnv(gym.Env):
         self._plan_ok = False
         self._plan_wp: np.ndarray | None = None
         self._episode_collisions = dict.fromkeys(COLLISION_KINDS, 0)
+        self._episode_at_fault = dict.fromkeys(COLLISION_KINDS, 0)
 
     # ------------------------------------------------------------------ gym API
     def reset(
@@ -176,7 +177,8 @@ class DMARMEnv(gym.Env):
         obs = self._observe()
         if self.render_mode == "human":
             self.render()
-        return obs, self._info(label=None, utterance=None, progress=0.0, collisions=None, replayed=0)
+        return obs, self._info(label=None, utterance=None, progress=0.0, collisions=None, replayed=0,
+                               at_fault=None)
 
     def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
         """Hold the chosen mode for ``decision_interval`` control steps.
@@ -191,6 +193,7 @@ class DMARMEnv(gym.Env):
         world, memory, route = self.world, self.memory, self.route
         learn = cfg["learn"]
         collisions = dict.fromkeys(COLLISION_KINDS, 0)
+        at_fault = dict.fromkeys(COLLISION_KINDS, 0)
         ins_w = ins_e = ins_s = 0
         progress = 0.0
         speeding = 0.0
@@ -207,7 +210,10 @@ class DMARMEnv(gym.Env):
             for kind, count in sinfo.collisions.items():
                 if count:
                     collisions[kind] = collisions.get(kind, 0) + int(count)
-                    if kind in cfg["terminate_on"] and self._impact_speed(kind, speed_before) >= cfg["serious_speed"]:
+                    impact = self._impact_speed(kind, speed_before)
+                    if impact >= cfg["fault_speed"]:
+                        at_fault[kind] = at_fault.get(kind, 0) + int(count)
+                    if kind in cfg["terminate_on"] and impact >= cfg["serious_speed"]:
                         serious = True
             self._region = sinfo.region
             if sinfo.region in self._slow:
@@ -243,12 +249,14 @@ class DMARMEnv(gym.Env):
         self._mode = int(mode)
         for kind, count in collisions.items():
             self._episode_collisions[kind] += count
+        for kind, count in at_fault.items():
+            self._episode_at_fault[kind] += count
         reward = (
             cfg["reward_progress"] * progress
             + cfg["reward_time"] * n_steps * self.dt
-            + cfg["reward_wall"] * collisions["wall"]
-            + cfg["reward_furniture"] * collisions["furniture"]
-            + cfg["reward_person"] * collisions["person"]
+            + cfg["reward_wall"] * at_fault["wall"]
+            + cfg["reward_furniture"] * at_fault["furniture"]
+            + cfg["reward_person"] * at_fault["person"]
             + (cfg["reward_serious"] if serious else 0.0)
             + cfg["reward_speeding"] * speeding
         )
@@ -260,7 +268,7 @@ class DMARMEnv(gym.Env):
             self._graph_dirty = True
         self._refresh_graph(force=replayed > 0)
         obs = self._observe()
-        info = self._info(label_seen, utterance_seen, progress, collisions, replayed)
+        info = self._info(label_seen, utterance_seen, progress, collisions, replayed, at_fault)
         if self.render_mode == "human":
             self.render()
         return obs, float(reward), terminated, truncated, info
@@ -293,7 +301,8 @@ class DMARMEnv(gym.Env):
         """The robot's own speed towards what it hit (m/s): its forward speed times the cosine of
         the bearing of the nearest person (for "person" contacts; walls/furniture: the speed).
 
-        A person walking into the back or side of the robot gives an impact speed <= 0.
+        A person walking into the back or side of the robot, or into a robot that stands still,
+        gives an impact speed <= 0: such contacts are counted but not the robot's fault.
         """
         if kind != "person":
             return abs(speed)
@@ -409,6 +418,7 @@ class DMARMEnv(gym.Env):
         progress: float,
         collisions: dict[str, int] | None,
         replayed: int,
+        at_fault: dict[str, int] | None,
     ) -> dict[str, Any]:
         x, y, _ = self.world.pose
         return {
@@ -421,6 +431,8 @@ class DMARMEnv(gym.Env):
             "progress": float(progress),
             "collisions": dict.fromkeys(COLLISION_KINDS, 0) if collisions is None else dict(collisions),
             "episode_collisions": dict(self._episode_collisions),
+            "at_fault": dict.fromkeys(COLLISION_KINDS, 0) if at_fault is None else dict(at_fault),
+            "episode_at_fault": dict(self._episode_at_fault),
             "plan_ok": bool(self._plan_ok),
             "utterance": utterance,
             "label": label,
