@@ -65,7 +65,9 @@ def test_learning_off_changes_nothing_and_replay_is_skipped() -> None:
     before = mem.n_neurons
     res = runner.feed(s, mem, learn=False)
     assert mem.n_neurons == before
-    assert res.metrics[0].replayed == 0
+    m = res.metrics[0]
+    assert m.replayed == 0 and m.inserted_episodic == 0
+    assert m.localization_recognised == m.localization  # frozen: no step is an insertion
 
 
 def test_both_variants_see_the_identical_stream_and_digest_tracks_content() -> None:

@@ -163,8 +163,13 @@ def plot_per_traverse(path: str | Path, series: Mapping[str, Sequence[float] | n
 
 
 def plot_localization(path: str | Path, rates: Mapping[str, Mapping[float, Sequence[float]]],
-                      title: str = "Localization rate per traverse") -> None:
-    """Localization rate per traverse, one panel per radius, methods side by side (Fig. 6)."""
+                      title: str = "Localization rate per traverse",
+                      dashed: Mapping[str, Mapping[float, Sequence[float]]] | None = None,
+                      dashed_label: str = "") -> None:
+    """Localization rate per traverse, one panel per radius, methods side by side (Fig. 6).
+
+    ``dashed`` adds a second, dashed curve per method (e.g. recognised steps only).
+    """
     plt = _pyplot()
     radii = sorted({r for per in rates.values() for r in per})
     fig, axes = plt.subplots(1, len(radii), figsize=(2.3 * len(radii) + 0.6, 2.9), sharey=True, squeeze=False)
@@ -173,6 +178,10 @@ def plot_localization(path: str | Path, rates: Mapping[str, Mapping[float, Seque
             ys = np.asarray(per[radius], dtype=float)
             style = dict(METHOD_STYLE.get(name, {"label": name}))
             ax.plot(np.arange(1, len(ys) + 1), ys, ms=3, lw=1.2, **style)
+            if dashed is not None and name in dashed:
+                yd = np.asarray(dashed[name][radius], dtype=float)
+                ax.plot(np.arange(1, len(yd) + 1), yd, ls="--", lw=1.0, color=style.get("color"),
+                        label=f"{style.get('label', name)}, {dashed_label}" if dashed_label else None)
         ax.set_title(f"radius {radius:g} m", fontsize=8)
         ax.set_xlabel("traverse")
         n = max(len(per[radius]) for per in rates.values())

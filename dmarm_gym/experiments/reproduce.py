@@ -279,7 +279,8 @@ def write_plots(out: Path, map_rows: list[dict[str, Any]], forget_rows: list[dic
                       "neurons at end of traverse", "Neurons per layer per traverse (Fig. 4)")
     figs["fig4_neurons_per_layer"] = "fig4_neurons_per_layer.png"
     rates = {v: {r: _mean_by(rows, "traverse", "variant", f"loc_{r:g}")[v] for r in runner.RADII} for v in VARIANTS}
-    plots.plot_localization(out / "fig6_localization.png", rates)
+    rec = {v: {r: _mean_by(rows, "traverse", "variant", f"locrec_{r:g}")[v] for r in runner.RADII} for v in VARIANTS}
+    plots.plot_localization(out / "fig6_localization.png", rates, dashed=rec, dashed_label="no-insert steps")
     figs["fig6_localization"] = "fig6_localization.png"
     if forget_rows:
         conds = list(FORGETTING_CONDITIONS)
@@ -501,6 +502,10 @@ def markdown_tables(summary: dict[str, Any]) -> str:
         cells = " | ".join(f"{mean('soarin', t, f'loc_{r:g}'):.3f} | {mean('gamma-gwr', t, f'loc_{r:g}'):.3f}"
                            for r in (0.01, 0.1, 0.25, 0.5))
         out.append(f"| {t + 1} | {cells} |")
+    out += ["", "The same at 0.5 m over steps where the episodic layer did not insert (recognised steps):", "",
+            "| traverse | SOARIN | Gamma-GWR |", "|---:|---:|---:|"]
+    for t in trav:
+        out.append(f"| {t + 1} | {mean('soarin', t, 'locrec_0.5'):.3f} | {mean('gamma-gwr', t, 'locrec_0.5'):.3f} |")
     f = summary.get("forgetting") or []
     if f:
         out += ["", "| condition | place acc. on A after A | after B | localization 0.5 m on A after A | after B "

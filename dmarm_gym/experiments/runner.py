@@ -107,6 +107,8 @@ class TraverseMetrics:
     :param replayed: samples replayed while docked after the traverse (0 if no replay).
     :param inserted_episodic: episodic insertions during the traverse.
     :param episodic_after_replay: episodic neurons after the docked replay.
+    :param localization_recognised: as ``localization`` but only over steps where the episodic
+        layer did not insert (an inserted neuron stores the current pose, so it is trivially right).
     """
 
     traverse: int
@@ -125,13 +127,17 @@ class TraverseMetrics:
     replayed: int = 0
     inserted_episodic: int = 0
     episodic_after_replay: int = -1
+    localization_recognised: dict[float, float] = field(default_factory=dict)
 
     def row(self) -> dict[str, Any]:
         """Flat dict (one CSV row): localisation rates as ``loc_<radius>`` columns."""
         d = asdict(self)
         loc = d.pop("localization")
+        rec = d.pop("localization_recognised")
         for r in RADII:
             d[f"loc_{r:g}"] = loc.get(r, float("nan"))
+        for r in RADII:
+            d[f"locrec_{r:g}"] = rec.get(r, float("nan"))
         return d
 
 
@@ -155,6 +161,7 @@ class _Accumulator:
         self.truth: list[str | None] = []
         self.labelled = 0
         self.inserted_em = 0
+        self.inserted: list[bool] = []
 
     def add(self, r: Any, pose: np.ndarray, region: str | None, label: str | None) -> None:
         self.qe.append(float(r.quantisation_error))
@@ -164,6 +171,7 @@ class _Accumulator:
             loc = np.asarray(r.location, dtype=np.float64)
             self.err.append(float(np.hypot(loc[0] - pose[0], loc[1] - pose[1])))
         self.inserted_em += int(bool(r.em_inserted))
+        self.inserted.append(bool(r.em_inserted))
         if label is None:
             if region is not None:
                 self.pred.append(r.label)
@@ -174,6 +182,7 @@ class _Accumulator:
     def finish(self, traverse: int, memory: Any, info: dict[str, Any]) -> TraverseMetrics:
         qe = np.asarray(self.qe, dtype=np.float64)
         err = np.asarray(self.err, dtype=np.float64)
+        rec = err[~np.asarray(self.inserted, dtype=bool)] if self.inserted else err
         n = len(qe)
         counts = memory.n_neurons
         if self.truth:
@@ -193,6 +202,7 @@ class _Accumulator:
             tqe=float(qe.sum()),
             mqe=float(qe.mean()) if n else float("nan"),
             localization={r: (float(np.mean(err <= r)) if n else float("nan")) for r in RADII},
+            localization_recognised={r: (float(np.mean(rec <= r)) if len(rec) else float("nan")) for r in RADII},
             place_accuracy=acc,
             inserted_episodic=self.inserted_em,
         )
