@@ -3,7 +3,7 @@
 Mapping: 10 traverses of the office route with docking and replay after each; SOARIN and
 Gamma-GWR are fed the identical recorded sensor stream (Figs. 3b, 4, 5, 6). Forgetting: learn
 floor A (office), then floor B (office_b), test on A with learning off. Behaviour switching:
-traverse time and collisions of the fuzzy region switcher against each fixed mode. ``--quick``
+traverse time and collisions of the fuzzy region switcher against each fixed mode. --quick
 runs a small version of everything (a smoke test)."""
 
 from __future__ import annotations
