@@ -263,7 +263,7 @@ class DMARM:
         removed: dict[str, list[int]] = {}
         # working memory
         wm, em, sm = self.wm, self.em, self.sm
-        mw = wm.match(x)
+        mw = wm.match(x, exact=False)
         if learn:
             w_id, w_ins, removed["working"] = wm.adapt(mw)
         else:
@@ -272,7 +272,7 @@ class DMARM:
             return self._empty_result(mw.a_b)
         x_em = wm.weight(wm.row_of(w_id))
         # episodic memory
-        me = em.match(x_em)
+        me = em.match(x_em, exact=False)
         prev_em = em.prev_id
         if learn:
             b_loc = None
@@ -395,7 +395,7 @@ class DMARM:
                 em.reset_context()
                 sm.reset_context()
                 for t, xe in enumerate(X):
-                    me = em.match(xe)
+                    me = em.match(xe, exact=False)
                     if t == 0:
                         e_id = em.observe(me)
                     else:
@@ -616,6 +616,7 @@ class DMARM:
         while layer.capacity < n:
             layer._grow()
         layer._S[:n] = S
+        layer._S32[:n] = S
         layer._r[:n] = r
         layer._ids[:n] = ids
         layer.n = n

@@ -6,6 +6,12 @@ distance of eq. 2 (averaged over the input dimensions, see ``docs/model.md``) is
 ``||q||^2 - 2 q.S_j + ||S_j||^2`` for the scaled query ``q``: one mat-vec per BMU search.
 Rows are kept compact (a removal moves the last row into the hole); users see stable
 neuron ids (``ids``), never row numbers. Capacity grows by doubling.
+
+Fast search (``match(x, exact=False)``, used by :class:`~dmarm_gym.memory.DMARM`): a float32
+mirror of the rows is screened first (half the memory traffic), with a rigorous bound on the
+float32 error; only the rows that can still be the BMU or second BMU are recomputed in float64,
+each from the same 4-row gemv block the full float64 search uses, so ``b``, ``s`` and ``T_b``
+equal the full search bit for bit (``tests/test_memory_soarin.py`` checks this on the BLAS in use).
 """
 
 from __future__ import annotations
@@ -22,17 +28,23 @@ DISTANCES = ("gamma", "cosine", "cosine-printed")
 
 
 _CHUNK = 1024
+# Rows per group of the OpenBLAS gemv kernel: a row's dot product depends only on its group
+# (rows ``4i..4i+3``, cut at ``n``), so a re-ranked row is recomputed from that group.
+_GEMV_GROUP = 4
+# Gamma-distance layers at least this large use the float32 screen when ``exact=False``.
+F32_MIN_ROWS = 256
+_U32 = float(np.finfo(np.float32).eps) / 2  # unit roundoff of float32
 
 
 def _matvec(S: np.ndarray, n: int, q: np.ndarray) -> np.ndarray:
-    """``S[:n] @ q`` in row blocks of ``_CHUNK``.
+    """``S[:n] @ q`` in row blocks of ``_CHUNK`` (result dtype of ``S`` and ``q``).
 
     Large single BLAS calls go multi-threaded, which on a small, busy machine is up to 10x
     slower than the single-threaded blocks (measured 23 ms vs 2.3 ms at 10,000 x 192).
     """
     if n <= _CHUNK:
         return S[:n] @ q
-    out = np.empty((n, *q.shape[1:]))
+    out = np.empty((n, *q.shape[1:]), dtype=np.result_type(S, q))
     for i in range(0, n, _CHUNK):
         j = min(i + _CHUNK, n)
         np.dot(S[i:j], q, out=out[i:j])
@@ -202,6 +214,9 @@ class SOARIN:
         self._scale = np.repeat(self._scale_block, d)               # ((K+1)d,)
         cap = max(int(capacity), 2)
         self._S = np.zeros((cap, self._blocks * d))
+        self._S32 = np.zeros((cap, self._blocks * d), dtype=np.float32)  # float32 mirror of _S
+        # float32 screen: |T_approx - T| <= _f32_err * ||q|| * max_j ||S_j|| (see _match_screened)
+        self._f32_err = 2.0 * 1.01 * (self._blocks * d + 2) * _U32 / (1.0 - (self._blocks * d + 2) * _U32)
         self._bn = np.zeros((cap, self._blocks))                    # squared block norms
         self._sq = np.zeros(cap)                                   # squared row norms
         self._r = np.ones(cap)                                     # regularity
@@ -219,7 +234,7 @@ class SOARIN:
         self.context = np.zeros((K, d))
         self.prev_id = -1
         self._Q: np.ndarray | None = None
-        self._Qidx: tuple[np.ndarray, np.ndarray] = (np.zeros(0, np.int64), np.zeros(0, np.int64))
+        self._Qflat = np.zeros(0, np.int64)
 
     # ------------------------------------------------------------------ storage
     def register_extra(self, name: str, tail: tuple[int, ...] = (), fill: float = 0.0) -> None:
@@ -239,6 +254,7 @@ class SOARIN:
             return out
 
         self._S = grown(self._S, 0.0)
+        self._S32 = grown(self._S32, 0.0)
         self._bn = grown(self._bn, 0.0)
         self._sq = grown(self._sq, 0.0)
         self._r = grown(self._r, 1.0)
@@ -314,6 +330,7 @@ class SOARIN:
             self._grow()
         row = self.n
         self._S[row] = scaled_row
+        self._S32[row] = self._S[row]
         self._set_norms(row)
         self._r[row] = regularity
         nid = self.next_id
@@ -370,6 +387,7 @@ class SOARIN:
         last = self.n - 1
         if row != last:
             self._S[row] = self._S[last]
+            self._S32[row] = self._S32[last]
             self._bn[row] = self._bn[last]
             self._sq[row] = self._sq[last]
             self._r[row] = self._r[last]
@@ -417,8 +435,15 @@ class SOARIN:
         beta = self.params.beta
         return beta * v[0][None, :] + (1.0 - beta) * v[:-1]
 
-    def match(self, x: np.ndarray) -> Match:
-        """Find the BMU and second BMU of input ``x`` under the current context (eqs. 1-2)."""
+    def match(self, x: np.ndarray, exact: bool = True) -> Match:
+        """Find the BMU and second BMU of input ``x`` under the current context (eqs. 1-2).
+
+        :param x: ``(dim,)`` input (not validated here; :meth:`step` validates).
+        :param exact: compute every distance in float64. ``False`` screens Gamma-distance
+            layers of ``F32_MIN_ROWS`` rows or more in float32: ``b``, ``s``, ``T_b`` and
+            ``a_b`` are unchanged (bit for bit), but ``T`` of rows that cannot be the BMU or
+            second BMU is only float32-accurate (relative error ~1e-6).
+        """
         d = self.dim
         q = np.empty(self._blocks * d)
         np.multiply(x, self._scale[:d], out=q[:d])
@@ -429,6 +454,8 @@ class SOARIN:
             return Match(-1, -1, math.inf, 0.0, q, self.context, None)
         if self.params.distance != "gamma":
             T = self._cosine_distance(q)
+        elif not exact and n >= F32_MIN_ROWS and (m := self._match_screened(q)) is not None:
+            return m
         else:
             T = _matvec(self._S, n, q)
             T *= -2.0
@@ -446,20 +473,87 @@ class SOARIN:
         T_b = float(T[b])
         return Match(b, s, T_b, math.exp(-T_b), q, self.context, T)
 
+    def _match_screened(self, q: np.ndarray) -> Match | None:
+        """Gamma-distance search: float32 screen, float64 re-rank of the rows that can win.
+
+        The float32 dot of row ``j`` differs from the exact one by at most
+        ``gamma_{D+2} * sum_i |S_ji q_i| <= gamma_{D+2} ||S_j|| ||q||`` (storage rounding of
+        both operands plus any summation order), so with ``E`` twice that bound (plus slack
+        for the float64 sums) every row whose exact distance can be at most the second
+        smallest lies within ``2E`` of the second smallest screened distance. Those rows are
+        recomputed exactly; all others are strictly farther, so argmin ties resolve as in
+        the full search.
+        """
+        n = self.n
+        sq = self._sq[:n]
+        qq = float(q @ q)
+        sq_max = float(sq.max())
+        if not sq_max * qq < 1e60:  # float32 could overflow: caller does the float64 search
+            return None
+        with np.errstate(invalid="ignore"):  # OpenBLAS sgemv can raise a spurious flag
+            T = _matvec(self._S32, n, q.astype(np.float32)).astype(np.float64)
+        T *= -2.0
+        T += sq
+        T += qq
+        E = self._f32_err * math.sqrt(sq_max * qq) + 1e-12 * (1.0 + qq + sq_max)
+        b0 = int(T.argmin())
+        tb = T[b0]
+        T[b0] = math.inf
+        t2 = float(T[int(T.argmin())])
+        T[b0] = tb
+        cand = np.flatnonzero(T <= t2 + 2.0 * E)            # ascending rows: same tie order
+        Tc = self._exact_dots(q, cand)
+        Tc *= -2.0
+        Tc += sq[cand]
+        Tc += qq
+        np.maximum(Tc, 0.0, out=Tc)
+        np.maximum(T, 0.0, out=T)
+        T[cand] = Tc
+        ib = int(Tc.argmin())
+        tcb = Tc[ib]
+        Tc[ib] = math.inf
+        b, s = int(cand[ib]), int(cand[int(Tc.argmin())])
+        T_b = float(tcb)
+        return Match(b, s, T_b, math.exp(-T_b), q, self.context, T)
+
+    def _exact_dots(self, q: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """``(S @ q)[rows]`` in float64, summed exactly as the full (blocked) search sums them.
+
+        The gemv kernel sums each full group of ``_GEMV_GROUP`` rows alike and the rows after
+        the last full group of a call alike, so a row is recomputed from its own group, or,
+        in the tail of the last block, from the previous group plus the tail.
+        """
+        S, n, G = self._S, self.n, _GEMV_GROUP
+        out = np.empty(len(rows))
+        span, blk = (-1, -1), out
+        for i, r in enumerate(rows.tolist()):
+            base = r - r % G               # _CHUNK is a multiple of G: groups never straddle blocks
+            hi = min(base + G, n)
+            lo = base if hi - base == G else max(base - G, r - r % _CHUNK)
+            if (lo, hi) != span:
+                blk = S[lo:hi] @ q
+                span = (lo, hi)
+            out[i] = blk[r - lo]
+        return out
+
     def _cosine_distance(self, q: np.ndarray) -> np.ndarray:
         """Eq. 16: Gamma distance times a direction term built from block cosines."""
         n, B, d = self.n, self._blocks, self.dim
         if self._Q is None:
             self._Q = np.zeros((B * d, B))
-            self._Qidx = (np.arange(B * d), np.repeat(np.arange(B), d))
-        self._Q[self._Qidx] = q                                   # block-diagonal query
+            # flat positions of the block diagonal: element (k, i) is Q[k * d + i, k]
+            self._Qflat = np.arange(B * d) * B + np.repeat(np.arange(B), d)
+        q2 = q.reshape(B, d)
+        np.put(self._Q, self._Qflat, q)                            # block-diagonal query
         dots = _matvec(self._S, n, self._Q)                        # (n, B) block dot products
-        qn = np.einsum("kd,kd->k", q.reshape(B, d), q.reshape(B, d))
+        qn = np.einsum("kd,kd->k", q2, q2)
         dist = self._sq[:n] - 2.0 * dots.sum(axis=1) + qn.sum()
         np.maximum(dist, 0.0, out=dist)
         cos = dots / np.maximum(np.sqrt(self._bn[:n] * qn), 1e-12)  # |cos| <= 1; 0 for zero norms
         if self.params.distance == "cosine":
-            return dist * np.exp(-cos.mean(axis=1))
+            e = cos.sum(axis=1)
+            e /= -B                                                # = -mean(cos), as np.mean sums
+            return dist * np.exp(e, out=e)
         return dist * np.exp(-(1.0 - cos[:, 0] + cos[:, 1:].sum(axis=1)))
 
     def adapt(self, m: Match, allow_insert: bool = True, rate: float = 1.0,
@@ -508,6 +602,7 @@ class SOARIN:
             Sr = self._S[rows]
             Sr += g[:, None] * (q - Sr)
             self._S[rows] = Sr
+            self._S32[rows] = Sr
             blk = Sr.reshape(len(rows), self._blocks, self.dim)
             bn = np.einsum("rkd,rkd->rk", blk, blk)
             self._bn[rows] = bn
