@@ -114,6 +114,10 @@ def test_claims_follow_the_numbers() -> None:
     rows += [_map_row("gamma-gwr", t, 100 + 40 * t, 10.0) for t in range(10)]
     c = reproduce.claims(rows, [])
     assert c["fewer_neurons"]["holds"] and c["tqe_no_worse"]["holds"] and c["levels_off"]["holds"]
+    assert c["accuracy_high"]["holds"] and c["localization_high"]["holds"]
+    falling = [dict(r, **{"loc_0.5": 0.9 - 0.05 * r["traverse"]}) for r in rows]
+    c = reproduce.claims(falling, [])
+    assert c["accuracy_high"]["holds"] and not c["localization_high"]["holds"]
     worse = [dict(r, tqe=20.0) if r["variant"] == "soarin" else r for r in rows]
     assert not reproduce.claims(worse, [])["tqe_no_worse"]["holds"]
     growing = [dict(r, neurons_episodic=100 + 50 * r["traverse"]) if r["variant"] == "soarin" else r for r in rows]

@@ -214,14 +214,15 @@ def claims(map_rows: list[dict[str, Any]], forget_rows: list[dict[str, Any]]) ->
             "traverse5": s_n[4], "traverse10": s_n[9], "ratio": ratio, "holds": bool(abs(ratio - 1) <= 0.10),
         }
     if len(acc["soarin"]) >= 3:
-        a, lz = acc["soarin"], loc["soarin"]
-        late = slice(len(a) // 2, None)
-        out["rise_and_stay_high"] = {
-            "claim": "SOARIN's place accuracy and localization (0.5 m) rise and stay high",
-            "acc_first": a[0], "acc_late_min": float(np.min(a[late])), "loc_first": lz[0],
-            "loc_late_min": float(np.min(lz[late])),
-            "holds": bool(np.min(a[late]) >= max(a[0], 0.8) - 1e-9 and np.min(lz[late]) >= lz[0] - 0.05),
-        }
+        late = slice(len(acc["soarin"]) // 2, None)
+        for key, series, name, floor_ in (("accuracy_high", acc["soarin"], "place accuracy", 0.8),
+                                          ("localization_high", loc["soarin"], "localization rate (0.5 m)", 0.8)):
+            late_min = float(np.min(series[late]))
+            out[key] = {
+                "claim": f"SOARIN's {name} rises and stays high (second half >= first traverse and >= {floor_})",
+                "first": series[0], "late_min": late_min, "last": series[-1],
+                "holds": bool(late_min >= series[0] - 1e-9 and late_min >= floor_),
+            }
     if forget_rows:
         f = {c: [r for r in forget_rows if r["condition"] == c] for c in FORGETTING_CONDITIONS}
         kept = {c: float(np.mean([r["acc_after"] / r["acc_before"] if r["acc_before"] > 0 else 0.0 for r in rs]))
@@ -340,6 +341,7 @@ def reproduce(out: str | Path, settings: Settings, progress: bool = True,
         raise ValueError(f"out must be a folder, {str(out)!r} is a file")
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
+    commit = _git_commit()
     timings: dict[str, float] = {}
     map_rows: list[dict[str, Any]] = []
     forget_rows: list[dict[str, Any]] = []
@@ -398,7 +400,7 @@ def reproduce(out: str | Path, settings: Settings, progress: bool = True,
         "cpu_time_s": round(_cpu_seconds(), 2),
         "wall_time_s": round(time.perf_counter() - t0, 2),
         "machine": {"python": platform.python_version(), "processor": platform.processor() or platform.machine()},
-        "git_commit": _git_commit(),
+        "git_commit": commit,
         "mapping": map_rows,
         "forgetting": forget_rows,
         "behaviour": behaviour_rows,
