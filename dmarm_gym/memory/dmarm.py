@@ -225,6 +225,9 @@ class DMARM:
             return np.zeros(L)
         Tl = T[rows]
         k = min(int(self.config["belief_k"]), rows.size)
+        if k == 1:  # the default: the nearest labelled neuron's normalised row (weight exp(0))
+            v = nv[int(np.argpartition(Tl, 0)[0])] if rows.size > 1 else nv[0]
+            return v / v.sum()
         near = np.argpartition(Tl, k - 1)[:k] if k < rows.size else slice(None)
         t = Tl[near]
         # a neuron farther than the nearest by the layer's novelty distance -ln(a_T) weighs 1/e
@@ -276,22 +279,24 @@ class DMARM:
         prev_em = em.prev_id
         if learn:
             b_loc = None
-            if me.b >= 0 and em.extra("loc_n")[me.b] > 0:
-                b_loc = em.extra("loc")[me.b].copy()
+            loc, loc_n = em.extra("loc"), em.extra("loc_n")
+            if me.b >= 0 and loc_n[me.b] > 0:
+                b_loc = loc[me.b].copy()
             e_id, e_ins, removed["episodic"] = em.adapt(me)
             if e_ins:
                 wm.reset_threshold()  # EML -> WML feedback
             em.link(prev_em, e_id)
             row = em.row_of(e_id)
-            loc, loc_n = em.extra("loc"), em.extra("loc_n")
+            loc, loc_n = em.extra("loc"), em.extra("loc_n")  # views again: the layer may have grown
             if e_ins:
                 if p is not None:
                     loc[row], loc_n[row] = p, 1.0
                 elif b_loc is not None:
                     loc[row], loc_n[row] = b_loc, 1.0
             elif p is not None:
-                c = min(loc_n[row] + 1.0, float(self.config["location_cap"]))
-                loc[row] += (p - loc[row]) / c
+                c = min(float(loc_n[row]) + 1.0, float(self.config["location_cap"]))
+                lx, ly = loc[row].tolist()   # two floats: Python arithmetic, same IEEE results
+                loc[row] = (lx + (float(p[0]) - lx) / c, ly + (float(p[1]) - ly) / c)
                 loc_n[row] = c
         else:
             e_id, e_ins = em.observe(me), False

@@ -212,6 +212,7 @@ class SOARIN:
         alpha = self.params.alpha
         self._scale_block = np.sqrt(alpha / d)                     # (K+1,)
         self._scale = np.repeat(self._scale_block, d)               # ((K+1)d,)
+        self._scale_col = self._scale_block[:, None].copy()         # (K+1, 1)
         cap = max(int(capacity), 2)
         self._S = np.zeros((cap, self._blocks * d))
         self._S32 = np.zeros((cap, self._blocks * d), dtype=np.float32)  # float32 mirror of _S
@@ -431,9 +432,11 @@ class SOARIN:
         """Eq. 3: the context the next step sees if ``row`` is the winner now."""
         if self.K == 0:
             return self.context
-        v = self.vectors(row)
+        v = self._S[row].reshape(self._blocks, self.dim) / self._scale_col
         beta = self.params.beta
-        return beta * v[0][None, :] + (1.0 - beta) * v[:-1]
+        ctx = (1.0 - beta) * v[:-1]
+        ctx += beta * v[0]                 # same sums as beta * w + (1 - beta) * v[:-1]
+        return ctx
 
     def match(self, x: np.ndarray, exact: bool = True) -> Match:
         """Find the BMU and second BMU of input ``x`` under the current context (eqs. 1-2).
@@ -585,9 +588,9 @@ class SOARIN:
             novel = a_b < (1.0 - r_b) * a_b + r_b * self.rho - p.margin
         insert = force_insert or ((novel or force_novel) and allow_insert
                                   and (not p.use_regularity or r_b < p.r_T))
-        nbrs = list(self.adj[b_id])
-        rows = np.array([b] + [self._row[k] for k in nbrs], dtype=np.int64)  # BMU first
-        r_rows = self._r[rows]
+        row_of = self._row
+        rows = np.array([b] + [row_of[k] for k in self.adj[b_id]], dtype=np.int64)  # BMU first
+        r_rows = self._r[rows].tolist()  # a handful of rows: Python floats beat numpy calls
         if insert:
             nid = self._append(0.5 * (q + self._S[b]))
             self.remove_edge(b_id, s_id)
@@ -597,8 +600,8 @@ class SOARIN:
             winner = b_id
             ctx_b = self._context_after(b)  # eq. 3 uses the BMU's vectors before its update
             # eqs. 7-8 for the BMU (gamma_b) and its neighbours (gamma_n), scaled by r_j
-            g = r_rows * (p.gamma_n * rate)
-            g[0] = p.gamma_b * rate * r_b
+            gn = p.gamma_n * rate
+            g = np.array([p.gamma_b * rate * r_b] + [r * gn for r in r_rows[1:]])
             Sr = self._S[rows]
             Sr += g[:, None] * (q - Sr)
             self._S[rows] = Sr
@@ -608,9 +611,9 @@ class SOARIN:
             self._bn[rows] = bn
             self._sq[rows] = bn.sum(axis=1)
         # regularity (eq. 10) of the BMU (tau_b) and its neighbours (tau_n)
-        tau = np.full(len(rows), p.tau_n)
-        tau[0] = p.tau_b
-        self._r[rows] = r_rows + tau * (p.kappa * (1.0 - r_rows) - 1.0)
+        kappa, tau_n = p.kappa, p.tau_n
+        self._r[rows] = [r_rows[0] + p.tau_b * (kappa * (1.0 - r_rows[0]) - 1.0)] + [
+            r + tau_n * (kappa * (1.0 - r) - 1.0) for r in r_rows[1:]]
         # threshold (eq. 9 reading)
         if insert:
             self.rho = p.reset_value
