@@ -250,3 +250,62 @@ def test_blocked_bmu_search_matches_brute_force_on_a_large_layer(distance: str) 
     np.testing.assert_allclose(m.T, T, rtol=1e-9, atol=1e-12)
     order = np.argsort(T)
     assert (m.b, m.s) == (order[0], order[1])
+
+
+def _screened_vs_exact(layer: SOARIN, x: np.ndarray) -> None:
+    exact = layer.match(x, exact=True)
+    fast = layer.match(x, exact=False)
+    assert (fast.b, fast.s) == (exact.b, exact.s)
+    assert fast.T_b == exact.T_b and fast.a_b == exact.a_b          # bit for bit
+    assert fast.T[fast.b] == exact.T[exact.b] and fast.T[fast.s] == exact.T[exact.s]
+    np.testing.assert_allclose(fast.T, exact.T, rtol=1e-4, atol=1e-5)  # others: float32 grade
+
+
+@pytest.mark.parametrize(("n", "dim", "K"), [(256, 5, 0), (1027, 64, 2), (2049, 3, 1), (1030, 8, 2)])
+def test_float32_screened_search_equals_the_exact_search(n: int, dim: int, K: int) -> None:
+    rng = np.random.default_rng(n)
+    layer = SOARIN(dim, LayerParams(K=K), capacity=2)
+    base = rng.random((K + 1, dim))
+    for _ in range(n):  # a tight cluster: many near ties within float32 resolution
+        layer.add_neuron(base + 1e-4 * rng.standard_normal((K + 1, dim)))
+    for _ in range(15):
+        layer.context = base[1:] + 1e-4 * rng.standard_normal((K, dim))
+        _screened_vs_exact(layer, base[0] + 1e-4 * rng.standard_normal(dim))
+        row = int(rng.integers(layer.n))   # exactly on a stored row, incl. the tail rows
+        v = layer.vectors(row)
+        layer.context = v[1:].copy()
+        _screened_vs_exact(layer, v[0].copy())
+        _screened_vs_exact(layer, layer.vectors(layer.n - 1 - int(rng.integers(3)))[0].copy())
+
+
+def test_float32_screened_search_resolves_exact_ties_like_argmin() -> None:
+    rng = np.random.default_rng(5)
+    layer = SOARIN(4, LayerParams(K=1), capacity=2)
+    V = rng.random((300, 2, 4))
+    for v in V:
+        layer.add_neuron(v)
+    for _ in range(3):                      # duplicates of row 17 at higher rows
+        layer.add_neuron(V[17])
+    layer.context = V[17, 1:].copy()
+    exact, fast = layer.match(V[17, 0], exact=True), layer.match(V[17, 0], exact=False)
+    assert exact.b == 17 and (fast.b, fast.s) == (exact.b, exact.s) == (17, 300)
+
+
+def test_float32_mirror_follows_learning_and_removals() -> None:
+    rng = np.random.default_rng(2)
+    layer = SOARIN(6, LayerParams(K=2, max_age=3, a_T=0.9999), capacity=2)
+    for x in rng.random((600, 6)):
+        layer.step(x)
+    assert layer.n > 256 and not layer.consistency_errors()
+    layer._S[3, 0] += 0.25                  # a row edited behind the mirror's back is reported
+    assert "float32 search mirror differs from the rows" in layer.consistency_errors()
+
+
+def test_screened_search_falls_back_to_float64_beyond_float32_range() -> None:
+    layer = SOARIN(2, LayerParams(K=0), capacity=2)
+    for v in np.linspace(0, 1, 300):
+        layer.add_neuron(np.array([[v * 1e30, 0.0]]))
+    x = np.array([0.5e30, 0.0])
+    exact, fast = layer.match(x, exact=True), layer.match(x, exact=False)
+    assert (fast.b, fast.s, fast.T_b) == (exact.b, exact.s, exact.T_b)
+    np.testing.assert_array_equal(fast.T, exact.T)

@@ -95,10 +95,11 @@ def run(quick: bool = False) -> dict[str, Any]:
         for i in idx[: max(n_steps // 2, 100)]:
             x = X[i]
             t0 = pc()
-            em.match(x)
+            em.match(x, exact=False)  # the search DMARM.step runs
             t_bmu.append(pc() - t0)
         em_bytes = em.nbytes()
-        exact = em.n * (em._S.shape[1] + em._bn.shape[1] + 2) * 8 + em.n * 8 + em.n * 3 * 8
+        # float64 rows + float32 search mirror + block norms, row norm, regularity, id, location
+        exact = em.n * ((em._S.shape[1] + em._bn.shape[1] + 2) * 8 + em._S.shape[1] * 4) + em.n * 8 + em.n * 3 * 8
         rows.append({
             "n_episodic": em.n, "n_working": mem.wm.n, "n_semantic": mem.sm.n,
             "step_us": _median_us(t_step), "step_p90_us": float(np.percentile(t_step, 90)) / 1e3,

@@ -494,8 +494,8 @@ class SOARIN:
         if not sq_max * qq < 1e60:  # float32 could overflow: caller does the float64 search
             return None
         with np.errstate(invalid="ignore"):  # OpenBLAS sgemv can raise a spurious flag
-            T = _matvec(self._S32, n, q.astype(np.float32)).astype(np.float64)
-        T *= -2.0
+            dots32 = _matvec(self._S32, n, q.astype(np.float32))
+        T = np.multiply(dots32, -2.0, dtype=np.float64)
         T += sq
         T += qq
         E = self._f32_err * math.sqrt(sq_max * qq) + 1e-12 * (1.0 + qq + sq_max)
@@ -510,8 +510,7 @@ class SOARIN:
         Tc += sq[cand]
         Tc += qq
         np.maximum(Tc, 0.0, out=Tc)
-        np.maximum(T, 0.0, out=T)
-        T[cand] = Tc
+        T[cand] = Tc  # the other rows exceed t2 + 2E >= T_s >= 0: no clamping needed
         ib = int(Tc.argmin())
         tcb = Tc[ib]
         Tc[ib] = math.inf
@@ -550,7 +549,10 @@ class SOARIN:
         np.put(self._Q, self._Qflat, q)                            # block-diagonal query
         dots = _matvec(self._S, n, self._Q)                        # (n, B) block dot products
         qn = np.einsum("kd,kd->k", q2, q2)
-        dist = self._sq[:n] - 2.0 * dots.sum(axis=1) + qn.sum()
+        dist = dots.sum(axis=1)
+        dist *= -2.0
+        dist += self._sq[:n]               # = sq - 2 sum(dots), then + |q|^2, as eq. 2
+        dist += qn.sum()
         np.maximum(dist, 0.0, out=dist)
         cos = dots / np.maximum(np.sqrt(self._bn[:n] * qn), 1e-12)  # |cos| <= 1; 0 for zero norms
         if self.params.distance == "cosine":
@@ -708,6 +710,8 @@ class SOARIN:
         for k, (a, _) in self._extras.items():
             if not np.all(np.isfinite(a[:n])):
                 err.append(f"non-finite values in extra {k!r}")
+        if not np.array_equal(self._S32[:n], self._S[:n].astype(np.float32)):
+            err.append("float32 search mirror differs from the rows")
         blk = self._S[:n].reshape(n, self._blocks, self.dim)
         if n and not np.allclose(self._bn[:n], np.einsum("rkd,rkd->rk", blk, blk)):
             err.append("cached norms are stale")
@@ -719,7 +723,7 @@ class SOARIN:
 
     def nbytes(self) -> int:
         """Bytes held by this layer: allocated arrays plus edge/link containers (``sys.getsizeof``)."""
-        arr = self._S.nbytes + self._bn.nbytes + self._sq.nbytes + self._r.nbytes + self._ids.nbytes
+        arr = self._S.nbytes + self._S32.nbytes + self._bn.nbytes + self._sq.nbytes + self._r.nbytes + self._ids.nbytes
         arr += sum(a.nbytes for a, _ in self._extras.values())
         cont = sys.getsizeof(self._row) + sys.getsizeof(self.adj) + sys.getsizeof(self.t_out)
         cont += sys.getsizeof(self.t_in)
