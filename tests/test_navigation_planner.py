@@ -148,3 +148,11 @@ def test_plan_path_matches_networkx(n: int, seed: int) -> None:
         assert nx.path_weight(g, path, "weight") == pytest.approx(expected)
     else:
         assert path is None
+
+
+@pytest.mark.parametrize("bad", [(np.nan, 0.0), (1.0,), "here"])
+def test_malformed_node_positions_are_rejected(bad) -> None:
+    g = corridor_map()
+    g.nodes[3]["pos"] = bad
+    with pytest.raises(ValueError, match="node 3"):
+        TopoPlanner(g)

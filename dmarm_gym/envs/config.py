@@ -38,7 +38,8 @@ def default_config() -> dict[str, Any]:
         "dock_radius": 0.4,  # metres: docked when the last waypoint is reached and this close to the dock
         "plan_lookahead": 0.75,  # metres: the plan's next waypoint is the first node farther than this
         "plan_goal_radius": 1.5,  # metres: the map can plan only if a node lies this close to the target
-        "replan_interval": 2.0,  # seconds of simulated time between rebuilds of the map graph
+        "replan_interval": 2.0,  # s between rebuilds of the map graph when neurons were added/removed
+        "graph_refresh": 10.0,  # s between rebuilds when the map only adapted (edges, locations)
         # episode
         "max_episode_time": 600.0,  # seconds of simulated time, then truncated
         "terminate_on": ("person",),  # collision kinds that can end the episode ...
@@ -85,6 +86,7 @@ _POSITIVE_FLOATS = (
     "plan_lookahead",
     "plan_goal_radius",
     "replan_interval",
+    "graph_refresh",
     "max_episode_time",
 )
 _FINITE_FLOATS = (

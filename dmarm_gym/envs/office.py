@@ -23,7 +23,7 @@ from dmarm_gym.envs.config import COLLISION_KINDS, default_config, validate_conf
 from dmarm_gym.envs.labels import UtteranceGenerator, parse_utterance
 from dmarm_gym.envs.observation import MEMORY_KEYS, ObservationSpec
 from dmarm_gym.envs.route import RouteTracker
-from dmarm_gym.navigation.planner import TopoPlanner, waypoint_along
+from dmarm_gym.navigation.planner import Polyline, TopoPlanner
 
 __all__ = ["DMARMEnv", "DMARMOfficeBEnv", "DMARMOfficeEnv"]
 
@@ -105,8 +105,9 @@ class DMARMEnv(gym.Env):
         self.planner = TopoPlanner(self.memory.to_networkx())
         self._graph_time = -math.inf
         self._graph_version = 0
+        self._graph_n_em = -1
         self._plan_key: tuple | None = None
-        self._plan_path: np.ndarray | None = None
+        self._plan_path: Polyline | None = None
         self._graph_dirty = False
         self.n_replays = 0
         self._last = None
@@ -325,13 +326,22 @@ class DMARMEnv(gym.Env):
         return self._robot_frame(self.route.target)
 
     def _refresh_graph(self, force: bool = False) -> None:
-        """Rebuild the planner's graph when the map changed and ``replan_interval`` has passed."""
+        """Rebuild the planner's graph (``memory.to_networkx()`` is costly on large maps).
+
+        Rebuilt when the episodic layer gained or lost neurons and ``replan_interval`` has
+        passed, or when it only adapted (edges, stored locations) and ``graph_refresh`` has passed.
+        """
+        if not (force or self._graph_dirty):
+            return
         now = self.world.time
-        stale = self._graph_dirty and now - self._graph_time >= self.config["replan_interval"]
-        if force or stale:
+        age = now - self._graph_time
+        n_em = self.memory.n_neurons["episodic"]
+        grown = n_em != self._graph_n_em
+        if force or (grown and age >= self.config["replan_interval"]) or age >= self.config["graph_refresh"]:
             self.planner.update(self.memory.to_networkx())
-            self._graph_version += 1
             self._graph_time = now
+            self._graph_n_em = n_em
+            self._graph_version += 1
             self._graph_dirty = False
 
     def _plan(self) -> None:
@@ -359,15 +369,14 @@ class DMARMEnv(gym.Env):
             # plan only if the map has learned the place the route goes to
             if goal_pos is not None and math.hypot(*(goal_pos - target)) <= self.config["plan_goal_radius"]:
                 path = planner.plan_to_position(start, target)
-                if path is not None:
-                    self._plan_path = planner.path_positions(path)
-        points = self._plan_path
-        if points is None:
+                points = None if path is None else planner.path_positions(path)[:_PLAN_WINDOW]
+                if points is not None and points.shape[0]:
+                    self._plan_path = Polyline(points)
+        line = self._plan_path
+        if line is None:
             return
         lookahead = self.config["plan_lookahead"]
-        wp = waypoint_along(points[:_PLAN_WINDOW], (x, y), lookahead)
-        if wp is None:
-            return
+        wp = line.carrot(x, y, lookahead)
         if math.hypot(wp[0] - x, wp[1] - y) <= lookahead:
             wp = np.array(self.route.target, dtype=np.float64)  # at the goal node: head for the target
         self._plan_ok, self._plan_wp = True, wp

@@ -15,7 +15,7 @@ from typing import Any
 import networkx as nx
 import numpy as np
 
-__all__ = ["TopoPlanner", "plan_path", "shortest_path_tree", "waypoint_along"]
+__all__ = ["Polyline", "TopoPlanner", "plan_path", "shortest_path_tree", "waypoint_along"]
 
 
 def _check_graph(graph: Any) -> None:
@@ -114,6 +114,14 @@ def plan_path(
     return _follow(next_hop, start_node)
 
 
+def _is_good_pos(pos: Any) -> bool:
+    try:
+        _as_xy(pos)
+    except (TypeError, ValueError):
+        return False
+    return True
+
+
 def _as_xy(position: Any, name: str = "position") -> np.ndarray:
     xy = np.asarray(position, dtype=np.float64).reshape(-1)
     if xy.shape[0] < 2:
@@ -176,12 +184,21 @@ class TopoPlanner:
             pos = data.get("pos")
             if pos is not None:
                 ids.append(node)
-                xy.append(_as_xy(pos, f"pos of node {node!r}"))
+                xy.append(pos)
             label = data.get("label")
             if label is not None:
                 places.setdefault(str(label), []).append(node)
+        arr: np.ndarray | None = np.zeros((0, 2))
+        if ids:
+            try:
+                arr = np.array(xy, dtype=np.float64).reshape(len(ids), -1)
+            except (TypeError, ValueError):
+                arr = None
+        if arr is None or arr.shape[1] < 2 or not np.all(np.isfinite(arr)):
+            bad = next(n for n, p in zip(ids, xy, strict=True) if not _is_good_pos(p))
+            raise ValueError(f"pos of node {bad!r} must be a finite (x, y), got {graph.nodes[bad]['pos']!r}")
         self._pos_ids = ids
-        self._pos_xy = np.array(xy, dtype=np.float64).reshape(-1, 2)
+        self._pos_xy = arr[:, :2].copy()
         self._places = places
 
     @property
@@ -290,6 +307,51 @@ class TopoPlanner:
         return waypoint_along(self.path_positions(path), position, lookahead)
 
 
+class Polyline:
+    """A path's stored locations as a polyline, precomputed for repeated carrot queries.
+
+    :param points: ``(k, 2)`` finite locations in path order (k >= 1).
+    """
+
+    def __init__(self, points: np.ndarray) -> None:
+        pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+        if pts.shape[0] == 0:
+            raise ValueError("a polyline needs at least one point")
+        if not np.all(np.isfinite(pts)):
+            raise ValueError("polyline points must be finite")
+        self.points = pts
+        self._a = pts[:-1]
+        self._v = np.diff(pts, axis=0)
+        self._len = np.hypot(self._v[:, 0], self._v[:, 1])
+        self._len2 = np.where(self._len > 0, self._len, 1.0) ** 2
+        self._cum = np.concatenate([[0.0], np.cumsum(self._len)])
+
+    @property
+    def length(self) -> float:
+        """Total length (m)."""
+        return float(self._cum[-1])
+
+    def carrot(self, x: float, y: float, lookahead: float) -> np.ndarray:
+        """The point ``lookahead`` metres past the projection of (x, y), see :func:`waypoint_along`."""
+        pts = self.points
+        if pts.shape[0] == 1:
+            return pts[0].copy()
+        a, v = self._a, self._v
+        t = ((x - a[:, 0]) * v[:, 0] + (y - a[:, 1]) * v[:, 1]) / self._len2
+        np.clip(t, 0.0, 1.0, out=t)
+        dx = a[:, 0] + t * v[:, 0] - x
+        dy = a[:, 1] + t * v[:, 1] - y
+        d2 = dx * dx + dy * dy
+        i = int(np.flatnonzero(d2 <= d2.min() + 1e-12)[-1])
+        cum = self._cum
+        s_target = cum[i] + t[i] * self._len[i] + max(float(lookahead), 0.0)
+        if s_target >= cum[-1]:
+            return pts[-1].copy()
+        j = int(np.searchsorted(cum, s_target, side="right") - 1)
+        frac = (s_target - cum[j]) / self._len[j] if self._len[j] > 0 else 0.0
+        return pts[j] + frac * v[j]
+
+
 def waypoint_along(points: np.ndarray, position: Sequence[float], lookahead: float = 0.75) -> np.ndarray | None:
     """Pure-pursuit carrot on the polyline through a path's stored locations.
 
@@ -307,19 +369,4 @@ def waypoint_along(points: np.ndarray, position: Sequence[float], lookahead: flo
     pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
     if pts.shape[0] == 0:
         return None
-    if pts.shape[0] == 1:
-        return pts[0].copy()
-    a, v = pts[:-1], np.diff(pts, axis=0)
-    length = np.hypot(v[:, 0], v[:, 1])
-    safe = np.where(length > 0, length, 1.0)
-    t = np.clip(((xy - a) * v).sum(axis=1) / safe**2, 0.0, 1.0)
-    proj = a + t[:, None] * v
-    dist = np.hypot(proj[:, 0] - xy[0], proj[:, 1] - xy[1])
-    i = int(np.flatnonzero(dist <= dist.min() + 1e-9)[-1])
-    cum = np.concatenate([[0.0], np.cumsum(length)])
-    s_target = cum[i] + t[i] * length[i] + max(float(lookahead), 0.0)
-    if s_target >= cum[-1]:
-        return pts[-1].copy()
-    j = int(np.searchsorted(cum, s_target, side="right") - 1)
-    frac = (s_target - cum[j]) / length[j] if length[j] > 0 else 0.0
-    return pts[j] + frac * v[j]
+    return Polyline(pts).carrot(float(xy[0]), float(xy[1]), lookahead)
