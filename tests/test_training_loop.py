@@ -113,7 +113,7 @@ def test_train_end_to_end_and_reload(tmp_path):
     assert (run / "eval" / "evaluations.npz").is_file()
     assert list((run / "tb").rglob("events.out.tfevents.*"))
     record = json.loads((run / "run.json").read_text())
-    assert record["algo"] == "ppo" and record["timesteps"] == result.timesteps
+    assert record["algo"] == "ppo" and record["timesteps"] == result.timesteps and record["status"] == "done"
     assert record["config"]["model"]["n_steps"] == 32
 
     policy = load_policy(f"ppo:{run / 'model.zip'}")
@@ -272,3 +272,10 @@ def test_eval_workers_give_the_same_episodes():
     assert serial.config["source_sha256"] == parallel.config["source_sha256"]
     with pytest.raises(ValueError, match="workers"):
         evaluate(specs, episodes=1, env_id="CartPole-v1", workers=0)
+
+
+def test_checkpoints_carry_the_run_obs_config(tmp_path):
+    train("ppo", 64, None, run_dir=tmp_path, env_id=TOY_ID, overrides=TINY, use_memory_obs=False,
+          eval_freq=0, checkpoint_freq=32, progress=False, tensorboard=False)
+    checkpoint = sorted((tmp_path / "checkpoints").glob("*.zip"))[0]
+    assert load_policy(f"ppo:{checkpoint}").env_overrides == {"use_memory_obs": False}

@@ -134,6 +134,18 @@ def train(
     out = Path(run_dir)
     out.mkdir(parents=True, exist_ok=True)
 
+    record = {
+        "algo": algo,
+        "seed": seed,
+        "env_id": env_id,
+        "map": None if map_path is None else str(map_path),
+        "env_config": env_cfg,
+        "config": cfg,
+        "requested_timesteps": timesteps,
+        "torch_threads": torch_threads,
+    }
+    # written now too, so checkpoints can be evaluated (with the right obs config) mid-run
+    _write_record(out, {**record, "status": "running"})
     n_envs = int(cfg["n_envs"])
     venv = make_vec_env(env_id, env_cfg, n_envs, seed, cfg["vec_env"], monitor_dir=str(out / "monitor"))
     callbacks: list[Any] = []
@@ -183,21 +195,14 @@ def train(
 
     done = int(model.num_timesteps)
     result = TrainResult(str(out), str(model_path), done, wall, done / wall if wall > 0 else float("nan"))
-    record = {
-        "algo": algo,
-        "seed": seed,
-        "env_id": env_id,
-        "map": None if map_path is None else str(map_path),
-        "env_config": env_cfg,
-        "config": cfg,
-        "requested_timesteps": timesteps,
-        "torch_threads": torch_threads,
-        **asdict(result),
-    }
+    _write_record(out, {**record, "status": "done", **asdict(result)})
+    return result
+
+
+def _write_record(out: Path, record: dict[str, Any]) -> None:
     tmp = out / "run.json.tmp"
     tmp.write_text(json.dumps(record, indent=2, default=str), encoding="utf-8")
     os.replace(tmp, out / "run.json")
-    return result
 
 
 def _parse_set(items: list[str]) -> dict[str, Any]:
