@@ -236,7 +236,7 @@ def plot_bars(path: str | Path, groups: Sequence[str], values: Mapping[str, Sequ
     if ylim is not None:
         ax.set_ylim(*ylim)
     ax.grid(axis="y", alpha=0.3)
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=7, loc="upper center", ncol=max(len(names), 1), frameon=False)
     if title:
         ax.set_title(title, fontsize=9)
     _save(fig, path)

@@ -263,14 +263,14 @@ def write_plots(out: Path, map_rows: list[dict[str, Any]], forget_rows: list[dic
         figs[f"fig3b_{v}"] = name
     rows = [dict(r, traverse=r["traverse"] + 1) for r in map_rows]
     total = [dict(r, neurons_total=r["neurons_working"] + r["neurons_episodic"] + r["neurons_semantic"]) for r in rows]
-    for key, col, ylabel, logy in (
-        ("fig4_neurons", "neurons_episodic", "episodic neurons at end of traverse", False),
-        ("fig4_neurons_total", "neurons_total", "neurons, all three layers", False),
-        ("fig5_tqe", "tqe", "total quantisation error", False),
-        ("fig5_mqe", "mqe", "mean quantisation error per step", False),
-        ("place_accuracy", "place_accuracy", "place accuracy (unlabelled steps)", False),
+    for key, col, ylabel, logy, title in (
+        ("fig4_neurons", "neurons_episodic", "episodic neurons at end of traverse", False, "Fig. 4: episodic neurons"),
+        ("fig4_neurons_total", "neurons_total", "neurons, all three layers", False, "Fig. 4: neurons in all layers"),
+        ("fig5_tqe", "tqe", "total quantisation error", False, "Fig. 5: TQE per traverse"),
+        ("fig5_mqe", "mqe", "mean quantisation error per step", False, "Fig. 5: mean QE per step"),
+        ("place_accuracy", "place_accuracy", "place accuracy (unlabelled steps)", False, "Place-label accuracy"),
     ):
-        plots.plot_per_traverse(out / f"{key}.png", _mean_by(total, "traverse", "variant", col), ylabel,
+        plots.plot_per_traverse(out / f"{key}.png", _mean_by(total, "traverse", "variant", col), ylabel, title,
                                 spread=_spread_by(total, "traverse", "variant", col) if len({r['seed'] for r in rows}) > 1 else None,
                                 logy=logy, ylim=(-0.02, 1.02) if col == "place_accuracy" else None)
         figs[key] = f"{key}.png"
@@ -281,7 +281,8 @@ def write_plots(out: Path, map_rows: list[dict[str, Any]], forget_rows: list[dic
     figs["fig4_neurons_per_layer"] = "fig4_neurons_per_layer.png"
     rates = {v: {r: _mean_by(rows, "traverse", "variant", f"loc_{r:g}")[v] for r in runner.RADII} for v in VARIANTS}
     rec = {v: {r: _mean_by(rows, "traverse", "variant", f"locrec_{r:g}")[v] for r in runner.RADII} for v in VARIANTS}
-    plots.plot_localization(out / "fig6_localization.png", rates, dashed=rec, dashed_label="no-insert steps")
+    plots.plot_localization(out / "fig6_localization.png", rates, "Fig. 6: localization rate per traverse",
+                            dashed=rec, dashed_label="no-insert steps")
     figs["fig6_localization"] = "fig6_localization.png"
     if forget_rows:
         conds = list(FORGETTING_CONDITIONS)
@@ -290,14 +291,14 @@ def write_plots(out: Path, map_rows: list[dict[str, Any]], forget_rows: list[dic
             "A after learning B": [float(np.mean([r["acc_after"] for r in forget_rows if r["condition"] == c])) for c in conds],
         }
         plots.plot_bars(out / "forgetting_accuracy.png", conds, vals, "place accuracy on floor A",
-                        "Forgetting: floor A place accuracy before/after floor B", ylim=(0, 1.05))
+                        "Forgetting: floor A place accuracy before/after floor B", ylim=(0, 1.15))
         figs["forgetting_accuracy"] = "forgetting_accuracy.png"
         vals = {
             "A after learning A": [float(np.mean([r["loc0.5_before"] for r in forget_rows if r["condition"] == c])) for c in conds],
             "A after learning B": [float(np.mean([r["loc0.5_after"] for r in forget_rows if r["condition"] == c])) for c in conds],
         }
         plots.plot_bars(out / "forgetting_localization.png", conds, vals, "localization rate (0.5 m) on A",
-                        "Forgetting: floor A localization before/after floor B", ylim=(0, 1.05))
+                        "Forgetting: floor A localization before/after floor B", ylim=(0, 1.15))
         figs["forgetting_localization"] = "forgetting_localization.png"
     if behaviour_rows:
         pol = list(dict.fromkeys(r["policy"] for r in behaviour_rows))
