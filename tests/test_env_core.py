@@ -67,9 +67,10 @@ def test_registration_is_idempotent() -> None:
         assert gym.spec(env_id).entry_point == entry
 
 
-@pytest.mark.parametrize("observation", ["dict", "flat"])
-def test_gymnasium_and_sb3_checkers_pass_without_warnings(observation: str) -> None:
-    env = gym.make("DMARMOffice-v0", config={"observation": observation})
+@pytest.mark.parametrize(("env_id", "observation"),
+                         [("DMARMOffice-v0", "dict"), ("DMARMOffice-v0", "flat"), ("DMARMOfficeB-v0", "dict")])
+def test_gymnasium_and_sb3_checkers_pass_without_warnings(env_id: str, observation: str) -> None:
+    env = gym.make(env_id, config={"observation": observation})
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         check_env(env.unwrapped)
@@ -286,3 +287,16 @@ def test_impact_speed_blames_the_robot_only_when_it_drives_into_someone(monkeypa
                             property(lambda self, p=person: np.array([p])))
         assert env._impact_speed("person", 0.4) == pytest.approx(expected, abs=1e-9)
     assert env._impact_speed("wall", -0.2) == pytest.approx(0.2)
+
+
+def test_design_comparison_runs_and_validates() -> None:
+    from dmarm_gym.envs.design import compare_policies
+
+    res = compare_policies(episodes=2, seed=0, config={"max_episode_time": 4.0})
+    assert len(res) == 5
+    for row in res.values():
+        assert np.isfinite(row["return_mean"]) and row["time_mean"] == pytest.approx(4.0, abs=0.11)
+    with pytest.raises(ValueError, match="floor"):
+        compare_policies(episodes=1, floor="attic")
+    with pytest.raises(ValueError, match="episodes"):
+        compare_policies(episodes=0)
