@@ -74,7 +74,7 @@ def _check_dim(x: Any, dim: int, name: str = "x") -> np.ndarray:
         raise TypeError(f"{name} must be an array of {dim} floats: {exc}") from None
     if a.shape != (dim,):
         raise ValueError(f"{name} must have shape ({dim},), got {a.shape}")
-    if not np.all(np.isfinite(a)):
+    if not np.isfinite(a).all():
         raise ValueError(f"{name} must be finite (found NaN or inf)")
     return a
 
@@ -200,7 +200,7 @@ class DMARM:
             raise TypeError(f"pose must be None or (x, y[, theta]) floats, got {pose!r}") from None
         if p.ndim != 1 or p.shape[0] not in (2, 3):
             raise ValueError(f"pose must be (x, y) or (x, y, theta), got shape {p.shape}")
-        if not np.all(np.isfinite(p)):
+        if not np.isfinite(p).all():
             raise ValueError("pose must be finite (found NaN or inf)")
         return p[:2].copy()
 

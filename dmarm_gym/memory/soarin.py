@@ -504,21 +504,18 @@ class SOARIN:
         T[b0] = math.inf
         t2 = float(T[int(T.argmin())])
         T[b0] = tb
-        cand = np.flatnonzero(T <= t2 + 2.0 * E)            # ascending rows: same tie order
-        Tc = self._exact_dots(q, cand)
-        Tc *= -2.0
-        Tc += sq[cand]
-        Tc += qq
-        np.maximum(Tc, 0.0, out=Tc)
+        cand = np.flatnonzero(T <= t2 + 2.0 * E).tolist()   # ascending rows: same tie order
+        # eq. 2 as in the full search, ((-2 dot) + ||S_j||^2) + ||q||^2 clamped at 0, on a few
+        # Python floats (the same IEEE operations as the numpy version)
+        Tc = [(d * -2.0 + sj) + qq for d, sj in zip(self._exact_dots(q, cand), sq[cand].tolist(), strict=True)]
+        Tc = [t if t > 0.0 else 0.0 for t in Tc]
         T[cand] = Tc  # the other rows exceed t2 + 2E >= T_s >= 0: no clamping needed
-        ib = int(Tc.argmin())
-        tcb = Tc[ib]
-        Tc[ib] = math.inf
-        b, s = int(cand[ib]), int(cand[int(Tc.argmin())])
-        T_b = float(tcb)
+        order = sorted(range(len(cand)), key=Tc.__getitem__)  # stable: lowest row first on ties
+        b, s = cand[order[0]], cand[order[1]]
+        T_b = Tc[order[0]]
         return Match(b, s, T_b, math.exp(-T_b), q, self.context, T)
 
-    def _exact_dots(self, q: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    def _exact_dots(self, q: np.ndarray, rows: list[int]) -> list[float]:
         """``(S @ q)[rows]`` in float64, summed exactly as the full (blocked) search sums them.
 
         The gemv kernel sums each full group of ``_GEMV_GROUP`` rows alike and the rows after
@@ -526,16 +523,16 @@ class SOARIN:
         in the tail of the last block, from the previous group plus the tail.
         """
         S, n, G = self._S, self.n, _GEMV_GROUP
-        out = np.empty(len(rows))
+        out: list[float] = []
         span, blk = (-1, -1), out
-        for i, r in enumerate(rows.tolist()):
+        for r in rows:
             base = r - r % G               # _CHUNK is a multiple of G: groups never straddle blocks
             hi = min(base + G, n)
             lo = base if hi - base == G else max(base - G, r - r % _CHUNK)
             if (lo, hi) != span:
-                blk = S[lo:hi] @ q
+                blk = (S[lo:hi] @ q).tolist()
                 span = (lo, hi)
-            out[i] = blk[r - lo]
+            out.append(blk[r - lo])
         return out
 
     def _cosine_distance(self, q: np.ndarray) -> np.ndarray:
