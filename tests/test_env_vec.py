@@ -100,14 +100,15 @@ def test_human_render_and_no_render_mode() -> None:
         assert plain.render() is None
 
 
-def test_record_video_needs_moviepy(tmp_path) -> None:
-    pytest.importorskip("moviepy", reason="gymnasium's RecordVideo needs moviepy (not installed)")
+def test_record_video_films_an_episode(tmp_path) -> None:
+    pytest.importorskip("moviepy", reason="RecordVideo needs moviepy: pip install 'dmarm-gym[video]'")
     env = gym.make("DMARMOffice-v0", config=CFG, render_mode="rgb_array")
-    env = gym.wrappers.RecordVideo(env, str(tmp_path), episode_trigger=lambda e: e == 0)
+    env = gym.wrappers.RecordVideo(env, str(tmp_path / "video"), episode_trigger=lambda e: e == 0)
     env.reset(seed=0)
     for _ in range(20):
         _, _, term, trunc, _ = env.step(0)
         if term or trunc:
             break
     env.close()
-    assert list(tmp_path.glob("*.mp4"))
+    videos = list((tmp_path / "video").glob("*.mp4"))
+    assert len(videos) == 1 and videos[0].stat().st_size > 1000
