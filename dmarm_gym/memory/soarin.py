@@ -213,6 +213,7 @@ class SOARIN:
         self._scale_block = np.sqrt(alpha / d)                     # (K+1,)
         self._scale = np.repeat(self._scale_block, d)               # ((K+1)d,)
         self._scale_col = self._scale_block[:, None].copy()         # (K+1, 1)
+        self._scale_w, self._scale_c = self._scale[:d].copy(), self._scale[d:].copy()
         cap = max(int(capacity), 2)
         self._S = np.zeros((cap, self._blocks * d))
         self._S32 = np.zeros((cap, self._blocks * d), dtype=np.float32)  # float32 mirror of _S
@@ -430,9 +431,13 @@ class SOARIN:
 
     def _context_after(self, row: int) -> np.ndarray:
         """Eq. 3: the context the next step sees if ``row`` is the winner now."""
+        return self._context_from(self._S[row])
+
+    def _context_from(self, scaled_row: np.ndarray) -> np.ndarray:
+        """Eq. 3 from a stored (scaled) row."""
         if self.K == 0:
             return self.context
-        v = self._S[row].reshape(self._blocks, self.dim) / self._scale_col
+        v = scaled_row.reshape(self._blocks, self.dim) / self._scale_col
         beta = self.params.beta
         ctx = (1.0 - beta) * v[:-1]
         ctx += beta * v[0]                 # same sums as beta * w + (1 - beta) * v[:-1]
@@ -449,9 +454,9 @@ class SOARIN:
         """
         d = self.dim
         q = np.empty(self._blocks * d)
-        np.multiply(x, self._scale[:d], out=q[:d])
+        np.multiply(x, self._scale_w, out=q[:d])
         if self.K:
-            np.multiply(self.context.ravel(), self._scale[d:], out=q[d:])
+            np.multiply(self.context.ravel(), self._scale_c, out=q[d:])
         n = self.n
         if n == 0:
             return Match(-1, -1, math.inf, 0.0, q, self.context, None)
@@ -597,11 +602,11 @@ class SOARIN:
         else:
             nid = -1
             winner = b_id
-            ctx_b = self._context_after(b)  # eq. 3 uses the BMU's vectors before its update
+            Sr = self._S[rows]
+            ctx_b = self._context_from(Sr[0])  # eq. 3 uses the BMU's vectors before its update
             # eqs. 7-8 for the BMU (gamma_b) and its neighbours (gamma_n), scaled by r_j
             gn = p.gamma_n * rate
             g = np.array([p.gamma_b * rate * r_b] + [r * gn for r in r_rows[1:]])
-            Sr = self._S[rows]
             Sr += g[:, None] * (q - Sr)
             self._S[rows] = Sr
             self._S32[rows] = Sr
