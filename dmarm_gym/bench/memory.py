@@ -128,7 +128,8 @@ def table(results: dict[str, Any]) -> str:
                      f"{r['array_bytes_per_episodic_neuron_exact']:>16,.0f}")
     lines.append("step us: wall-clock median (the target); cpu us: thread CPU time median (excludes "
                  "time descheduled on a busy machine). B/neuron: allocated EML arrays (incl. doubling "
-                 "slack) + edge/link containers, per live neuron; arrays: exact-size rows only.")
+                 "slack) + edge/link containers, per live neuron; arrays: exact-size rows only (float64 rows + "
+                 "float32 search mirror). BMU us: EML search as DMARM.step runs it (float32 screen).")
     return "\n".join(lines)
 
 

@@ -509,7 +509,7 @@ class SOARIN:
         T[b0] = math.inf
         t2 = float(T[int(T.argmin())])
         T[b0] = tb
-        cand = np.flatnonzero(T <= t2 + 2.0 * E).tolist()   # ascending rows: same tie order
+        cand = (T <= t2 + 2.0 * E).nonzero()[0].tolist()   # ascending rows: same tie order
         # eq. 2 as in the full search, ((-2 dot) + ||S_j||^2) + ||q||^2 clamped at 0, on a few
         # Python floats (the same IEEE operations as the numpy version)
         Tc = [(d * -2.0 + sj) + qq for d, sj in zip(self._exact_dots(q, cand), sq[cand].tolist(), strict=True)]
