@@ -141,3 +141,14 @@ def test_nearest_neighbour_reference() -> None:
     with pytest.raises(ValueError, match="dims"):
         bad = runner.Stream("x", 0, s.features[:, :8], s.poses, s.regions, s.labels, s.traverse, s.info)
         runner.nearest_neighbour_reference(s, bad)
+
+
+def test_localization_by_region_covers_the_regions_and_averages_to_the_total() -> None:
+    s = _stream(1)
+    mem = runner.make_memory(PLACES, 16, "soarin", 0)
+    m = runner.feed(s, mem).metrics[0]
+    assert set(m.localization_by_region) == set(PLACES)
+    n = {g: s.regions.count(g) for g in PLACES}
+    weighted = sum(m.localization_by_region[g] * n[g] for g in PLACES) / sum(n.values())
+    assert weighted == pytest.approx(m.localization[0.5])  # every synthetic step lies in a region
+    assert "localization_by_region" not in m.row()

@@ -148,6 +148,8 @@ def forgetting_experiment(s: Settings, seed: int, progress: bool = True) -> list
             "neurons_semantic_after": after.neurons_semantic,
             "nn_reference_acc": ref["place_accuracy"], "nn_reference_loc0.5": ref["loc_0.5"],
             "nn_reference_loc0.1": ref["loc_0.1"],
+            **{f"loc0.5_before_{g}": v for g, v in before.localization_by_region.items()},
+            **{f"nn_reference_loc0.5_{g}": ref[f"loc_0.5_{g}"] for g in fa.place_names if f"loc_0.5_{g}" in ref},
         })
     return rows
 
@@ -524,6 +526,16 @@ def markdown_tables(summary: dict[str, Any]) -> str:
         nn = {k: float(np.mean([r[k] for r in f])) for k in ("nn_reference_acc", "nn_reference_loc0.5")}
         out.append(f"| 1-NN on raw features of the A traverses (reference, not a memory) | {nn['nn_reference_acc']:.3f} | - "
                    f"| {nn['nn_reference_loc0.5']:.3f} | - | - | - |")
+        regions = [k[len("loc0.5_before_"):] for k in f[0] if k.startswith("loc0.5_before_")]
+        if regions:
+            out += ["", "Localization (0.5 m) on the floor A test traverse after learning A, by true region:", "",
+                    "| method | " + " | ".join(regions) + " |", "|---|" + "---:|" * len(regions)]
+            for c in FORGETTING_CONDITIONS:
+                sel = [r for r in f if r["condition"] == c]
+                cells = " | ".join(f"{np.mean([r[f'loc0.5_before_{g}'] for r in sel]):.3f}" for g in regions)
+                out.append(f"| {c} | {cells} |")
+            cells = " | ".join(f"{np.mean([r.get(f'nn_reference_loc0.5_{g}', np.nan) for r in f]):.3f}" for g in regions)
+            out.append(f"| 1-NN on raw features (reference) | {cells} |")
     b = summary.get("behaviour") or []
     if b:
         out += ["", "| policy | traverses | docked | time [s] mean (min-max) | collisions mean (min-max) | path [m] |",

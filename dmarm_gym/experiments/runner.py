@@ -128,12 +128,15 @@ class TraverseMetrics:
     inserted_episodic: int = 0
     episodic_after_replay: int = -1
     localization_recognised: dict[float, float] = field(default_factory=dict)
+    #: true region -> localization rate at 0.5 m over the steps in it (not in :meth:`row`)
+    localization_by_region: dict[str, float] = field(default_factory=dict)
 
     def row(self) -> dict[str, Any]:
         """Flat dict (one CSV row): localisation rates as ``loc_<radius>`` columns."""
         d = asdict(self)
         loc = d.pop("localization")
         rec = d.pop("localization_recognised")
+        d.pop("localization_by_region")
         for r in RADII:
             d[f"loc_{r:g}"] = loc.get(r, float("nan"))
         for r in RADII:
@@ -162,6 +165,7 @@ class _Accumulator:
         self.labelled = 0
         self.inserted_em = 0
         self.inserted: list[bool] = []
+        self.regions: list[str | None] = []
 
     def add(self, r: Any, pose: np.ndarray, region: str | None, label: str | None) -> None:
         self.qe.append(float(r.quantisation_error))
@@ -172,6 +176,7 @@ class _Accumulator:
             self.err.append(float(np.hypot(loc[0] - pose[0], loc[1] - pose[1])))
         self.inserted_em += int(bool(r.em_inserted))
         self.inserted.append(bool(r.em_inserted))
+        self.regions.append(region)
         if label is None:
             if region is not None:
                 self.pred.append(r.label)
@@ -203,9 +208,16 @@ class _Accumulator:
             mqe=float(qe.mean()) if n else float("nan"),
             localization={r: (float(np.mean(err <= r)) if n else float("nan")) for r in RADII},
             localization_recognised={r: (float(np.mean(rec <= r)) if len(rec) else float("nan")) for r in RADII},
+            localization_by_region=_by_region(err, self.regions),
             place_accuracy=acc,
             inserted_episodic=self.inserted_em,
         )
+
+
+def _by_region(err: np.ndarray, regions: Sequence[str | None], radius: float = 0.5) -> dict[str, float]:
+    """Localization rate at ``radius`` per true region (steps outside every region skipped)."""
+    names = np.array(["" if g is None else g for g in regions], dtype=object)
+    return {str(g): float(np.mean(err[names == g] <= radius)) for g in dict.fromkeys(names) if g != ""}
 
 
 # --------------------------------------------------------------------------- parameters
@@ -598,7 +610,8 @@ def nearest_neighbour_reference(train: Stream, test: Stream, chunk: int = 512) -
     training samples stored, every one with its ground-truth region): a reference for how much
     the sensor features themselves tell apart places and positions, not a memory model.
 
-    :return: ``loc_<radius>`` for :data:`RADII` and ``place_accuracy`` (in-region test steps).
+    :return: ``loc_<radius>`` for :data:`RADII`, ``loc_0.5_<region>`` per true region and
+        ``place_accuracy`` (in-region test steps).
     """
     if train.features.shape[1] != test.features.shape[1]:
         raise ValueError(f"feature dims differ: train {train.features.shape[1]}, test {test.features.shape[1]}")
@@ -612,6 +625,7 @@ def nearest_neighbour_reference(train: Stream, test: Stream, chunk: int = 512) -
         nn[i:i + chunk] = np.argmin(xx[None, :] - 2.0 * Q @ X.T, axis=1)
     err = np.hypot(*(train.poses[nn, :2] - test.poses[:, :2]).T)
     out = {f"loc_{r:g}": float(np.mean(err <= r)) for r in RADII}
+    out.update({f"loc_0.5_{g}": v for g, v in _by_region(err, test.regions).items()})
     pairs = [(train.regions[j], t) for j, t in zip(nn, test.regions, strict=True) if t is not None]
     out["place_accuracy"] = float(np.mean([p == t for p, t in pairs])) if pairs else float("nan")
     return out
