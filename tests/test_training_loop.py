@@ -279,3 +279,20 @@ def test_checkpoints_carry_the_run_obs_config(tmp_path):
           eval_freq=0, checkpoint_freq=32, progress=False, tensorboard=False)
     checkpoint = sorted((tmp_path / "checkpoints").glob("*.zip"))[0]
     assert load_policy(f"ppo:{checkpoint}").env_overrides == {"use_memory_obs": False}
+
+
+def test_summarise_traverse_time_counts_successes_only():
+    from dmarm_gym.training.evaluate import Episode, summarise
+
+    def ep(success: bool, t: float, person: int) -> Episode:
+        return Episode("p", 0, success, t, person, 0, 0, person, 0, 0, 10.0, [2, 1, 1], 4, 1.0)
+
+    row = summarise([ep(True, 10.0, 0), ep(False, 3.0, 2)])
+    assert row["success_rate"] == 0.5 and row["time_s"] == 10.0 and row["episode_time_s"] == 6.5
+    assert row["collisions_person"] == 1.0 and row["fault_person"] == 1.0
+    assert (row["share_avoid"], row["share_wall"]) == (0.5, 0.25)
+    assert np.isnan(summarise([ep(False, 3.0, 0)])["time_s"])
+    with pytest.raises(ValueError, match="empty"):
+        summarise([])
+    with pytest.raises(ValueError, match="mix"):
+        summarise([ep(True, 1.0, 0), Episode("q", 0, True, 1.0, 0, 0, 0, 0, 0, 0, 1.0, [1, 0, 0], 1, 0.0)])

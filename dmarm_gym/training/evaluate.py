@@ -1,8 +1,9 @@
 """Compare behaviour-switching policies on the same frozen map and the same episode seeds.
 
 Every policy runs ``--episodes`` episodes; episode ``i`` of every policy is reset with seed
-``SEED + i`` (same people, same start). The table (success rate, traverse time, collisions
-with people, furniture and walls, path length, share of time per mode, return) is printed and
+``SEED + i`` (same people, same start). The table (success rate, traverse time of the
+successful episodes, collisions with people, furniture and walls, contacts with people the
+robot drove into (``fault_person``), path length, share of time per mode, return) is printed and
 written to ``OUT/eval.csv`` and ``OUT/eval.json`` (with every episode), and plotted to
 ``OUT/eval.png``. A policy is a spec of :func:`dmarm_gym.agents.load_policy`: ``fuzzy``,
 ``random``, ``fixed:avoid|wall|fast``, ``ppo:PATH`` (an ``=NAME`` suffix renames it).
@@ -37,6 +38,7 @@ COLUMNS: tuple[str, ...] = (
     "collisions_person",
     "collisions_furniture",
     "collisions_wall",
+    "fault_person",
     "path_length_m",
     *(f"share_{m}" for m in MODE_NAMES),
     "return",
@@ -54,6 +56,9 @@ class Episode:
     collisions_person: int
     collisions_furniture: int
     collisions_wall: int
+    fault_person: int
+    fault_furniture: int
+    fault_wall: int
     path_length_m: float
     mode_steps: list[int] = field(default_factory=list)
     decisions: int = 0
@@ -71,13 +76,15 @@ def run_episode(env: Any, policy: Policy, seed: int, n_modes: int = len(MODE_NAM
 
     Success is ``info["is_success"]`` if the env reports it, else ``info["docked"]`` (the
     office envs: the route was completed back to the dock). Collisions are the per-step
-    ``info["collisions"]`` counts summed. Path length is ``info["path_length"]`` if reported,
+    ``info["collisions"]`` counts summed; ``fault_*`` the same for ``info["at_fault"]``
+    (contacts the robot drove into; all contacts if the env does not report it). Path length is ``info["path_length"]`` if reported,
     else the polyline through the true positions after each decision.
     """
     obs, _ = env.reset(seed=seed)
     policy.reset(seed=seed)
     mode_steps = [0] * n_modes
     collisions = dict.fromkeys(COLLISION_KINDS, 0)
+    fault = dict.fromkeys(COLLISION_KINDS, 0)
     ret, path = 0.0, 0.0
     last: dict[str, Any] = {}
     here = _position(env)
@@ -92,6 +99,9 @@ def run_episode(env: Any, policy: Policy, seed: int, n_modes: int = len(MODE_NAM
         for kind, count in (last.get("collisions") or {}).items():
             if kind in collisions:
                 collisions[kind] += int(count)
+        for kind, count in (last.get("at_fault", last.get("collisions")) or {}).items():
+            if kind in fault:
+                fault[kind] += int(count)
         if here is not None:
             there = _position(env)
             path += float(np.hypot(*(there - here)))
@@ -105,6 +115,9 @@ def run_episode(env: Any, policy: Policy, seed: int, n_modes: int = len(MODE_NAM
         collisions_person=collisions["person"],
         collisions_furniture=collisions["furniture"],
         collisions_wall=collisions["wall"],
+        fault_person=fault["person"],
+        fault_furniture=fault["furniture"],
+        fault_wall=fault["wall"],
         path_length_m=float(last.get("path_length", path)),
         mode_steps=mode_steps,
         decisions=sum(mode_steps),
@@ -115,6 +128,9 @@ def run_episode(env: Any, policy: Policy, seed: int, n_modes: int = len(MODE_NAM
 def summarise(episodes: Sequence[Episode]) -> dict[str, Any]:
     """One table row (see :data:`COLUMNS`) plus ``*_std`` spreads from one policy's episodes.
 
+    ``time_s`` is the mean traverse time of the successful episodes (NaN if none succeeded);
+    ``episode_time_s`` the mean over all episodes.
+
     :raises ValueError: if ``episodes`` is empty or mixes policies.
     """
     if not episodes:
@@ -124,10 +140,15 @@ def summarise(episodes: Sequence[Episode]) -> dict[str, Any]:
         raise ValueError(f"episodes mix policies: {sorted(names)}")
     row: dict[str, Any] = {"policy": episodes[0].policy, "episodes": len(episodes)}
     row["success_rate"] = float(np.mean([e.success for e in episodes]))
-    for key in ("time_s", "collisions_person", "collisions_furniture", "collisions_wall", "path_length_m"):
+    ok = [e.time_s for e in episodes if e.success]
+    row["episode_time_s"] = float(np.mean([e.time_s for e in episodes]))
+    for key in ("time_s", *(f"{p}_{k}" for p in ("collisions", "fault") for k in COLLISION_KINDS), "path_length_m"):
         values = np.array([getattr(e, key) for e in episodes], dtype=np.float64)
         row[key] = float(np.mean(values))
         row[f"{key}_std"] = float(np.std(values))
+    # traverse time: successful episodes only (failures end early or at the time limit)
+    row["time_s"] = float(np.mean(ok)) if ok else math.nan
+    row["time_s_std"] = float(np.std(ok)) if ok else math.nan
     steps = np.array([e.mode_steps for e in episodes], dtype=np.float64).sum(axis=0)
     total = steps.sum()
     for i, m in enumerate(MODE_NAMES):
@@ -153,7 +174,7 @@ class EvalResult:
 
 def format_table(rows: Sequence[Mapping[str, Any]]) -> str:
     """Format summary rows as a fixed-width text table with :data:`COLUMNS`."""
-    headers = [c.replace("collisions_", "coll_") for c in COLUMNS]
+    headers = [c.replace("collisions_", "coll_").replace("share_", "%") for c in COLUMNS]
     cells = []
     for row in rows:
         line = []
