@@ -296,3 +296,22 @@ def test_summarise_traverse_time_counts_successes_only():
         summarise([])
     with pytest.raises(ValueError, match="mix"):
         summarise([ep(True, 1.0, 0), Episode("q", 0, True, 1.0, 0, 0, 0, 0, 0, 0, 1.0, [1, 0, 0], 1, 0.0)])
+
+
+def test_learning_curves_from_monitor_logs(tmp_path):
+    from dmarm_gym.training.plots import plot_learning_curves, read_monitor
+
+    train("ppo", 96, None, run_dir=tmp_path / "r", env_id=TOY_ID, overrides=TINY,
+          eval_freq=0, checkpoint_freq=0, progress=False, tensorboard=False)
+    steps, returns, lengths = read_monitor(tmp_path / "r")
+    assert len(returns) >= 3 and np.all(lengths >= 10) and np.all(lengths <= 19)  # toy episodes
+    assert np.array_equal(steps, np.cumsum(lengths)) and steps[-1] <= 96
+    png = plot_learning_curves({"toy": tmp_path / "r"}, tmp_path / "lc.png", window=2, reference={"x": 5.0})
+    assert png.read_bytes()[:4] == b"\x89PNG"
+    with pytest.raises(ValueError, match="no monitor logs"):
+        read_monitor(tmp_path)
+    bad = tmp_path / "bad" / "monitor"
+    bad.mkdir(parents=True)
+    (bad / "0.monitor.csv").write_text('#{}\nr,l,t\nx,1,2\n')
+    with pytest.raises(ValueError, match="malformed"):
+        read_monitor(tmp_path / "bad")
