@@ -256,8 +256,9 @@ def _screened_vs_exact(layer: SOARIN, x: np.ndarray) -> None:
     exact = layer.match(x, exact=True)
     fast = layer.match(x, exact=False)
     assert (fast.b, fast.s) == (exact.b, exact.s)
-    assert fast.T_b == exact.T_b and fast.a_b == exact.a_b          # bit for bit
-    assert fast.T[fast.b] == exact.T[exact.b] and fast.T[fast.s] == exact.T[exact.s]
+    # the full search's expanded form loses ~1e-16 of ||q||^2 + ||S_b||^2 (about 2 here)
+    assert fast.T_b == pytest.approx(exact.T_b, rel=1e-9, abs=1e-14)
+    assert fast.T[fast.s] == pytest.approx(exact.T[exact.s], rel=1e-9, abs=1e-14)
     np.testing.assert_allclose(fast.T, exact.T, rtol=1e-4, atol=1e-5)  # others: float32 grade
 
 

@@ -9,9 +9,10 @@ neuron ids (``ids``), never row numbers. Capacity grows by doubling.
 
 Fast search (``match(x, exact=False)``, used by :class:`~dmarm_gym.memory.DMARM`): a float32
 mirror of the rows is screened first (half the memory traffic), with a rigorous bound on the
-float32 error; only the rows that can still be the BMU or second BMU are recomputed in float64,
-each from the same 4-row gemv block the full float64 search uses, so ``b``, ``s`` and ``T_b``
-equal the full search bit for bit (``tests/test_memory_soarin.py`` checks this on the BLAS in use).
+float32 error; only the rows that can still be the BMU or second BMU are recomputed in float64
+(as ``||q - S_j||^2``, which is also more accurate than the expanded form of the full search),
+so ``b`` and ``s`` are those of the full search up to float64 rounding and ``T_b`` agrees with it
+to ~1e-15 of ``||q||^2 + ||S_b||^2``. The result depends on no BLAS kernel's summation order.
 """
 
 from __future__ import annotations
@@ -28,9 +29,6 @@ DISTANCES = ("gamma", "cosine", "cosine-printed")
 
 
 _CHUNK = 1024
-# Rows per group of the OpenBLAS gemv kernel: a row's dot product depends only on its group
-# (rows ``4i..4i+3``, cut at ``n``), so a re-ranked row is recomputed from that group.
-_GEMV_GROUP = 4
 # Gamma-distance layers at least this large use the float32 screen when ``exact=False``.
 F32_MIN_ROWS = 256
 _U32 = float(np.finfo(np.float32).eps) / 2  # unit roundoff of float32
@@ -448,9 +446,9 @@ class SOARIN:
 
         :param x: ``(dim,)`` input (not validated here; :meth:`step` validates).
         :param exact: compute every distance in float64. ``False`` screens Gamma-distance
-            layers of ``F32_MIN_ROWS`` rows or more in float32: ``b``, ``s``, ``T_b`` and
-            ``a_b`` are unchanged (bit for bit), but ``T`` of rows that cannot be the BMU or
-            second BMU is only float32-accurate (relative error ~1e-6).
+            layers of ``F32_MIN_ROWS`` rows or more in float32 and re-ranks the rows that can
+            win in float64: ``b``, ``s`` and ``T_b`` are float64-accurate, ``T`` of the other
+            rows only float32-accurate (relative error ~1e-6).
         """
         d = self.dim
         q = np.empty(self._blocks * d)
@@ -509,36 +507,14 @@ class SOARIN:
         T[b0] = math.inf
         t2 = float(T[int(T.argmin())])
         T[b0] = tb
-        cand = (T <= t2 + 2.0 * E).nonzero()[0].tolist()   # ascending rows: same tie order
-        # eq. 2 as in the full search, ((-2 dot) + ||S_j||^2) + ||q||^2 clamped at 0, on a few
-        # Python floats (the same IEEE operations as the numpy version)
-        Tc = [(d * -2.0 + sj) + qq for d, sj in zip(self._exact_dots(q, cand), sq[cand].tolist(), strict=True)]
-        Tc = [t if t > 0.0 else 0.0 for t in Tc]
-        T[cand] = Tc  # the other rows exceed t2 + 2E >= T_s >= 0: no clamping needed
-        order = sorted(range(len(cand)), key=Tc.__getitem__)  # stable: lowest row first on ties
-        b, s = cand[order[0]], cand[order[1]]
-        T_b = Tc[order[0]]
+        cand = (T <= t2 + 2.0 * E).nonzero()[0]            # ascending rows: same tie order
+        diff = self._S[cand] - q
+        Tc = np.einsum("ij,ij->i", diff, diff)             # identical rows give identical sums
+        T[cand] = Tc  # the other rows exceed t2 + 2E >= T_s >= 0
+        order = np.argsort(Tc, kind="stable")               # lowest row first on ties
+        b, s = int(cand[order[0]]), int(cand[order[1]])
+        T_b = float(Tc[order[0]])
         return Match(b, s, T_b, math.exp(-T_b), q, self.context, T)
-
-    def _exact_dots(self, q: np.ndarray, rows: list[int]) -> list[float]:
-        """``(S @ q)[rows]`` in float64, summed exactly as the full (blocked) search sums them.
-
-        The gemv kernel sums each full group of ``_GEMV_GROUP`` rows alike and the rows after
-        the last full group of a call alike, so a row is recomputed from its own group, or,
-        in the tail of the last block, from the previous group plus the tail.
-        """
-        S, n, G = self._S, self.n, _GEMV_GROUP
-        out: list[float] = []
-        span, blk = (-1, -1), out
-        for r in rows:
-            base = r - r % G               # _CHUNK is a multiple of G: groups never straddle blocks
-            hi = min(base + G, n)
-            lo = base if hi - base == G else max(base - G, r - r % _CHUNK)
-            if (lo, hi) != span:
-                blk = (S[lo:hi] @ q).tolist()
-                span = (lo, hi)
-            out.append(blk[r - lo])
-        return out
 
     def _cosine_distance(self, q: np.ndarray) -> np.ndarray:
         """Eq. 16: Gamma distance times a direction term built from block cosines."""
