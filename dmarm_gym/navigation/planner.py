@@ -7,7 +7,6 @@ unknown). Paths are lists of node ids from the start node to a goal node.
 
 from __future__ import annotations
 
-import heapq
 import math
 from collections.abc import Collection, Hashable, Iterable, Sequence
 from typing import Any
@@ -60,24 +59,10 @@ def shortest_path_tree(
     """
     _check_graph(graph)
     goals = _goal_set(graph, list(goals))
-    dist: dict[Hashable, float] = {}
-    next_hop: dict[Hashable, Hashable | None] = {}
-    heap: list[tuple[float, int, Hashable, Hashable | None]] = []
-    counter = 0
-    for g in goals:
-        heapq.heappush(heap, (0.0, counter, g, None))
-        counter += 1
-    adj = graph.adj
-    while heap:
-        d, _, node, hop = heapq.heappop(heap)
-        if node in dist:
-            continue
-        dist[node] = d
-        next_hop[node] = hop
-        for nb, data in adj[node].items():
-            if nb not in dist:
-                heapq.heappush(heap, (d + _edge_weight(data, weight), counter, nb, node))
-                counter += 1
+    dist, paths = nx.multi_source_dijkstra(
+        graph, goals, weight=lambda _u, _v, data: _edge_weight(data, weight)
+    )
+    next_hop = {node: (path[-2] if len(path) > 1 else None) for node, path in paths.items()}
     return dist, next_hop
 
 
