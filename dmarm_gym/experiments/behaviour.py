@@ -71,7 +71,7 @@ def compare(floor: str, seeds: Sequence[int], max_steps: int | None = None, memo
     :return: one row per (policy, seed): time, collisions, completed, path length, mode shares.
     """
     from dmarm_gym.control import run_traverse
-    from dmarm_gym.experiments.runner import DEFAULT_MAX_STEPS, arrival_follower
+    from dmarm_gym.experiments.runner import DEFAULT_MAX_STEPS
     from dmarm_gym.world import World
 
     if not seeds:
@@ -90,7 +90,7 @@ def compare(floor: str, seeds: Sequence[int], max_steps: int | None = None, memo
             world.reset(seed=int(seed))
             if memory is not None:
                 memory.reset_context()
-            r = run_traverse(world, make(), max_time=max_time, follower=arrival_follower(world))
+            r = run_traverse(world, make(), max_time=max_time)
             rows.append({
                 "policy": name, "seed": int(seed), "completed": bool(r.success), "sim_time": r.time,
                 "collisions": r.n_collisions, **{f"coll_{k}": v for k, v in r.collisions.items()},

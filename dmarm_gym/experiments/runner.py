@@ -333,24 +333,6 @@ def region_rules() -> dict[str, tuple[Any, ...]]:
     return rules
 
 
-def arrival_follower(world: Any) -> Any:
-    """A :class:`~dmarm_gym.control.RouteFollower` whose traverse ends on arrival at the dock.
-
-    The control module's follower also demands the dock heading; with the current behaviours
-    the robot reaches the dock position but does not turn into the dock heading before the
-    time limit, so the experiments count arrival within ``dock_radius`` as docked.
-    """
-    from dmarm_gym.control import RouteFollower
-
-    class ArrivalFollower(RouteFollower):
-        def update(self) -> bool:
-            if super().update() or self.docking:
-                self.done = True
-            return self.done
-
-    return ArrivalFollower(world)
-
-
 #: step limit per traverse by default (400 s, the control module's ``run_traverse`` limit)
 DEFAULT_MAX_STEPS: int = 4000
 
@@ -372,7 +354,7 @@ def drive(floor: str, traverses: int, seed: int | None = 0, label_rate: float = 
     :param max_steps: step limit per traverse (default :data:`DEFAULT_MAX_STEPS`).
     :param switch: ``switch(world) -> Mode`` (default: the paper's region rules).
     """
-    from dmarm_gym.control import Behaviours, paper_switch
+    from dmarm_gym.control import Behaviours, RouteFollower, paper_switch
     from dmarm_gym.world import Floor, World
 
     _check_params(traverses, label_rate, 1, max_steps)
@@ -392,7 +374,7 @@ def drive(floor: str, traverses: int, seed: int | None = 0, label_rate: float = 
     counts = label_for.counts()
     for t, tseed in enumerate(_traverse_seeds(seed, traverses)):
         world.reset(seed=tseed)
-        follower = arrival_follower(world)
+        follower = RouteFollower(world)
         t0 = float(world.time)
         collisions = {"wall": 0, "furniture": 0, "person": 0}
         modes = np.zeros(3, dtype=np.int64)
