@@ -315,3 +315,20 @@ def test_learning_curves_from_monitor_logs(tmp_path):
     (bad / "0.monitor.csv").write_text('#{}\nr,l,t\nx,1,2\n')
     with pytest.raises(ValueError, match="malformed"):
         read_monitor(tmp_path / "bad")
+
+
+def test_paired_comparison_against_a_baseline(tmp_path):
+    from dmarm_gym.training.evaluate import format_comparison, paired_comparison
+
+    result = evaluate(["fixed:avoid", "fixed:fast"], episodes=4, seed=0, env_id=TOY_ID)
+    cmp = paired_comparison(result.episodes, "fixed:fast", "fixed:avoid")
+    assert cmp["time_s"]["n"] == 4 and cmp["time_s"]["mean"] == pytest.approx(-4.5)  # 10 vs 19 steps
+    assert cmp["time_s"]["low"] == cmp["time_s"]["high"] == pytest.approx(-4.5)  # no spread
+    assert cmp["collisions_person"]["mean"] > 0 and cmp["success"]["mean"] == 0.0
+    lo, hi = cmp["collisions_person"]["low"], cmp["collisions_person"]["high"]
+    assert lo <= cmp["collisions_person"]["mean"] <= hi
+    assert "fixed:fast" in format_comparison(result, "fixed:avoid")
+    with pytest.raises(ValueError, match="no episodes of policy 'fuzzy'"):
+        paired_comparison(result.episodes, "fixed:fast", "fuzzy")
+    paths = write_results(result, tmp_path, plot=False, baseline="fixed:avoid")
+    assert "fixed:fast" in json.loads(open(paths["json"]).read())["paired_vs"]["policies"]

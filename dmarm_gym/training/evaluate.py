@@ -194,6 +194,59 @@ def format_table(rows: Sequence[Mapping[str, Any]]) -> str:
     return "\n".join([fmt(headers), *(fmt(r) for r in cells)])
 
 
+#: metrics compared episode by episode in :func:`paired_comparison`
+PAIRED_METRICS: tuple[str, ...] = ("success", "time_s", "collisions_person", "fault_person", "collisions_furniture")
+
+
+def paired_comparison(
+    episodes: Sequence[Episode], policy: str, baseline: str, confidence: float = 0.95
+) -> dict[str, dict[str, float]]:
+    """Seed-paired differences ``policy - baseline`` with a t confidence interval.
+
+    Episodes are paired by seed. ``time_s`` is compared only on seeds where both succeeded.
+
+    :return: metric -> ``{"mean": .., "low": .., "high": .., "n": ..}``.
+    :raises ValueError: if either policy has no episodes or they share no seed.
+    """
+    from scipy import stats
+
+    mine = {e.seed: e for e in episodes if e.policy == policy}
+    base = {e.seed: e for e in episodes if e.policy == baseline}
+    for name, group in ((policy, mine), (baseline, base)):
+        if not group:
+            raise ValueError(f"no episodes of policy {name!r}")
+    seeds = sorted(set(mine) & set(base))
+    if not seeds:
+        raise ValueError(f"policies {policy!r} and {baseline!r} share no episode seed")
+    out: dict[str, dict[str, float]] = {}
+    for key in PAIRED_METRICS:
+        pairs = [(mine[s], base[s]) for s in seeds if key != "time_s" or (mine[s].success and base[s].success)]
+        d = np.array([float(getattr(a, key)) - float(getattr(b, key)) for a, b in pairs])
+        if d.size == 0:
+            out[key] = {"mean": math.nan, "low": math.nan, "high": math.nan, "n": 0}
+            continue
+        half = 0.0
+        if d.size > 1 and d.std(ddof=1) > 0:
+            half = float(stats.t.ppf(0.5 + confidence / 2, d.size - 1) * d.std(ddof=1) / math.sqrt(d.size))
+        out[key] = {"mean": float(d.mean()), "low": float(d.mean() - half), "high": float(d.mean() + half), "n": int(d.size)}
+    return out
+
+
+def format_comparison(result: EvalResult, baseline: str) -> str:
+    """Text table of :func:`paired_comparison` of every other policy against ``baseline``."""
+    lines = [f"paired differences vs {baseline} (mean [95% CI]; time on seeds both completed)"]
+    header = f"{'policy':<16}" + "".join(f"{k:>26}" for k in PAIRED_METRICS)
+    lines.append(header)
+    for row in result.rows:
+        name = row["policy"]
+        if name == baseline:
+            continue
+        cmp = paired_comparison(result.episodes, name, baseline)
+        cells = "".join(f"{c['mean']:+8.2f} [{c['low']:+.2f},{c['high']:+.2f}]".rjust(26) for c in cmp.values())
+        lines.append(f"{name:<16}{cells}")
+    return "\n".join(lines)
+
+
 def _check_spaces(policy: Policy, env: Any) -> None:
     model = getattr(policy, "model", None)
     if model is None:
@@ -312,8 +365,12 @@ def _atomic_write(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
-def write_results(result: EvalResult, out_dir: str | os.PathLike, plot: bool = True) -> dict[str, str]:
+def write_results(
+    result: EvalResult, out_dir: str | os.PathLike, plot: bool = True, baseline: str | None = None
+) -> dict[str, str]:
     """Write ``eval.csv``, ``eval.json`` and (``plot=True``) ``eval.png`` into ``out_dir``.
+
+    With ``baseline``, ``eval.json`` also gets the seed-paired comparison against it.
 
     :return: kind -> written path.
     """
@@ -327,7 +384,12 @@ def write_results(result: EvalResult, out_dir: str | os.PathLike, plot: bool = T
         writer.writerow(row)
     paths = {"csv": str(out / "eval.csv"), "json": str(out / "eval.json")}
     _atomic_write(out / "eval.csv", buf.getvalue())
-    payload = {"config": result.config, "rows": result.rows, "episodes": [asdict(e) for e in result.episodes]}
+    payload: dict[str, Any] = {"config": result.config, "rows": result.rows,
+                               "episodes": [asdict(e) for e in result.episodes]}
+    if baseline is not None:
+        payload["paired_vs"] = {"baseline": baseline, "policies": {
+            r["policy"]: paired_comparison(result.episodes, r["policy"], baseline)
+            for r in result.rows if r["policy"] != baseline}}
     _atomic_write(out / "eval.json", json.dumps(payload, indent=2, default=str))
     if plot:
         paths["png"] = str(plot_results(result.rows, out / "eval.png"))
@@ -385,6 +447,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--env", default=DEFAULT_ENV_ID, help=f"Gymnasium env id (default: {DEFAULT_ENV_ID})")
     parser.add_argument("--env-config", default=None, metavar="JSON", help="env config: JSON object or file")
     parser.add_argument("--workers", type=int, default=1, help="policies evaluated in parallel processes (default: 1)")
+    parser.add_argument("--baseline", default=None, metavar="NAME",
+                        help="also print/save seed-paired differences against this policy (e.g. fuzzy)")
     parser.add_argument("--no-plot", action="store_true", help="skip eval.png")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
 
@@ -401,7 +465,13 @@ def run(args: argparse.Namespace) -> int:
         progress=not args.no_progress,
         workers=args.workers,
     )
-    paths = write_results(result, args.out, plot=not args.no_plot)
+    names = [r["policy"] for r in result.rows]
+    if args.baseline is not None and args.baseline not in names:
+        raise ValueError(f"--baseline {args.baseline!r} is not one of the policies: {', '.join(names)}")
+    paths = write_results(result, args.out, plot=not args.no_plot, baseline=args.baseline)
     print(result.table())
+    if args.baseline is not None:
+        print()
+        print(format_comparison(result, args.baseline))
     print("wrote " + ", ".join(paths.values()))
     return 0
