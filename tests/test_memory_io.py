@@ -143,3 +143,15 @@ def test_failed_save_leaves_existing_file_untouched(tmp_path: Path, data, monkey
 def test_missing_file_raises_file_not_found(tmp_path: Path) -> None:
     with pytest.raises(FileNotFoundError):
         DMARM.load(tmp_path / "nope.npz")
+
+
+@pytest.mark.parametrize("umask", [0o022, 0o077])
+def test_saved_file_gets_normal_permissions(tmp_path: Path, umask: int) -> None:
+    mem = DMARM(4, labels=("a",), seed=0)
+    mem.step(np.full(4, 0.5), label="a")
+    old = os.umask(umask)
+    try:
+        mem.save(tmp_path / "m.npz")
+    finally:
+        os.umask(old)
+    assert (tmp_path / "m.npz").stat().st_mode & 0o777 == 0o666 & ~umask  # not mkstemp's 0600

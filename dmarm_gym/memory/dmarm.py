@@ -65,6 +65,13 @@ def _layer_defaults(variant: str) -> dict[str, dict[str, Any]]:
     return {"working": wm.to_dict(), "episodic": em.to_dict(), "semantic": sm.to_dict()}
 
 
+def _current_umask() -> int:
+    """The process umask (read and restored at once; ``os.umask`` has no read-only form)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 def _check_dim(x: Any, dim: int, name: str = "x") -> np.ndarray:
     if isinstance(x, (str, bytes)) or x is None:
         raise TypeError(f"{name} must be an array of {dim} floats, got {type(x).__name__}")
@@ -551,6 +558,7 @@ class DMARM:
         d = os.path.dirname(os.path.abspath(path))
         fd, tmp = tempfile.mkstemp(prefix=".dmarm-", suffix=".tmp", dir=d)
         try:
+            os.fchmod(fd, 0o666 & ~_current_umask())  # mkstemp creates 0600; a saved map is a normal file
             with os.fdopen(fd, "wb") as f:
                 np.savez(f, **arrays)
                 f.flush()
