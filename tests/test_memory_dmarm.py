@@ -311,3 +311,52 @@ def test_two_places_fully_labelled_are_told_apart(k: int) -> None:
     mem.reset_context()
     hits = [mem.step(x, learn=False).label == room for x, room in seq()]
     assert np.mean(hits) >= 0.95
+
+
+def _walk(lo: float, hi: float, n: int = 60, d: int = 8) -> np.ndarray:
+    """A slow walk through feature space: consecutive inputs close, the ends far apart."""
+    t = np.linspace(0.0, 1.0, n)[:, None]
+    return lo + (hi - lo) * t * np.linspace(0.5, 1.0, d)[None, :]
+
+
+def _traverse(mem: DMARM, parts: list[np.ndarray]) -> set[int]:
+    fired = set()
+    for X in parts:
+        for x in X:
+            fired.add(mem.step(x).em_bmu)
+    mem.replay()
+    return fired
+
+
+@pytest.mark.parametrize("pruning", [False, True])
+def test_rest_pruning_forgets_only_one_off_episodic_neurons(pruning: bool) -> None:
+    mem = DMARM(8, seed=0, config={"rest_pruning": pruning})
+    route, detour = _walk(0.0, 0.3), _walk(0.6, 0.9)
+    first = _traverse(mem, [route, detour])          # the detour is seen on traverse 1 only
+    ids1 = set(mem.em.ids.tolist())
+    assert ids1 == first  # every neuron fired (or was born) on traverse 1: nothing pruned yet
+    second = _traverse(mem, [route])
+    alive = set(mem.em.ids.tolist())
+    one_off = ids1 - second
+    assert one_off, "the detour must have neurons that the route does not use"
+    if pruning:
+        assert alive & one_off == set()               # used on one traverse, idle on the next
+        assert ids1 & second <= alive                 # seen twice: kept
+    else:
+        assert one_off <= alive
+    kept = set(mem.em.ids.tolist())
+    _traverse(mem, [route[:10]])                      # most of the route idle now
+    survivors = set(mem.em.ids.tolist())
+    assert (ids1 & second) <= survivors               # two active traverses: kept for good
+    assert mem.em.consistency_errors() == [] and len(kept) >= 2
+
+
+def test_rest_pruning_state_survives_save_load(tmp_path) -> None:
+    mem = DMARM(8, seed=0, config={"rest_pruning": True})
+    _traverse(mem, [_walk(0.0, 0.3), _walk(0.6, 0.9)])
+    mem.save(tmp_path / "m.npz")
+    loaded = DMARM.load(tmp_path / "m.npz")
+    a, b = _traverse(mem, [_walk(0.0, 0.3)]), _traverse(loaded, [_walk(0.0, 0.3)])
+    assert a == b and mem.em.ids.tolist() == loaded.em.ids.tolist()
+    with pytest.raises(TypeError, match="rest_pruning"):
+        DMARM(8, config={"rest_pruning": "yes"})

@@ -189,13 +189,85 @@ def readings(n_traverses: int = 10, dim: int = 64, seed: int = 0,
     return out
 
 
+# ---------------------------------------------------------------------- world stream
+#: variants fed the recorded office stream by ``--world`` (see docs/model.md, "World stream")
+WORLD_READINGS: dict[str, tuple[str, dict | None]] = {
+    "gamma-gwr": ("gamma-gwr", None),
+    "soarin (default)": ("soarin", None),
+    "soarin, WML reset .997 (old default)": ("soarin", {"working": {"a_reset": 0.997}}),
+    "soarin + rest pruning": ("soarin", {"rest_pruning": True}),
+    "gamma-gwr + rest pruning": ("gamma-gwr", {"rest_pruning": True}),
+    "gamma-gwr, EML a_T .997": ("gamma-gwr", {"episodic": {"a_T": 0.997}}),
+    "soarin, EML a_T .997": ("soarin", {"episodic": {"a_T": 0.997, "a_reset": 0.995}}),
+    "gamma-gwr, EML a_T .995": ("gamma-gwr", {"episodic": {"a_T": 0.995}}),
+    "soarin, EML max_age 5": ("soarin", {"episodic": {"max_age": 5}}),
+}
+
+
+def world_readings(traverses: int = 10, seed: int = 0, names: list[str] | None = None,
+                   cache: str | None = None) -> dict[str, Any]:
+    """Feed the recorded office stream (``runner.record``) to the named ``WORLD_READINGS``.
+
+    :param cache: ``.npz`` path: the stream is loaded from it if present, else recorded and saved.
+    :return: name -> episodic neurons and TQE per traverse, final counts, mean place accuracy
+        and localization (0.5 m) over the last five traverses, seconds.
+    """
+    import os
+
+    from dmarm_gym.experiments import runner
+
+    unknown = sorted(set(names or ()) - set(WORLD_READINGS))
+    if unknown:
+        raise ValueError(f"unknown world reading(s) {unknown}; known: {sorted(WORLD_READINGS)}")
+    if cache and os.path.exists(cache):
+        with np.load(cache, allow_pickle=False) as z:
+            info = json.loads(str(z["info"]))
+            stream = runner.Stream("office", seed, z["features"], z["poses"],
+                                   [r or None for r in z["regions"].tolist()],
+                                   [lab or None for lab in z["labels"].tolist()], z["traverse"], info)
+        if stream.n_traverses != traverses:
+            raise ValueError(f"cache {cache!r} holds {stream.n_traverses} traverses, not {traverses}")
+    else:
+        stream = runner.record("office", traverses, seed=seed)
+        if cache:
+            np.savez(cache, features=stream.features, poses=stream.poses, traverse=stream.traverse,
+                     regions=np.array([r or "" for r in stream.regions]),
+                     labels=np.array([lab or "" for lab in stream.labels]), info=json.dumps(stream.info))
+    places = sorted({r for r in stream.regions if r})
+    out: dict[str, Any] = {}
+    for name in names or list(WORLD_READINGS):
+        variant, cfg = WORLD_READINGS[name]
+        t0 = time.perf_counter()
+        mem = runner.make_memory(places, stream.features.shape[1], variant, seed, cfg)
+        ms = runner.feed(stream, mem).metrics
+        out[name] = {"episodic": [m.neurons_episodic for m in ms], "tqe": [round(m.tqe) for m in ms],
+                     "final": dict(mem.n_neurons), "working": ms[-1].neurons_working,
+                     "semantic": ms[-1].neurons_semantic,
+                     "place_acc": round(float(np.mean([m.place_accuracy for m in ms[-5:]])), 3),
+                     "loc_0.5": round(float(np.mean([m.localization[0.5] for m in ms[-5:]])), 3),
+                     "seconds": round(time.perf_counter() - t0, 1)}
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m dmarm_gym.bench.memory")
     ap.add_argument("--readings", action="store_true", help="compare eq. 9 / eq. 16 readings")
     ap.add_argument("--traverses", type=int, default=10)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--only", nargs="*", default=None, help="names of readings to run")
+    ap.add_argument("--world", action="store_true",
+                    help="feed the recorded office stream to WORLD_READINGS instead of the synthetic one")
+    ap.add_argument("--cache", default=None, help="--world: .npz cache of the recorded stream")
     args = ap.parse_args(argv)
+    if args.world:
+        res = world_readings(args.traverses, args.seed, args.only, args.cache)
+        for name, r in res.items():
+            print(f"{name:<38} EML per traverse {r['episodic']}")
+            print(f"{'':<38} TQE per traverse {r['tqe']}")
+            print(f"{'':<38} WML {r['working']} SML {r['semantic']} place acc (tr. 6-10) {r['place_acc']:.3f} "
+                  f"loc@0.5m (tr. 6-10) {r['loc_0.5']:.3f} ({r['seconds']} s)")
+        print(json.dumps(res))
+        return 0
     if not args.readings:
         print(table(run(quick=False)))
         return 0

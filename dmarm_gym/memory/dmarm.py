@@ -65,6 +65,10 @@ def _layer_defaults(variant: str) -> dict[str, dict[str, Any]]:
     return {"working": wm.to_dict(), "episodic": em.to_dict(), "semantic": sm.to_dict()}
 
 
+#: per-neuron arrays added after format version 1 was fixed: files without them still load
+_OPTIONAL_EXTRAS = frozenset({"fired", "active_rests"})
+
+
 def _current_umask() -> int:
     """The process umask (read and restored at once; ``os.umask`` has no read-only form)."""
     mask = os.umask(0o022)
@@ -124,6 +128,8 @@ class DMARM:
         self.sm = SOARIN(self.input_dim, LayerParams.from_dict(self.config["semantic"]), cap)
         self.em.register_extra("loc", (2,), 0.0)
         self.em.register_extra("loc_n", (), 0.0)
+        self.em.register_extra("fired", (), 0.0)         # won (or was born) since the last rest
+        self.em.register_extra("active_rests", (), 0.0)  # rests at which ``fired`` was set
         self.sm.register_extra("votes", (max(len(labels), 1),), 0.0)
         self.n_steps = 0
         self._label_version = 0
@@ -145,6 +151,9 @@ class DMARM:
             # labelled SML insertion: "and" novelty AND wrong label (+ regularity); "mismatch": a
             # wrong label alone is novel (+ regularity); "always": a wrong label always inserts
             "label_insertion": "always",
+            # after each replay, remove episodic neurons that fired during exactly one traverse
+            # and not at all during the next: one-off inputs (a person passing) are forgotten
+            "rest_pruning": False,
         })
         return cfg
 
@@ -182,6 +191,8 @@ class DMARM:
         if cfg["label_insertion"] not in LABEL_INSERTION:
             raise ValueError(f"config['label_insertion'] must be one of {LABEL_INSERTION}, "
                              f"got {cfg['label_insertion']!r}")
+        if not isinstance(cfg["rest_pruning"], (bool, np.bool_)):
+            raise TypeError(f"config['rest_pruning'] must be a bool, got {type(cfg['rest_pruning']).__name__}")
         cap = cfg["capacity"]
         if isinstance(cap, bool) or not isinstance(cap, (int, np.integer)) or cap < 2:
             raise ValueError(f"config['capacity'] must be an integer >= 2, got {cap!r}")
@@ -294,6 +305,7 @@ class DMARM:
                 wm.reset_threshold()  # EML -> WML feedback
             em.link(prev_em, e_id)
             row = em.row_of(e_id)
+            em.extra("fired")[row] = 1.0
             loc, loc_n = em.extra("loc"), em.extra("loc_n")  # views again: the layer may have grown
             if e_ins:
                 if p is not None:
@@ -418,8 +430,32 @@ class DMARM:
                     else:
                         sm.adapt(ms)
                 count += 1
+        if self.config["rest_pruning"] and sweeps > 0:
+            self.prune_at_rest()
         self.reset_context()
         return count
+
+    def prune_at_rest(self) -> list[int]:
+        """Rest-time forgetting of one-off episodic neurons (``config["rest_pruning"]``).
+
+        Each call ends a "traverse": a neuron that fired (won or was inserted in :meth:`step`,
+        replay does not count) since the previous call gains one active rest. A neuron with
+        exactly one active rest that did not fire since the previous call (it was used during
+        one traverse and never again during the next) is removed with its edges, temporal
+        links and stored location. Places seen on two traverses are kept for good.
+
+        :return: ids of the removed episodic neurons.
+        """
+        em = self.em
+        fired, act = em.extra("fired"), em.extra("active_rests")
+        drop = (act == 1.0) & (fired == 0.0)
+        act += fired
+        fired[:] = 0.0
+        removed: list[int] = []
+        for nid in em.ids[drop].tolist():
+            if nid in em._row and em.n > 2:
+                removed.extend(em.remove_neuron(nid, cascade=True))
+        return removed
 
     # ------------------------------------------------------------------ sklearn style
     def partial_fit(self, X: Any, labels: Iterable[str | None] | None = None,
@@ -548,6 +584,7 @@ class DMARM:
             "format": FORMAT_NAME, "version": FORMAT_VERSION, "input_dim": self.input_dim,
             "labels": list(self.labels), "variant": self.variant, "config": self.config,
             "rng": self.rng.bit_generator.state, "n_steps": self.n_steps, "layers": {},
+
         }
         arrays: dict[str, np.ndarray] = {}
         for name, layer in zip(LAYERS, (self.wm, self.em, self.sm), strict=True):
@@ -636,7 +673,10 @@ class DMARM:
         layer._row = {int(i): k for k, i in enumerate(ids)}
         if n:
             layer._set_norms(np.arange(n))
-        for k, (a, _) in layer._extras.items():
+        for k, (a, fill) in layer._extras.items():
+            if k in _OPTIONAL_EXTRAS and f"{name}__x_{k}" not in data:  # older file: fill
+                a[:n] = fill
+                continue
             a[:n] = arr(f"x_{k}", (n, *a.shape[1:]))
         live = set(layer._row)
         order = [int(k) for k in h["adj_order"]]
