@@ -58,7 +58,9 @@ def _layer_defaults(variant: str) -> dict[str, dict[str, Any]]:
         em = LayerParams.gamma_gwr(a_T=0.999)
         sm = LayerParams.gamma_gwr(a_T=0.997, max_age=500)
     else:
-        wm = LayerParams(a_T=0.999, threshold_rule="r1", a_reset=0.997)
+        # WML: the EML -> WML feedback resets rho_wm to the baseline a_T (no lower R1 reset):
+        # on the world stream the lower reset cost 7-12% TQE (docs/model.md, "World stream")
+        wm = LayerParams(a_T=0.999, threshold_rule="r1", a_reset=None)
         em = LayerParams(a_T=0.999, threshold_rule="r1", a_reset=0.997, use_regularity=True)
         sm = LayerParams(a_T=0.997, threshold_rule="r1", a_reset=0.995, use_regularity=True,
                          distance="cosine", psi=0.001, max_age=500)
