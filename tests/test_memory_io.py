@@ -155,3 +155,18 @@ def test_saved_file_gets_normal_permissions(tmp_path: Path, umask: int) -> None:
     finally:
         os.umask(old)
     assert (tmp_path / "m.npz").stat().st_mode & 0o777 == 0o666 & ~umask  # not mkstemp's 0600
+
+
+def test_file_without_rest_counters_loads_but_missing_locations_do_not(tmp_path: Path, data) -> None:
+    mem = _trained(data)
+    mem.save(tmp_path / "m.npz")
+    with np.load(tmp_path / "m.npz") as z:
+        arrays = {k: z[k] for k in z.files}
+    old = {k: v for k, v in arrays.items() if k not in ("episodic__x_fired", "episodic__x_active_rests")}
+    np.savez(tmp_path / "old.npz", **old)   # a file written before the rest counters existed
+    loaded = DMARM.load(tmp_path / "old.npz")
+    assert loaded.n_neurons == mem.n_neurons and np.all(loaded.em.extra("fired") == 0.0)
+    del old["episodic__x_loc"]
+    np.savez(tmp_path / "bad.npz", **old)
+    with pytest.raises(ValueError, match="corrupt or incomplete"):
+        DMARM.load(tmp_path / "bad.npz")
