@@ -408,16 +408,18 @@ def plot_results(rows: Sequence[Mapping[str, Any]], path: str | os.PathLike) -> 
     panels = [
         ("success_rate", "success rate"),
         ("time_s", "traverse time (s)"),
-        ("collisions_person", "collisions with people"),
+        ("collisions_person", "contacts with people"),
+        ("fault_person", "people contacts the robot drove into"),
         ("collisions_furniture", "collisions with furniture"),
         ("path_length_m", "path length (m)"),
+        ("return", "return"),
     ]
-    fig, axes = plt.subplots(2, 3, figsize=(12, 6.5), constrained_layout=True)
+    fig, axes = plt.subplots(2, 4, figsize=(15, 6.5), constrained_layout=True)
     for ax, (key, title) in zip(axes.flat, panels, strict=False):
         values = [r[key] for r in rows]
         errs = [r.get(f"{key}_std", 0.0) for r in rows]
         ax.bar(x, values, yerr=errs if key != "success_rate" else None, color="tab:blue", capsize=3)
-        ax.set_title(title)
+        ax.set_title(title, fontsize=10)
         ax.set_xticks(x, names, rotation=30, ha="right", fontsize=8)
     ax = axes.flat[-1]
     bottom = np.zeros(len(rows))
@@ -425,7 +427,7 @@ def plot_results(rows: Sequence[Mapping[str, Any]], path: str | os.PathLike) -> 
         share = np.array([r[f"share_{m}"] for r in rows])
         ax.bar(x, share, bottom=bottom, label=m, color=colour)
         bottom += share
-    ax.set_title("share of time per mode")
+    ax.set_title("share of time per mode", fontsize=10)
     ax.set_xticks(x, names, rotation=30, ha="right", fontsize=8)
     ax.legend(fontsize=8)
     path = Path(path)
