@@ -59,8 +59,22 @@ def _measure(env_id: str, vec_env: str, n_envs: int, steps: int, map_path: str |
             "seconds": wall, "steps_per_s": done / wall}
 
 
-def run(quick: bool = False) -> dict[str, Any]:
-    """Measure PPO steps/s for every case in :data:`CASES` (``quick``: fewer steps)."""
+def run(quick: bool = False, torch_threads: int = 1) -> dict[str, Any]:
+    """Measure PPO steps/s for every case in :data:`CASES` (``quick``: fewer steps).
+
+    :param torch_threads: ``torch.set_num_threads`` during the run (``dmarm train``'s default is 1).
+    """
+    import torch
+
+    previous = torch.get_num_threads()
+    torch.set_num_threads(torch_threads)
+    try:
+        return _run(quick)
+    finally:
+        torch.set_num_threads(previous)
+
+
+def _run(quick: bool) -> dict[str, Any]:
     import torch
 
     steps = 2048 if quick else 8192
