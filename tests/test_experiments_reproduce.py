@@ -118,8 +118,8 @@ def test_claims_follow_the_numbers() -> None:
     falling = [dict(r, **{"loc_0.5": 0.9 - 0.05 * r["traverse"]}) for r in rows]
     c = reproduce.claims(falling, [])
     assert c["accuracy_high"]["holds"] and not c["localization_high"]["holds"]
-    worse = [dict(r, tqe=20.0) if r["variant"] == "soarin" else r for r in rows]
-    assert not reproduce.claims(worse, [])["tqe_no_worse"]["holds"]
+    worse = [dict(r, tqe=10.2) if r["variant"] == "soarin" else r for r in rows]
+    assert not reproduce.claims(worse, [])["tqe_no_worse"]["holds"]   # 2% worse is worse
     growing = [dict(r, neurons_episodic=100 + 50 * r["traverse"]) if r["variant"] == "soarin" else r for r in rows]
     c = reproduce.claims(growing, [])
     assert not c["levels_off"]["holds"] and not c["fewer_neurons"]["holds"]

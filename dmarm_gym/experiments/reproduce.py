@@ -205,9 +205,10 @@ def claims(map_rows: list[dict[str, Any]], forget_rows: list[dict[str, Any]]) ->
         "soarin": s_n[-1], "gamma-gwr": g_n[-1], "holds": bool(s_n[-1] < g_n[-1]),
     }
     out["tqe_no_worse"] = {
-        "claim": "SOARIN's TQE on the last traverse is no worse than Gamma-GWR's (<= 5% above)",
+        "claim": "SOARIN's TQE on the last traverse is no worse than Gamma-GWR's",
         "soarin": tqe["soarin"][-1], "gamma-gwr": tqe["gamma-gwr"][-1],
-        "holds": bool(tqe["soarin"][-1] <= 1.05 * tqe["gamma-gwr"][-1]),
+        "holds": bool(tqe["soarin"][-1] <= tqe["gamma-gwr"][-1]),
+        "excess": tqe["soarin"][-1] / tqe["gamma-gwr"][-1] - 1.0,
     }
     if len(s_n) >= 10:
         ratio = s_n[9] / max(s_n[4], 1)
