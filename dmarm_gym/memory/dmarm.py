@@ -87,7 +87,8 @@ def _check_dim(x: Any, dim: int, name: str = "x") -> np.ndarray:
         raise TypeError(f"{name} must be an array of {dim} floats: {exc}") from None
     if a.shape != (dim,):
         raise ValueError(f"{name} must have shape ({dim},), got {a.shape}")
-    if not np.isfinite(a).all():
+    # a finite sum implies finite entries (NaN/inf propagate); only an overflow needs the full check
+    if not math.isfinite(float(a.sum())) and not np.isfinite(a).all():
         raise ValueError(f"{name} must be finite (found NaN or inf)")
     return a
 

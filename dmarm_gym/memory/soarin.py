@@ -210,7 +210,8 @@ class SOARIN:
         alpha = self.params.alpha
         self._scale_block = np.sqrt(alpha / d)                     # (K+1,)
         self._scale = np.repeat(self._scale_block, d)               # ((K+1)d,)
-        self._scale_col = self._scale_block[:, None].copy()         # (K+1, 1)
+        self._scale_ctx = self._scale_block[:K, None].copy()        # (K, 1): eq. 3 reads blocks 0..K-1
+        self._ctx_len = K * d
         self._scale_w, self._scale_c = self._scale[:d].copy(), self._scale[d:].copy()
         cap = max(int(capacity), 2)
         self._S = np.zeros((cap, self._blocks * d))
@@ -435,9 +436,9 @@ class SOARIN:
         """Eq. 3 from a stored (scaled) row."""
         if self.K == 0:
             return self.context
-        v = scaled_row.reshape(self._blocks, self.dim) / self._scale_col
+        v = scaled_row[: self._ctx_len].reshape(self.K, self.dim) / self._scale_ctx  # blocks 0..K-1
         beta = self.params.beta
-        ctx = (1.0 - beta) * v[:-1]
+        ctx = (1.0 - beta) * v
         ctx += beta * v[0]                 # same sums as beta * w + (1 - beta) * v[:-1]
         return ctx
 
@@ -508,7 +509,8 @@ class SOARIN:
         t2 = float(T[int(T.argmin())])
         T[b0] = tb
         cand = (T <= t2 + 2.0 * E).nonzero()[0]            # ascending rows: same tie order
-        diff = self._S[cand] - q
+        diff = self._S.take(cand, axis=0)
+        diff -= q
         Tc = np.einsum("ij,ij->i", diff, diff)             # identical rows give identical sums
         T[cand] = Tc  # the other rows exceed t2 + 2E >= T_s >= 0
         order = np.argsort(Tc, kind="stable")               # lowest row first on ties
@@ -570,7 +572,7 @@ class SOARIN:
                                   and (not p.use_regularity or r_b < p.r_T))
         row_of = self._row
         rows = np.array([b] + [row_of[k] for k in self.adj[b_id]], dtype=np.int64)  # BMU first
-        r_rows = self._r[rows].tolist()  # a handful of rows: Python floats beat numpy calls
+        r_rows = self._r.take(rows).tolist()  # a handful of rows: Python floats beat numpy calls
         if insert:
             nid = self._append(0.5 * (q + self._S[b]))
             self.remove_edge(b_id, s_id)
@@ -578,7 +580,7 @@ class SOARIN:
         else:
             nid = -1
             winner = b_id
-            Sr = self._S[rows]
+            Sr = self._S.take(rows, axis=0)  # take: a faster copy than fancy indexing
             ctx_b = self._context_from(Sr[0])  # eq. 3 uses the BMU's vectors before its update
             # eqs. 7-8 for the BMU (gamma_b) and its neighbours (gamma_n), scaled by r_j
             gn = p.gamma_n * rate
