@@ -259,8 +259,9 @@ class DMARM:
     def _bmu_label(self, row: int) -> int:
         if row < 0 or not self.labels:
             return -1
-        v = self.sm.extra("votes")[row, : len(self.labels)]
-        return int(np.argmax(v)) if v.sum() > 0 else -1
+        # a few non-negative floats: Python beats numpy calls (index(max) is argmax's first max)
+        v = self.sm.extra("votes")[row, : len(self.labels)].tolist()
+        return v.index(max(v)) if sum(v) > 0 else -1
 
     # ------------------------------------------------------------------ API
     @property
@@ -353,9 +354,10 @@ class DMARM:
             s_id, s_ins = sm.observe(ms), False
         if learn:
             self.n_steps += 1
-        if belief.sum() > 0:
-            bi = int(np.argmax(belief))
-            lab_out, conf = self.labels[bi], float(belief[bi])
+        bl = belief.tolist()
+        if sum(bl) > 0:
+            conf = max(bl)
+            lab_out = self.labels[bl.index(conf)]
         else:
             lab_out, conf = None, 0.0
         return StepResult(w_id, e_id, s_id, mw.a_b, me.a_b, ms.a_b, w_ins, e_ins, s_ins,
@@ -537,10 +539,12 @@ class DMARM:
                     best = np.argmax(nv, axis=1)
                     conf = nv[np.arange(em.n), best]
                     lab_of = [self.labels[b] for b in best]
-        for r, nid in enumerate(ids):
-            pos = (float(loc[r, 0]), float(loc[r, 1])) if loc_n[r] > 0 else None
-            g.add_node(int(nid), pos=pos, label=lab_of[r], confidence=float(conf[r]),
-                       region=int(region[r]))
+        # Python lists: per-element numpy scalar access costs more than the graph building
+        rows = zip(ids.tolist(), loc.tolist(), (loc_n > 0).tolist(), lab_of, conf.tolist(),
+                   region.tolist(), strict=True)
+        for nid, xy, has_loc, lab_r, conf_r, region_r in rows:
+            g.add_node(nid, pos=tuple(xy) if has_loc else None, label=lab_r, confidence=conf_r,
+                       region=region_r)
 
         def dist(a: int, b: int) -> float:
             pa, pb = g.nodes[a]["pos"], g.nodes[b]["pos"]

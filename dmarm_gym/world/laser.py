@@ -192,7 +192,9 @@ class Laser:
                     self._grow(m + q)
                     tab, tex_tab = self._tab, self._tex_tab
                 # Circle rows of the pair table: (f_x, f_y, |f|^2 - r^2), f = sensor - centre.
-                tab[m: m + q] = np.stack([fx, fy, ff - rr], axis=1)
+                tab[m: m + q, 0] = fx
+                tab[m: m + q, 1] = fy
+                tab[m: m + q, 2] = ff - rr
                 tex_tab[m: m + q] = circle_tex[near]
                 ids = np.arange(m + q)
         if m + q == 0:
