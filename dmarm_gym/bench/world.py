@@ -184,6 +184,6 @@ def table(results: dict[str, Any]) -> str:
             f"| {r['pymunk_180_queries_us']:>21.0f} | {r['laser_max_abs_diff_m']:>26.1e} "
             f"| {r['physics_us']:>10.0f} | {r['features_us']:>11.0f} |")
     lines.append("")
-    lines.append("(!) below target. world = physics substeps + people + laser + odometry; "
+    lines.append("(!) marks a figure below the target. world = physics substeps + people + laser + odometry; "
                  "behaviour = Behaviours.command + RouteFollower goal.")
     return "\n".join(lines)
