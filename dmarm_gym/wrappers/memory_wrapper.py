@@ -244,13 +244,6 @@ class DMARMWrapper(RecordConstructorArgs, gym.Wrapper):
         """Use ``memory`` after checking it, or build a new ``DMARM``."""
         from dmarm_gym.memory import DMARM
 
-        if labels is not None:
-            if isinstance(labels, str):
-                raise TypeError("labels must be a sequence of strings, not a single string")
-            labels = tuple(labels)
-            for lab in labels:
-                if not isinstance(lab, str):
-                    raise TypeError(f"labels must be strings, got {lab!r}")
         if memory is not None:
             if not isinstance(memory, DMARM):
                 raise TypeError(f"memory must be a DMARM instance, got {type(memory).__name__}")
@@ -265,7 +258,8 @@ class DMARMWrapper(RecordConstructorArgs, gym.Wrapper):
                 raise ValueError(
                     f"memory.input_dim is {mem_dim} but the features have {input_dim} dimensions"
                 )
-            if labels is not None and labels != tuple(memory.labels):
+            # a new DMARM validates its labels itself; here they only have to match
+            if labels is not None and (isinstance(labels, str) or tuple(labels) != tuple(memory.labels)):
                 raise ValueError(
                     f"labels {labels!r} differ from the memory's labels {tuple(memory.labels)!r}"
                 )
