@@ -24,29 +24,15 @@ from typing import Any
 
 import numpy as np
 
+from dmarm_gym.memory import _kernels as _k
+
 THRESHOLD_RULES = ("fixed", "literal", "r1", "r2")
 DISTANCES = ("gamma", "cosine", "cosine-printed")
 
 
-_CHUNK = 1024
 # Gamma-distance layers at least this large use the float32 screen when ``exact=False``.
 F32_MIN_ROWS = 256
 _U32 = float(np.finfo(np.float32).eps) / 2  # unit roundoff of float32
-
-
-def _matvec(S: np.ndarray, n: int, q: np.ndarray) -> np.ndarray:
-    """``S[:n] @ q`` in row blocks of ``_CHUNK`` (result dtype of ``S`` and ``q``).
-
-    Large single BLAS calls go multi-threaded, which on a small, busy machine is up to 10x
-    slower than the single-threaded blocks (measured 23 ms vs 2.3 ms at 10,000 x 192).
-    """
-    if n <= _CHUNK:
-        return S[:n] @ q
-    out = np.empty((n, *q.shape[1:]), dtype=np.result_type(S, q))
-    for i in range(0, n, _CHUNK):
-        j = min(i + _CHUNK, n)
-        np.dot(S[i:j], q, out=out[i:j])
-    return out
 
 
 @dataclass(frozen=True)
@@ -216,7 +202,7 @@ class SOARIN:
         cap = max(int(capacity), 2)
         self._S = np.zeros((cap, self._blocks * d))
         self._S32 = np.zeros((cap, self._blocks * d), dtype=np.float32)  # float32 mirror of _S
-        # float32 screen: |T_approx - T| <= _f32_err * ||q|| * max_j ||S_j|| (see _match_screened)
+        # float32 screen: |T_approx - T| <= _f32_err * ||q|| * max_j ||S_j|| (see _kernels.gamma_search)
         self._f32_err = 2.0 * 1.01 * (self._blocks * d + 2) * _U32 / (1.0 - (self._blocks * d + 2) * _U32)
         self._bn = np.zeros((cap, self._blocks))                    # squared block norms
         self._sq = np.zeros(cap)                                   # squared row norms
@@ -234,8 +220,6 @@ class SOARIN:
         self.rho = float(self.params.a_T)
         self.context = np.zeros((K, d))
         self.prev_id = -1
-        self._Q: np.ndarray | None = None
-        self._Qflat = np.zeros(0, np.int64)
 
     # ------------------------------------------------------------------ storage
     def register_extra(self, name: str, tail: tuple[int, ...] = (), fill: float = 0.0) -> None:
@@ -306,16 +290,8 @@ class SOARIN:
         return v[:, 1:]
 
     def _set_norms(self, rows: np.ndarray | int) -> None:
-        if isinstance(rows, (int, np.integer)):
-            blk = self._S[rows].reshape(self._blocks, self.dim)
-            bn = np.einsum("kd,kd->k", blk, blk)
-            self._bn[rows] = bn
-            self._sq[rows] = bn.sum()
-            return
-        blk = self._S[rows].reshape(len(rows), self._blocks, self.dim)
-        bn = np.einsum("rkd,rkd->rk", blk, blk)
-        self._bn[rows] = bn
-        self._sq[rows] = bn.sum(axis=1)
+        rows = np.atleast_1d(np.asarray(rows, dtype=np.int64))
+        _k.set_norms(self._S, rows, self._bn, self._sq, self._blocks, self.dim)
 
     def add_neuron(self, vectors: np.ndarray, regularity: float = 1.0) -> int:
         """Append a neuron from raw ``(K+1, d)`` vectors; return its new stable id."""
@@ -436,11 +412,9 @@ class SOARIN:
         """Eq. 3 from a stored (scaled) row."""
         if self.K == 0:
             return self.context
-        v = scaled_row[: self._ctx_len].reshape(self.K, self.dim) / self._scale_ctx  # blocks 0..K-1
-        beta = self.params.beta
-        ctx = (1.0 - beta) * v
-        ctx += beta * v[0]                 # same sums as beta * w + (1 - beta) * v[:-1]
-        return ctx
+        out = np.empty((self.K, self.dim))
+        _k.context_from(scaled_row, self.K, self.dim, self._scale_block, float(self.params.beta), out)
+        return out
 
     def match(self, x: np.ndarray, exact: bool = True) -> Match:
         """Find the BMU and second BMU of input ``x`` under the current context (eqs. 1-2).
@@ -451,95 +425,21 @@ class SOARIN:
             win in float64: ``b``, ``s`` and ``T_b`` are float64-accurate, ``T`` of the other
             rows only float32-accurate (relative error ~1e-6).
         """
-        d = self.dim
-        q = np.empty(self._blocks * d)
-        np.multiply(x, self._scale_w, out=q[:d])
-        if self.K:
-            np.multiply(self.context.ravel(), self._scale_c, out=q[d:])
+        q = np.empty(self._blocks * self.dim)
+        _k.build_query(x, self.context, self._scale, q)
         n = self.n
         if n == 0:
             return Match(-1, -1, math.inf, 0.0, q, self.context, None)
+        T = np.empty(n)
         if self.params.distance != "gamma":
-            T = self._cosine_distance(q)
-        elif not exact and n >= F32_MIN_ROWS and (m := self._match_screened(q)) is not None:
-            return m
+            b, s, T_b = _k.cosine_search(self._S, self._sq, self._bn, n, q, self._blocks,
+                                         self.params.distance == "cosine-printed", T)
         else:
-            T = _matvec(self._S, n, q)
-            T *= -2.0
-            T += self._sq[:n]
-            T += float(q @ q)
-            np.maximum(T, 0.0, out=T)
-        b = int(T.argmin())
-        if n == 1:
-            s = -1
-        else:
-            tb = T[b]
-            T[b] = math.inf
-            s = int(T.argmin())
-            T[b] = tb
-        T_b = float(T[b])
+            b, s, T_b, ok = _k.gamma_search(self._S, self._S32, self._sq, n, q, self._f32_err,
+                                            not exact and n >= F32_MIN_ROWS, T)
+            if not ok:  # float32 could overflow: the float64 search
+                b, s, T_b, ok = _k.gamma_search(self._S, self._S32, self._sq, n, q, self._f32_err, False, T)
         return Match(b, s, T_b, math.exp(-T_b), q, self.context, T)
-
-    def _match_screened(self, q: np.ndarray) -> Match | None:
-        """Gamma-distance search: float32 screen, float64 re-rank of the rows that can win.
-
-        The float32 dot of row ``j`` differs from the exact one by at most
-        ``gamma_{D+2} * sum_i |S_ji q_i| <= gamma_{D+2} ||S_j|| ||q||`` (storage rounding of
-        both operands plus any summation order), so with ``E`` twice that bound (plus slack
-        for the float64 sums) every row whose exact distance can be at most the second
-        smallest lies within ``2E`` of the second smallest screened distance. Those rows are
-        recomputed exactly; all others are strictly farther, so argmin ties resolve as in
-        the full search.
-        """
-        n = self.n
-        sq = self._sq[:n]
-        qq = float(q @ q)
-        sq_max = float(sq.max())
-        if not sq_max * qq < 1e60:  # float32 could overflow: caller does the float64 search
-            return None
-        with np.errstate(invalid="ignore"):  # OpenBLAS sgemv can raise a spurious flag
-            dots32 = _matvec(self._S32, n, q.astype(np.float32))
-        T = np.multiply(dots32, -2.0, dtype=np.float64)
-        T += sq
-        T += qq
-        E = self._f32_err * math.sqrt(sq_max * qq) + 1e-12 * (1.0 + qq + sq_max)
-        b0 = int(T.argmin())
-        tb = T[b0]
-        T[b0] = math.inf
-        t2 = float(T[int(T.argmin())])
-        T[b0] = tb
-        cand = (T <= t2 + 2.0 * E).nonzero()[0]            # ascending rows: same tie order
-        diff = self._S.take(cand, axis=0)
-        diff -= q
-        Tc = np.einsum("ij,ij->i", diff, diff)             # identical rows give identical sums
-        T[cand] = Tc  # the other rows exceed t2 + 2E >= T_s >= 0
-        order = np.argsort(Tc, kind="stable")               # lowest row first on ties
-        b, s = int(cand[order[0]]), int(cand[order[1]])
-        T_b = float(Tc[order[0]])
-        return Match(b, s, T_b, math.exp(-T_b), q, self.context, T)
-
-    def _cosine_distance(self, q: np.ndarray) -> np.ndarray:
-        """Eq. 16: Gamma distance times a direction term built from block cosines."""
-        n, B, d = self.n, self._blocks, self.dim
-        if self._Q is None:
-            self._Q = np.zeros((B * d, B))
-            # flat positions of the block diagonal: element (k, i) is Q[k * d + i, k]
-            self._Qflat = np.arange(B * d) * B + np.repeat(np.arange(B), d)
-        q2 = q.reshape(B, d)
-        np.put(self._Q, self._Qflat, q)                            # block-diagonal query
-        dots = _matvec(self._S, n, self._Q)                        # (n, B) block dot products
-        qn = np.einsum("kd,kd->k", q2, q2)
-        dist = dots.sum(axis=1)
-        dist *= -2.0
-        dist += self._sq[:n]               # = sq - 2 sum(dots), then + |q|^2, as eq. 2
-        dist += qn.sum()
-        np.maximum(dist, 0.0, out=dist)
-        cos = dots / np.maximum(np.sqrt(self._bn[:n] * qn), 1e-12)  # |cos| <= 1; 0 for zero norms
-        if self.params.distance == "cosine":
-            e = cos.sum(axis=1)
-            e /= -B                                                # = -mean(cos), as np.mean sums
-            return dist * np.exp(e, out=e)
-        return dist * np.exp(-(1.0 - cos[:, 0] + cos[:, 1:].sum(axis=1)))
 
     def adapt(self, m: Match, allow_insert: bool = True, rate: float = 1.0,
               force_novel: bool = False, force_insert: bool = False) -> tuple[int, bool, list[int]]:
@@ -572,7 +472,6 @@ class SOARIN:
                                   and (not p.use_regularity or r_b < p.r_T))
         row_of = self._row
         rows = np.array([b] + [row_of[k] for k in self.adj[b_id]], dtype=np.int64)  # BMU first
-        r_rows = self._r.take(rows).tolist()  # a handful of rows: Python floats beat numpy calls
         if insert:
             nid = self._append(0.5 * (q + self._S[b]))
             self.remove_edge(b_id, s_id)
@@ -580,22 +479,11 @@ class SOARIN:
         else:
             nid = -1
             winner = b_id
-            Sr = self._S.take(rows, axis=0)  # take: a faster copy than fancy indexing
-            ctx_b = self._context_from(Sr[0])  # eq. 3 uses the BMU's vectors before its update
-            # eqs. 7-8 for the BMU (gamma_b) and its neighbours (gamma_n), scaled by r_j
-            gn = p.gamma_n * rate
-            g = np.array([p.gamma_b * rate * r_b] + [r * gn for r in r_rows[1:]])
-            Sr += g[:, None] * (q - Sr)
-            self._S[rows] = Sr
-            self._S32[rows] = Sr
-            blk = Sr.reshape(len(rows), self._blocks, self.dim)
-            bn = np.einsum("rkd,rkd->rk", blk, blk)
-            self._bn[rows] = bn
-            self._sq[rows] = bn.sum(axis=1)
-        # regularity (eq. 10) of the BMU (tau_b) and its neighbours (tau_n)
-        kappa, tau_n = p.kappa, p.tau_n
-        self._r[rows] = [r_rows[0] + p.tau_b * (kappa * (1.0 - r_rows[0]) - 1.0)] + [
-            r + tau_n * (kappa * (1.0 - r) - 1.0) for r in r_rows[1:]]
+            ctx_b = self._context_from(self._S[b])  # eq. 3 uses the BMU's vectors before its update
+        # eqs. 7-8 (BMU gamma_b, neighbours gamma_n, scaled by r_j) unless inserting; eq. 10 always
+        _k.update(self._S, self._S32, self._bn, self._sq, self._r, rows, q, float(p.gamma_b * rate),
+                  float(p.gamma_n * rate), float(p.tau_b), float(p.tau_n), float(p.kappa), not insert,
+                  self._blocks, self.dim)
         # threshold (eq. 9 reading)
         if insert:
             self.rho = p.reset_value
