@@ -207,3 +207,13 @@ def set_norms(S, rows, bn, sq, B, d):  # pragma: no cover - compiled
             bn[j, blk] = acc
             tot += acc
         sq[j] = tot
+
+
+@njit(cache=True, nogil=True)
+def argmin_at(T, rows):  # pragma: no cover - compiled
+    """Position ``i`` of the smallest ``T[rows[i]]`` (first on ties)."""
+    best = 0
+    for i in range(1, rows.shape[0]):
+        if T[rows[i]] < T[rows[best]]:
+            best = i
+    return best

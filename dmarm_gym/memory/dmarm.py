@@ -15,6 +15,7 @@ from typing import Any
 import networkx as nx
 import numpy as np
 
+from dmarm_gym.memory import _kernels as _k
 from dmarm_gym.memory.soarin import SOARIN, LayerParams
 
 FORMAT_NAME = "dmarm-gym-memory"
@@ -212,9 +213,14 @@ class DMARM:
         except KeyError:
             raise ValueError(f"unknown label {label!r}; known labels: {list(self.labels)}") from None
 
-    def _check_pose(self, pose: Any) -> np.ndarray | None:
+    def _check_pose(self, pose: Any) -> tuple[float, float] | None:
         if pose is None:
             return None
+        if type(pose) in (tuple, list) and len(pose) in (2, 3) and all(
+                type(v) in (float, int) for v in pose):  # the common case: plain numbers
+            if not all(math.isfinite(v) for v in pose):
+                raise ValueError("pose must be finite (found NaN or inf)")
+            return float(pose[0]), float(pose[1])
         try:
             p = np.asarray(pose, dtype=float)
         except (TypeError, ValueError):
@@ -223,7 +229,7 @@ class DMARM:
             raise ValueError(f"pose must be (x, y) or (x, y, theta), got shape {p.shape}")
         if not np.isfinite(p).all():
             raise ValueError("pose must be finite (found NaN or inf)")
-        return p[:2].copy()
+        return float(p[0]), float(p[1])
 
     def _belief(self, T: np.ndarray | None) -> np.ndarray:
         """Label belief from the labelled semantic neurons nearest to the input.
@@ -244,11 +250,11 @@ class DMARM:
         _, rows, nv = self._belief_cache
         if rows.size == 0:
             return np.zeros(L)
-        Tl = T[rows]
         k = min(int(self.config["belief_k"]), rows.size)
         if k == 1:  # the default: the nearest labelled neuron's normalised row (weight exp(0))
-            v = nv[int(np.argpartition(Tl, 0)[0])] if rows.size > 1 else nv[0]
+            v = nv[_k.argmin_at(T, rows)]
             return v / v.sum()
+        Tl = T[rows]
         near = np.argpartition(Tl, k - 1)[:k] if k < rows.size else slice(None)
         t = Tl[near]
         # a neuron farther than the nearest by the layer's novelty distance -ln(a_T) weighs 1/e
@@ -301,37 +307,37 @@ class DMARM:
         prev_em = em.prev_id
         if learn:
             b_loc = None
-            loc, loc_n = em.extra("loc"), em.extra("loc_n")
-            if me.b >= 0 and loc_n[me.b] > 0:
-                b_loc = loc[me.b].copy()
+            if me.b >= 0 and em.extra("loc_n")[me.b] > 0:
+                b_loc = tuple(em.extra("loc")[me.b].tolist())
             e_id, e_ins, removed["episodic"] = em.adapt(me)
             if e_ins:
                 wm.reset_threshold()  # EML -> WML feedback
             em.link(prev_em, e_id)
-            row = em.row_of(e_id)
-            em.extra("fired")[row] = 1.0
-            loc, loc_n = em.extra("loc"), em.extra("loc_n")  # views again: the layer may have grown
+            e_row = em.row_of(e_id)
+            # views taken after adapt: the layer may have grown
+            loc, loc_n = em.extra("loc"), em.extra("loc_n")
+            em.extra("fired")[e_row] = 1.0
             if e_ins:
-                if p is not None:
-                    loc[row], loc_n[row] = p, 1.0
-                elif b_loc is not None:
-                    loc[row], loc_n[row] = b_loc, 1.0
+                src = p if p is not None else b_loc
+                if src is not None:
+                    loc[e_row], loc_n[e_row] = src, 1.0
             elif p is not None:
-                c = min(float(loc_n[row]) + 1.0, float(self.config["location_cap"]))
-                lx, ly = loc[row].tolist()   # two floats: Python arithmetic, same IEEE results
-                loc[row] = (lx + (float(p[0]) - lx) / c, ly + (float(p[1]) - ly) / c)
-                loc_n[row] = c
+                c = min(loc_n[e_row].item() + 1.0, float(self.config["location_cap"]))
+                lx, ly = loc[e_row].tolist()   # two floats: Python arithmetic, same IEEE results
+                loc[e_row] = (lx + (p[0] - lx) / c, ly + (p[1] - ly) / c)
+                loc_n[e_row] = c
         else:
             e_id, e_ins = em.observe(me), False
-        if e_id < 0:  # frozen with an empty episodic layer
-            res = self._empty_result(mw.a_b)
-            res.wm_bmu = w_id
-            return res
-        e_row = em.row_of(e_id)
+            if e_id < 0:  # frozen with an empty episodic layer
+                res = self._empty_result(mw.a_b)
+                res.wm_bmu = w_id
+                return res
+            e_row = em.row_of(e_id)
+            loc, loc_n = em.extra("loc"), em.extra("loc_n")
         x_sm = em.weight(e_row)
         diff = x - x_sm
         qe = math.sqrt(float(diff @ diff))
-        location = em.extra("loc")[e_row].copy() if em.extra("loc_n")[e_row] > 0 else None
+        location = loc[e_row].copy() if loc_n[e_row] > 0 else None
         # semantic memory
         ms = sm.match(x_sm)
         belief = self._belief(ms.T)

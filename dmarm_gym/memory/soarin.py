@@ -13,6 +13,10 @@ float32 error; only the rows that can still be the BMU or second BMU are recompu
 (as ``||q - S_j||^2``, which is also more accurate than the expanded form of the full search),
 so ``b`` and ``s`` are those of the full search up to float64 rounding and ``T_b`` agrees with it
 to ~1e-15 of ``||q||^2 + ||S_b||^2``. The result depends on no BLAS kernel's summation order.
+
+The numeric inner loops (search, update, context, norms) are compiled numba kernels in
+:mod:`dmarm_gym.memory._kernels`; the first use compiles them (a few seconds, cached on disk).
+Edges and temporal links stay in Python dicts: they change a few entries per step.
 """
 
 from __future__ import annotations
