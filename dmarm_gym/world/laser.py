@@ -40,10 +40,12 @@ class Laser:
         self._step = float(self.angles[1] - self.angles[0])
         self._turn = 2.0 * math.pi / self._step
         self._inv_step = 1.0 / self._step
+        self._no_hit = np.full(self.n_beams, np.inf)
+        self._no_tex = np.full(self.n_beams, -1, dtype=np.int64)
         self._m = 0
-        self._seg_data = np.zeros((0, 3))
+        self._seg_cx = self._seg_ex = self._seg_ey = np.zeros(0)
         self._seg_tex = np.zeros(0, dtype=np.int64)
-        self._seg_ids = np.arange(0)
+        self._run_id_cache: dict[int, np.ndarray] = {}
         self._end_x = self._end_y = np.zeros(0)
         self._one_sided = np.zeros(0, dtype=bool)
         self._grow(8)
@@ -70,10 +72,12 @@ class Laser:
         ends = np.concatenate([a, b])                    # (2m, 2): all starts, then all ends
         self._end_x = ends[:, 0].copy()
         self._end_y = ends[:, 1].copy()
-        # Per segment: cross(a, e), e_x, e_y (one gather per scan).
-        self._seg_data = np.stack([a[:, 0] * e[:, 1] - a[:, 1] * e[:, 0], e[:, 0], e[:, 1]], axis=1)
+        # Per segment: cross(a, e), e_x, e_y.
+        self._seg_cx = a[:, 0] * e[:, 1] - a[:, 1] * e[:, 0]
+        self._seg_ex = e[:, 0].copy()
+        self._seg_ey = e[:, 1].copy()
         self._seg_tex = np.asarray(seg_tex, dtype=np.int64).copy()
-        self._seg_ids = np.arange(self._m)
+        self._run_id_cache = {}
         self._grow(self._m + 8)
         self._one_sided = (np.zeros(self._m, dtype=bool) if one_sided is None
                            else np.asarray(one_sided, dtype=bool).copy())
@@ -106,46 +110,34 @@ class Laser:
         n, rmax = self.n_beams, self.max_range
         world_angles = self.angles + th
         dx, dy = np.cos(world_angles), np.sin(world_angles)
-        best = np.full(n, np.inf)
-        tex = np.full(n, -1, dtype=np.int64)
+        best = self._no_hit.copy()
+        tex = self._no_tex.copy()
         self._cast_all(x, y, th, dx, dy, centres, radii, circle_tex, best, tex)
-        hit = best <= rmax
-        tex[~hit] = -1
-        ranges = np.where(hit, best, rmax)
+        miss = best > rmax                 # best is inf (no hit) or a finite range >= 0
+        tex[miss] = -1
+        ranges = np.minimum(best, rmax)
         if rng is not None and self.noise_std > 0.0:
-            noisy = ranges + rng.normal(0.0, self.noise_std, n)
-            ranges = np.where(hit, np.minimum(np.maximum(noisy, 0.0), rmax), rmax)
+            ranges += rng.normal(0.0, self.noise_std, n)
+            np.maximum(ranges, 0.0, out=ranges)
+            np.minimum(ranges, rmax, out=ranges)
+            ranges[miss] = rmax
         return ranges, tex
 
-    def _runs(self, start: np.ndarray, stop: np.ndarray, ids: np.ndarray,
-              skip: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """(beam, object) index pairs of angular intervals in beam-index units.
-
-        ``start`` lies in [0, 2 pi / step) counted from the first beam and ``stop >= start``;
-        the part of an interval past a full turn continues at beam 0. ``skip`` (bool per
-        interval) drops intervals.
-        """
-        n = self.n_beams
-        lo = np.ceil(start)
-        hi = np.minimum(np.floor(stop), n - 1)
-        hi2 = np.floor(stop - self._turn)
-        if skip is not None:
-            hi[skip] = -1.0
-            hi2[skip] = -1.0
-        if hi2.max() >= 0.0:
-            wrap = np.flatnonzero(hi2 >= 0.0)
-            lo = np.concatenate([lo, np.zeros(len(wrap))])
-            hi = np.concatenate([hi, np.minimum(hi2[wrap], n - 1)])
-            ids = np.concatenate([ids, ids[wrap]])
-        cnt = hi - lo
-        cnt += 1.0
-        cnt = np.maximum(cnt, 0.0).astype(np.int64)
-        total = int(cnt.sum())
-        first = np.cumsum(cnt)
+    def _expand(self, lo: np.ndarray, hi: np.ndarray, ids: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Beam runs ``ceil-ed lo .. min(hi, n - 1)`` (float arrays, ``hi`` is changed) as
+        (beam, object) pairs, and the exclusive running count of pairs per run."""
+        np.minimum(hi, self.n_beams - 1, out=hi)
+        hi -= lo
+        hi += 1.0
+        np.maximum(hi, 0.0, out=hi)
+        cnt = hi.astype(np.int64)
+        first = cnt.cumsum()
+        total = int(first[-1]) if len(first) else 0
         first -= cnt
-        beam = np.repeat(lo.astype(np.int64) - first, cnt)
+        beam = (lo.astype(np.int64) - first).repeat(cnt)
         beam += np.arange(total)
-        return beam, np.repeat(ids, cnt)
+        return beam, ids.repeat(cnt), first
 
     def _cast_all(self, x: float, y: float, th: float, dx: np.ndarray, dy: np.ndarray,
                   centres: np.ndarray | None, radii: np.ndarray | None,
@@ -156,22 +148,13 @@ class Laser:
         segment seen from the sensor, and the angular width of each circle, give a run of
         beam indices. Back faces of furniture are skipped; circles that contain the sensor
         are ignored; hits beyond max_range are discarded by the caller.
+
+        The pair list holds the segment pairs first (runs before the turn, then the parts
+        past it), then the circle pairs, so each formula runs on a contiguous slice.
         """
         m = self._m
         two_pi = 2.0 * math.pi
         a0 = th + self._a0                          # bearings are measured from the first beam
-        ang = np.arctan2(self._end_y - y, self._end_x - x)
-        ang -= a0
-        ang_a = ang[:m]
-        d = ang[m:] - ang_a
-        d += math.pi
-        np.remainder(d, two_pi, out=d)
-        d -= math.pi                                # signed angular span in (-pi, pi)
-        start = ang_a + np.minimum(d, 0.0)
-        stop = np.abs(d)
-        data = self._seg_data
-        skip = self._one_sided & (data[:, 0] - x * data[:, 2] + y * data[:, 1] >= 0.0)
-        tab, tex_tab, ids = self._tab, self._tex_tab, self._seg_ids
         q = 0
         if centres is not None and len(centres):
             fx = x - centres[:, 0]
@@ -179,57 +162,98 @@ class Laser:
             ff = fx * fx + fy * fy
             rr = radii * radii
             reach = self.max_range + radii
-            near = np.flatnonzero((ff > rr) & (ff < reach * reach))
+            near = ((ff > rr) & (ff < reach * reach)).nonzero()[0]
             q = len(near)
-            if q:
-                fx, fy, ff, rr = fx[near], fy[near], ff[near], rr[near]
-                half = np.arcsin(np.sqrt(rr / ff))
-                c_start = np.arctan2(-fy, -fx) - a0 - half
-                start = np.concatenate([start, c_start])
-                stop = np.concatenate([stop, 2.0 * half])
-                skip = np.concatenate([skip, np.zeros(q, dtype=bool)])
-                if len(tab) < m + q:
-                    self._grow(m + q)
-                    tab, tex_tab = self._tab, self._tex_tab
-                # Circle rows of the pair table: (f_x, f_y, |f|^2 - r^2), f = sensor - centre.
-                tab[m: m + q, 0] = fx
-                tab[m: m + q, 1] = fy
-                tab[m: m + q, 2] = ff - rr
-                tex_tab[m: m + q] = circle_tex[near]
-                ids = np.arange(m + q)
-        if m + q == 0:
+        k = m + q
+        if k == 0:
             return
+        # Interval starts and stops of every object (segments, then circles) in radians.
+        start = np.empty(k)
+        stop = np.empty(k)
+        ang = np.arctan2(self._end_y - y, self._end_x - x)
+        ang -= a0
+        ang_a = ang[:m]
+        d = ang[m:] - ang_a
+        d += math.pi
+        np.remainder(d, two_pi, out=d)
+        d -= math.pi                                # signed angular span in (-pi, pi)
+        np.minimum(d, 0.0, out=start[:m])
+        start[:m] += ang_a
+        np.abs(d, out=stop[:m])
+        # Per segment: cross(a - o, e) (the numerator of the hit distance); >= 0 means the
+        # sensor is behind a one-sided (furniture) face.
+        cx, ex, ey = self._seg_cx, self._seg_ex, self._seg_ey
+        num = cx - x * ey + y * ex
+        skip = self._one_sided & (num >= 0.0)
+        if q:
+            fx, fy, ff, rr = fx[near], fy[near], ff[near], rr[near]
+            half = np.arcsin(np.sqrt(rr / ff))
+            np.arctan2(-fy, -fx, out=start[m:])
+            start[m:] -= a0
+            start[m:] -= half
+            np.multiply(half, 2.0, out=stop[m:])
         np.remainder(start, two_pi, out=start)
         start *= self._inv_step
         stop *= self._inv_step
         stop += start
-        beam, j = self._runs(start, stop, ids, skip)
-        if len(beam) == 0:
-            return
-        row = tab[j]
-        c0, c1, c2 = row[:, 0], row[:, 1], row[:, 2]
-        dxb, dyb = dx[beam], dy[beam]
-        # Segments: t = cross(a - o, e) / cross(d, e), rows (cross(a, e), e_x, e_y).
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = (c0 - x * c2 + y * c1) / (dxb * c2 - dyb * c1)
+        stop[:m][skip] = -np.inf                   # no beams for back faces
+        # Runs: [segment parts before the turn, segment parts past it, circle parts ...].
+        lo = np.zeros(2 * k)
+        hi = np.empty(2 * k)
+        np.ceil(start[:m], out=lo[:m])
+        np.floor(stop[:m], out=hi[:m])
+        np.subtract(stop[:m], self._turn, out=hi[m:2 * m])
+        np.floor(hi[m:2 * m], out=hi[m:2 * m])
         if q:
-            # Circles: t = -b - sqrt(b^2 - c) with b = d . f.
-            is_c = j >= m
-            b = dxb * c0 + dyb * c1
-            disc = b * b - c2
-            tc = -b - np.sqrt(np.maximum(disc, 0.0))
+            np.ceil(start[m:], out=lo[2 * m:2 * m + q])
+            np.floor(stop[m:], out=hi[2 * m:2 * m + q])
+            np.subtract(stop[m:], self._turn, out=hi[2 * m + q:])
+            np.floor(hi[2 * m + q:], out=hi[2 * m + q:])
+        beam, j, first = self._expand(lo, hi, self._run_ids(m, q))
+        total = len(beam)
+        if total == 0:
+            return
+        ns = int(first[2 * m]) if q else total      # number of segment pairs
+        t = np.empty(total)
+        bs, js = beam[:ns], j[:ns]
+        # Segments: t = cross(a - o, e) / cross(d, e).
+        den = dx.take(bs) * ey.take(js) - dy.take(bs) * ex.take(js)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            np.divide(num.take(js), den, out=t[:ns])
+        if ns < total:
+            # Circles: t = -b - sqrt(b^2 - c) with f = sensor - centre, b = d . f, c = |f|^2 - r^2.
+            bc, jc = beam[ns:], j[ns:] - m
+            b = dx.take(bc) * fx.take(jc) + dy.take(bc) * fy.take(jc)
+            disc = b * b - (ff - rr).take(jc)
+            tc = t[ns:]
+            np.negative(b, out=tc)
+            tc -= np.sqrt(np.maximum(disc, 0.0))
             tc[disc < 0.0] = -1.0
-            t = np.where(is_c, tc, t)
         t[~(t >= 0.0)] = np.inf
         np.minimum.at(best, beam, t)
-        win = t == best[beam]
-        tex[beam[win]] = tex_tab[j[win]]
+        win = (t == best.take(beam)).nonzero()[0]
+        if q:
+            if len(self._tex_tab) < k:
+                self._grow(k)
+            tex_tab = self._tex_tab
+            tex_tab[m:k] = circle_tex[near]
+        else:
+            tex_tab = self._seg_tex
+        tex[beam.take(win)] = tex_tab.take(j.take(win))
+
+    def _run_ids(self, m: int, q: int) -> np.ndarray:
+        """Object id of each run: ``[0..m-1, 0..m-1, m..m+q-1, m..m+q-1]`` (cached per q)."""
+        ids = self._run_id_cache.get(q)
+        if ids is None:
+            seg = np.arange(m)
+            circ = np.arange(m, m + q)
+            ids = np.concatenate([seg, seg, circ, circ])
+            self._run_id_cache[q] = ids
+        return ids
 
     def _grow(self, rows: int) -> None:
-        """Make room for ``rows`` rows (segments first) in the per-pair lookup tables."""
+        """Make room for ``rows`` objects (segments first, then circles) in the texture table."""
         m = self._m
-        tab = np.zeros((max(rows, m + 8), 3))
-        tab[:m] = self._seg_data
-        tex_tab = np.full(len(tab), -1, dtype=np.int64)
+        tex_tab = np.full(max(rows, m + 8), -1, dtype=np.int64)
         tex_tab[:m] = self._seg_tex
-        self._tab, self._tex_tab = tab, tex_tab
+        self._tex_tab = tex_tab
