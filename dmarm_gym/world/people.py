@@ -97,19 +97,20 @@ class People:
         dist = np.hypot(to[:, 0], to[:, 1])
         self.leg_time -= dt
         arrived = dist < ARRIVE_RADIUS
-        self.dwell[arrived] -= dt
+        np.subtract(self.dwell, dt, out=self.dwell, where=arrived)
         # Dwell over at the goal, or the leg is taking far too long: next goal.
-        done = np.flatnonzero(np.where(arrived, self.dwell, self.leg_time) <= 0.0)
+        done = (np.where(arrived, self.dwell, self.leg_time) <= 0.0).nonzero()[0]
         if len(done):
-            for i in done:
-                self._next_goal(int(i), pos[i])
+            for i in done.tolist():
+                self._next_goal(i, pos[i])
                 self.dwell[i] = self.rng.uniform(*self.groups[self.group[i]].dwell)
             to = self.target - pos
             dist = np.hypot(to[:, 0], to[:, 1])
+            arrived = dist < ARRIVE_RADIUS
         # Walk at the person's speed, slowing down to stop on the goal.
         scale = np.minimum(self.speed, dist / dt)
         scale /= np.maximum(dist, 1e-9)
-        scale[dist < ARRIVE_RADIUS] = 0.0
+        scale[arrived] = 0.0
         vel = to * scale[:, None]
         if self.n > 1:
             # Close the overlap with any neighbour closer than radius + radius + PUSH_RANGE
@@ -127,7 +128,9 @@ class People:
             rx = robot[0] - pos[:, 0]
             ry = robot[1] - pos[:, 1]
             rd = np.hypot(rx, ry)
-            vn = np.hypot(vel[:, 0], vel[:, 1])
-            ahead = (rx * vel[:, 0] + ry * vel[:, 1]) > 0.5 * rd * vn
-            vel[self.attentive & ahead & (rd - self.radius - robot_radius < yield_gap)] = 0.0
+            vx, vy = vel[:, 0], vel[:, 1]
+            ahead = (rx * vx + ry * vy) > 0.5 * rd * np.hypot(vx, vy)
+            ahead &= self.attentive
+            ahead &= rd - self.radius - robot_radius < yield_gap
+            vel[ahead] = 0.0
         return vel

@@ -295,11 +295,9 @@ class World:
         v > 0 is clipped to [v_min, v_max], v == 0 stops, v < 0 reverses slowly, clipped to
         [-v_reverse, -v_min] (or 0 if v_reverse is 0); omega is clipped to +-omega_max.
         """
-        for name, val in (("v", v), ("omega", omega)):
-            if isinstance(val, bool) or not isinstance(val, (int, float, np.integer, np.floating)):
-                raise TypeError(f"{name} must be a real number, got {type(val).__name__}")
-            if not math.isfinite(val):
-                raise ValueError(f"{name} must be finite, got {val!r}")
+        if type(v) is not float or type(omega) is not float or not (
+                math.isfinite(v) and math.isfinite(omega)):
+            self._check_command(v, omega)   # raises TypeError / ValueError as documented
         rc = self.config["robot"]
         if v > 0.0:
             v = min(max(v, rc["v_min"]), rc["v_max"])
@@ -307,6 +305,14 @@ class World:
             v = 0.0 if rc["v_reverse"] <= 0.0 else -min(max(-v, rc["v_min"]), rc["v_reverse"])
         omega = min(max(omega, -rc["omega_max"]), rc["omega_max"])
         return float(v), float(omega)
+
+    @staticmethod
+    def _check_command(v: float, omega: float) -> None:
+        for name, val in (("v", v), ("omega", omega)):
+            if isinstance(val, bool) or not isinstance(val, (int, float, np.integer, np.floating)):
+                raise TypeError(f"{name} must be a real number, got {type(val).__name__}")
+            if not math.isfinite(val):
+                raise ValueError(f"{name} must be finite, got {val!r}")
 
     def step(self, v: float, omega: float) -> StepInfo:
         """Drive with (v, omega) for one control period (``dt`` = 0.1 s) and take a scan.
@@ -357,7 +363,7 @@ class World:
     def _integrate_odometry(self, ds: float, dth: float) -> None:
         oc = self.config["odometry"]
         rng = self._rng_odo
-        n_s, n_th = rng.standard_normal(2)
+        n_s, n_th = rng.standard_normal(2).tolist()
         ds_m = ds + n_s * oc["trans_noise"] * abs(ds)
         dth_m = dth + n_th * (oc["rot_noise"] * abs(dth) + oc["rot_per_m"] * abs(ds))
         x, y, th = self._odom
@@ -416,13 +422,17 @@ class World:
         1; beams that hit nothing count in no bin).
         """
         if self._features is None:
-            r = np.minimum.reduceat(self._ranges, self._bin_starts) / self.laser.max_range
-            parts = [r]
-            if self._app_bins:
-                t = self._tex[self._tex >= 0]
-                parts.append(np.bincount(t, minlength=self._app_bins)[: self._app_bins]
-                             / self.laser.n_beams)
-            self._features = np.clip(np.concatenate(parts), 0.0, 1.0)
+            bins, app = self._bins, self._app_bins
+            f = np.empty(bins + app)
+            np.divide(np.minimum.reduceat(self._ranges, self._bin_starts), self.laser.max_range,
+                      out=f[:bins])
+            if app:
+                # texture id -1 (no hit) lands in bin 0 of the shifted count and is dropped
+                counts = np.bincount(self._tex + 1, minlength=app + 1)
+                np.divide(counts[1: app + 1], self.laser.n_beams, out=f[bins:])
+            np.maximum(f, 0.0, out=f)          # np.clip(f, 0, 1) without its wrapper cost
+            np.minimum(f, 1.0, out=f)
+            self._features = f
         return self._features.copy()
 
     @property
