@@ -96,7 +96,14 @@ def lookup_table(mode: Mode | int) -> LookupTable:
     return _TABLES[mode]
 
 
+_MODE_OF_INT = tuple(Mode)
+
+
 def _check_mode(mode: object) -> Mode:
+    if type(mode) is Mode:
+        return mode
+    if type(mode) is int and 0 <= mode < len(_MODE_OF_INT):
+        return _MODE_OF_INT[mode]
     if isinstance(mode, bool) or not isinstance(mode, Integral):
         raise TypeError(f"mode must be a Mode or int, got {type(mode).__name__}")
     try:
@@ -106,6 +113,8 @@ def _check_mode(mode: object) -> Mode:
 
 
 def _check_real(name: str, x: object) -> float:
+    if type(x) is float and math.isfinite(x):
+        return x
     if isinstance(x, bool) or not isinstance(x, (Real, np.floating, np.integer)):
         raise TypeError(f"{name} must be a real number, got {type(x).__name__}")
     x = float(x)
@@ -139,17 +148,22 @@ class Behaviours:
         self.wall_distance = wall_distance
         self.sectors = SectorSummary(cap=range_cap)
         self.last_side: str | None = None   #: wall followed at the last WALL command
+        self._angles_ok: bytes | None = None   # tobytes() of the last validated beam layout
 
     def inputs(self, mode: Mode | int, ranges: np.ndarray, angles: np.ndarray,
                goal_bearing: float, goal_distance: float) -> tuple[tuple[float, ...], float]:
         """Crisp rule-base inputs for ``mode`` and the output sign (-1 when mirrored)."""
         mode = _check_mode(mode)
-        ranges, angles = check_scan(ranges, angles)
+        key = angles.tobytes() if type(angles) is np.ndarray and angles.dtype == np.float64 else None
+        ranges, angles = check_scan(ranges, angles, angles_ok=key is not None and key == self._angles_ok)
+        if key is None:
+            key = angles.tobytes()
+        self._angles_ok = key
         b = math.remainder(_check_real("goal_bearing", goal_bearing), 2 * math.pi)
         d = _check_real("goal_distance", goal_distance)
         if d < 0:
             raise ValueError(f"goal_distance must be >= 0, got {d}")
-        s = self.sectors(ranges, angles, check=False)
+        s = self.sectors(ranges, angles, check=False, key=key)
         if mode != Mode.WALL:
             left = min(s["front_left"], s["left"])
             right = min(s["front_right"], s["right"])
@@ -178,6 +192,10 @@ class Behaviours:
         :param goal_distance: distance to the goal (m, >= 0).
         :return: ``(v, omega)``: v in [0.05, 0.5] m/s, omega in [-1.5, 1.5] rad/s.
         """
+        mode = _check_mode(mode)
         x, sign = self.inputs(mode, ranges, angles, goal_bearing, goal_distance)
-        v, omega = lookup_table(mode)(*x)
+        table = _TABLES.get(mode)
+        if table is None:
+            table = lookup_table(mode)
+        v, omega = table.interpolate(x)
         return float(v), float(sign * omega)

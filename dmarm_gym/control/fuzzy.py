@@ -324,6 +324,10 @@ class LookupTable:
 
     def __call__(self, *x: float) -> np.ndarray:
         """Interpolated outputs at one input point (inputs clipped to the grid)."""
+        return np.array(self.interpolate(x))
+
+    def interpolate(self, x: Sequence[float]) -> list[float]:
+        """:meth:`__call__` on a sequence of inputs, returning a list of floats."""
         if len(x) != len(self._axes_list):
             raise ValueError(f"expected {len(self._axes_list)} inputs, got {len(x)}")
         block = self.values
@@ -343,7 +347,7 @@ class LookupTable:
         for t in ts:
             h = len(vals) // 2
             vals = [a + t * (b - a) for a, b in zip(vals[:h], vals[h:], strict=True)]
-        return np.array(vals)
+        return vals
 
     def batch(self, x: np.ndarray) -> np.ndarray:
         """Interpolated outputs for ``(n, n_inputs)`` points."""

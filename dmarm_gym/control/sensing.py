@@ -20,8 +20,13 @@ SECTORS: dict[str, tuple[float, float]] = {
 }
 
 
-def check_scan(ranges: np.ndarray, angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Validate a scan: 1-D float arrays of equal length, no NaN, ranges >= 0, finite angles."""
+def check_scan(ranges: np.ndarray, angles: np.ndarray, angles_ok: bool = False
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """Validate a scan: 1-D float arrays of equal length, no NaN, ranges >= 0, finite angles.
+
+    :param angles_ok: skip the finiteness test of ``angles`` (the caller validated this beam
+        layout before).
+    """
     ranges = np.asarray(ranges, dtype=np.float64)
     angles = np.asarray(angles, dtype=np.float64)
     if ranges.ndim != 1 or ranges.size == 0:
@@ -32,7 +37,7 @@ def check_scan(ranges: np.ndarray, angles: np.ndarray) -> tuple[np.ndarray, np.n
         if np.isnan(ranges).any():
             raise ValueError("ranges contain NaN")
         raise ValueError("ranges must be >= 0")
-    if not np.isfinite(angles).all():
+    if not angles_ok and not np.isfinite(angles).all():
         raise ValueError("angles must be finite")
     return ranges, angles
 
@@ -55,27 +60,62 @@ class SectorSummary:
                 raise ValueError(f"sector {name!r}: need low < high, got ({lo}, {hi})")
         self._key: bytes | None = None
         self._idx: dict[str, np.ndarray] = {}
+        # Fast path when every sector is a non-empty run of consecutive beams: one
+        # ``minimum.reduceat`` over ``[lo, hi)`` at the run boundaries ``starts`` (relative to
+        # lo); sector k is the minimum of the pieces ``parts[k]``.
+        self._runs: tuple[int, int, np.ndarray, list[tuple[str, list[int]]]] | None = None
         self.cos = self.sin = self.deg = np.zeros(0)   #: trig of the last beam layout
 
-    def _masks(self, angles: np.ndarray) -> dict[str, np.ndarray]:
-        key = angles.tobytes()
+    def _masks(self, angles: np.ndarray, key: bytes | None = None) -> dict[str, np.ndarray]:
+        if key is None:
+            key = angles.tobytes()
         if key != self._key:
             self.cos, self.sin = np.cos(angles), np.sin(angles)
             self.deg = np.degrees(np.arctan2(self.sin, self.cos))
             self._idx = {n: np.flatnonzero((self.deg >= lo) & (self.deg < hi))
                          for n, (lo, hi) in self.sectors.items()}
+            self._runs = self._plan_runs(self._idx)
             self._key = key
         return self._idx
 
-    def __call__(self, ranges: np.ndarray, angles: np.ndarray, check: bool = True
-                 ) -> dict[str, float]:
-        """``{sector: min range}``; a sector without beams reports ``cap``."""
+    @staticmethod
+    def _plan_runs(idx: dict[str, np.ndarray]
+                   ) -> tuple[int, int, np.ndarray, list[tuple[str, list[int]]]] | None:
+        spans = {}
+        for name, ix in idx.items():
+            if ix.size == 0 or ix[-1] - ix[0] + 1 != ix.size:
+                return None                 # empty or not consecutive: generic path
+            spans[name] = (int(ix[0]), int(ix[-1]) + 1)
+        lo = min(a for a, _ in spans.values())
+        hi = max(b for _, b in spans.values())
+        cuts = sorted({a for a, _ in spans.values()} | {b for _, b in spans.values()} - {hi})
+        parts = [(name, [k for k, c in enumerate(cuts) if a <= c < b])
+                 for name, (a, b) in spans.items()]
+        return lo, hi, np.array(cuts, dtype=np.intp) - lo, parts
+
+    def __call__(self, ranges: np.ndarray, angles: np.ndarray, check: bool = True,
+                 key: bytes | None = None) -> dict[str, float]:
+        """``{sector: min range}``; a sector without beams reports ``cap``.
+
+        :param key: ``angles.tobytes()`` if the caller has it (saves recomputing it).
+        """
         if check:
             ranges, angles = check_scan(ranges, angles)
-        r = np.minimum(ranges, self.cap)
+        idx = self._masks(angles, key)
+        cap = self.cap
+        runs = self._runs
+        if runs is not None:
+            lo, hi, starts, parts = runs
+            mins = np.minimum.reduceat(ranges[lo:hi], starts).tolist()
+            out = {}
+            for name, ks in parts:
+                v = min([mins[k] for k in ks])
+                out[name] = v if v < cap else cap
+            return out
+        r = np.minimum(ranges, cap)
         out = {}
-        for name, idx in self._masks(angles).items():
-            out[name] = float(r[idx].min()) if idx.size else self.cap
+        for name, ix in idx.items():
+            out[name] = float(r[ix].min()) if ix.size else cap
         return out
 
 
