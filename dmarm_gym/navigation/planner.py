@@ -7,6 +7,7 @@ unknown). Paths are lists of node ids from the start node to a goal node.
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections.abc import Collection, Hashable, Iterable, Sequence
 from typing import Any
@@ -107,6 +108,21 @@ def _is_good_pos(pos: Any) -> bool:
     return True
 
 
+def _xy_floats(position: Any) -> tuple[float, float]:
+    """``(x, y)`` of a position as Python floats (validated like :func:`_as_xy`)."""
+    if type(position) is np.ndarray and position.dtype == np.float64 and position.shape == (2,):
+        x, y = position.tolist()
+    elif type(position) is tuple and len(position) == 2 and type(position[0]) is float \
+            and type(position[1]) is float:
+        x, y = position
+    else:
+        xy = _as_xy(position)
+        return float(xy[0]), float(xy[1])
+    if not (math.isfinite(x) and math.isfinite(y)):
+        _as_xy(position)                     # raises with the usual message
+    return x, y
+
+
 def _as_xy(position: Any, name: str = "position") -> np.ndarray:
     xy = np.asarray(position, dtype=np.float64).reshape(-1)
     if xy.shape[0] < 2:
@@ -184,6 +200,8 @@ class TopoPlanner:
             raise ValueError(f"pos of node {bad!r} must be a finite (x, y), got {graph.nodes[bad]['pos']!r}")
         self._pos_ids = ids
         self._pos_xy = arr[:, :2].copy()
+        self._pos_x = self._pos_xy[:, 0].copy()
+        self._pos_y = self._pos_xy[:, 1].copy()
         self._places = places
 
     @property
@@ -237,11 +255,15 @@ class TopoPlanner:
 
     def nearest_node(self, position: Sequence[float]) -> Hashable | None:
         """The node whose stored location is nearest ``position`` (None if no node has one)."""
-        xy = _as_xy(position)
+        x, y = _xy_floats(position)
         if not self._pos_ids:
             return None
-        d2 = np.sum((self._pos_xy - xy) ** 2, axis=1)
-        return self._pos_ids[int(np.argmin(d2))]
+        d2 = self._pos_x - x                 # same sums as ((xy - p) ** 2).sum(axis=1)
+        d2 *= d2
+        dy = self._pos_y - y
+        dy *= dy
+        d2 += dy
+        return self._pos_ids[int(d2.argmin())]
 
     def _tree(self, key: Hashable, goals: list[Hashable]) -> tuple[dict, dict]:
         tree = self._trees.get(key)
@@ -310,6 +332,10 @@ class Polyline:
         self._len = np.hypot(self._v[:, 0], self._v[:, 1])
         self._len2 = np.where(self._len > 0, self._len, 1.0) ** 2
         self._cum = np.concatenate([[0.0], np.cumsum(self._len)])
+        self._ax, self._ay = self._a[:, 0].copy(), self._a[:, 1].copy()
+        self._vx, self._vy = self._v[:, 0].copy(), self._v[:, 1].copy()
+        self._cum_list = self._cum.tolist()
+        self._len_list = self._len.tolist()
 
     @property
     def length(self) -> float:
@@ -321,20 +347,21 @@ class Polyline:
         pts = self.points
         if pts.shape[0] == 1:
             return pts[0].copy()
-        a, v = self._a, self._v
-        t = ((x - a[:, 0]) * v[:, 0] + (y - a[:, 1]) * v[:, 1]) / self._len2
-        np.clip(t, 0.0, 1.0, out=t)
-        dx = a[:, 0] + t * v[:, 0] - x
-        dy = a[:, 1] + t * v[:, 1] - y
+        ax, ay, vx, vy = self._ax, self._ay, self._vx, self._vy
+        t = ((x - ax) * vx + (y - ay) * vy) / self._len2
+        np.maximum(t, 0.0, out=t)            # t is finite: the same as np.clip(t, 0, 1)
+        np.minimum(t, 1.0, out=t)
+        dx = ax + t * vx - x
+        dy = ay + t * vy - y
         d2 = dx * dx + dy * dy
-        i = int(np.flatnonzero(d2 <= d2.min() + 1e-12)[-1])
-        cum = self._cum
-        s_target = cum[i] + t[i] * self._len[i] + max(float(lookahead), 0.0)
+        i = int((d2 <= d2.min() + 1e-12).nonzero()[0][-1])
+        cum, length = self._cum_list, self._len_list
+        s_target = cum[i] + float(t[i]) * length[i] + max(float(lookahead), 0.0)
         if s_target >= cum[-1]:
             return pts[-1].copy()
-        j = int(np.searchsorted(cum, s_target, side="right") - 1)
-        frac = (s_target - cum[j]) / self._len[j] if self._len[j] > 0 else 0.0
-        return pts[j] + frac * v[j]
+        j = bisect.bisect_right(cum, s_target) - 1
+        frac = (s_target - cum[j]) / length[j] if length[j] > 0 else 0.0
+        return pts[j] + frac * self._v[j]
 
 
 def waypoint_along(points: np.ndarray, position: Sequence[float], lookahead: float = 0.75) -> np.ndarray | None:
