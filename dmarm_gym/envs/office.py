@@ -93,6 +93,10 @@ class DMARMEnv(gym.Env):
         k = min(cfg["laser_sectors"], n)
         self._sector_starts = np.linspace(0, n, k + 1).round().astype(np.int64)[:-1]
         self.spec_obs = ObservationSpec(n_places=len(self.memory.labels), n_sectors=k)
+        sl = self.spec_obs.slices
+        self._obs_zero = {key: [0.0] * (sl[key].stop - sl[key].start) for key in self.spec_obs.keys}
+        self._obs_low = self.spec_obs.flat_space.low.copy()
+        self._obs_high = self.spec_obs.flat_space.high.copy()
         self.observation_space = (
             self.spec_obs.dict_space if cfg["observation"] == "dict" else self.spec_obs.flat_space
         )
@@ -288,6 +292,8 @@ class DMARMEnv(gym.Env):
 
     # ------------------------------------------------------------------ helpers
     def _check_action(self, action: Any) -> int:
+        if type(action) is int and 0 <= action < len(self._modes):
+            return action
         if isinstance(action, np.ndarray):
             if action.size != 1:
                 raise ValueError(f"action must be a single mode, got array of shape {action.shape}")
@@ -387,38 +393,52 @@ class DMARMEnv(gym.Env):
         return np.array([math.sin(bearing), math.cos(bearing), min(distance, rng) / rng])
 
     def _observe(self) -> Any:
+        # The entries are gathered as Python floats in key order and converted to float32 once
+        # (the same rounding as assigning them into a float32 array).
         cfg = self.config
         world = self.world
         spec = self.spec_obs
-        sl = spec.slices
-        flat = np.zeros(spec.size, dtype=np.float32)
+        parts: dict[str, list[float]] = self._obs_zero.copy()
         ranges = world.scan()
-        flat[sl["laser"]] = np.minimum.reduceat(ranges, self._sector_starts) / self._max_range
+        parts["laser"] = (np.minimum.reduceat(ranges, self._sector_starts) / self._max_range).tolist()
         v, omega = world.velocity
-        flat[sl["speed"]] = (v / cfg["max_speed"], omega / cfg["max_turn_rate"])
+        parts["speed"] = [v / cfg["max_speed"], omega / cfg["max_turn_rate"]]
         if self._mode is not None:
-            flat[sl["mode"].start + self._mode] = 1.0
-        x, y, _ = world.pose
-        flat[sl["progress"]] = self.route.fraction_done(x, y)
+            mode = [0.0] * len(self._modes)
+            mode[self._mode] = 1.0
+            parts["mode"] = mode
+        x, y, th = world.pose
+        parts["progress"] = [self.route.fraction_done(x, y)]
         if cfg["use_memory_obs"]:
             r = self._last
             self._plan()
-            flat[sl["place_belief"]] = r.label_belief
-            flat[sl["place_confidence"]] = r.confidence
-            flat[sl["activation"]] = (r.wm_activation, r.em_activation, r.sm_activation)
-            flat[sl["novelty"]] = self._inserted
-            flat[sl["plan_ok"]] = float(self._plan_ok)
+            parts["place_belief"] = np.asarray(r.label_belief, dtype=np.float64).tolist()
+            parts["place_confidence"] = [float(r.confidence)]
+            parts["activation"] = [float(r.wm_activation), float(r.em_activation), float(r.sm_activation)]
+            parts["novelty"] = self._inserted.tolist()
+            parts["plan_ok"] = [float(self._plan_ok)]
         else:
             self._plan_ok, self._plan_wp = False, None
         target = self._plan_wp if self._plan_ok else self.route.target
-        flat[sl["waypoint"]] = self._waypoint_entry(target)
+        dx, dy = float(target[0]) - x, float(target[1]) - y
+        bearing, distance = _wrap(math.atan2(dy, dx) - th), math.hypot(dx, dy)
+        rng = cfg["waypoint_range"]
+        parts["waypoint"] = [math.sin(bearing), math.cos(bearing), min(distance, rng) / rng]
+        values: list[float] = []
+        for k in spec.keys:
+            values += parts[k]
+        if len(values) != spec.size:
+            raise RuntimeError(f"observation has {len(values)} values, expected {spec.size} (a bug)")
+        flat = np.array(values, dtype=np.float32)
         if np.isnan(flat).any():
+            sl = spec.slices
             bad = [k for k, s in sl.items() if np.isnan(flat[s]).any()]
             raise RuntimeError(f"observation entries {bad} are NaN (a bug: please report)")
-        np.clip(flat, spec.flat_space.low, spec.flat_space.high, out=flat)
+        np.maximum(flat, self._obs_low, out=flat)   # np.clip without its wrapper cost
+        np.minimum(flat, self._obs_high, out=flat)
         if cfg["observation"] == "flat":
             return flat
-        return {k: flat[s] for k, s in sl.items()}
+        return {k: flat[s] for k, s in spec.slices.items()}
 
     def _info(
         self,

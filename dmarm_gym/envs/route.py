@@ -41,12 +41,16 @@ class RouteTracker:
         seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
         # suffix[i] = polyline length from target i to the last target
         self._suffix = np.concatenate([np.cumsum(seg[::-1])[::-1], [0.0]])
+        # Python floats for the per-step queries (numpy scalars cost more than the math).
+        self._xy = [tuple(p) for p in pts.tolist()]
+        self._suffix_list = self._suffix.tolist()
+        self._total = float(self._suffix[0])
         self.reset()
 
     @property
     def total_length(self) -> float:
         """Polyline length from the first target to the dock (m)."""
-        return float(self._suffix[0])
+        return self._total
 
     def reset(self) -> None:
         """Start again at the first target."""
@@ -64,8 +68,8 @@ class RouteTracker:
     def update(self, x: float, y: float) -> bool:
         """Advance past every target reached from (x, y); return True once the dock is reached."""
         while not self.done:
-            t = self.targets[self.index]
-            if math.hypot(t[0] - x, t[1] - y) > self._reach(self.index):
+            tx, ty = self._xy[self.index]
+            if math.hypot(tx - x, ty - y) > self._reach(self.index):
                 break
             if self.index == len(self.targets) - 1:
                 self.done = True
@@ -77,12 +81,12 @@ class RouteTracker:
         """Distance still to travel along the route from (x, y) (m); 0 once docked."""
         if self.done:
             return 0.0
-        t = self.targets[self.index]
-        return math.hypot(t[0] - x, t[1] - y) + float(self._suffix[self.index])
+        tx, ty = self._xy[self.index]
+        return math.hypot(tx - x, ty - y) + self._suffix_list[self.index]
 
     def fraction_done(self, x: float, y: float) -> float:
         """Share of the route completed, in [0, 1]."""
-        total = self.total_length
+        total = self._total
         if total <= 0.0:
             return 1.0 if self.done else 0.0
         return float(min(max(1.0 - self.remaining(x, y) / total, 0.0), 1.0))
