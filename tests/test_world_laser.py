@@ -189,3 +189,41 @@ def test_laser_matches_brute_force_on_random_segment_soups(fov: float) -> None:
         ref = _brute_force(pose, a, b, centres, radii, laser.angles, 4.0)
         np.testing.assert_allclose(ours, ref, atol=1e-9)
         assert np.all((tex >= 0) == (ref < 4.0))
+
+
+@pytest.mark.parametrize(
+    ("floor", "laser"),
+    [("office", {}), ("office_b", {}), ("office", {"fov_deg": 360.0, "n_beams": 90}),
+     ("office", {"fov_deg": 60.0, "n_beams": 31, "max_range": 2.0})],
+)
+def test_compiled_cast_equals_numpy_reference_bit_for_bit(floor: str, laser: dict) -> None:
+    bins = min(48, laser.get("n_beams", 180))
+    world = World(floor, config={"laser": laser, "features": {"range_bins": bins}}, seed=2)
+    rng = np.random.default_rng(3)
+    x0, y0, x1, y1 = world.floor.bounds()
+    for i in range(400):
+        if i % 20 == 0:
+            world.step(0.3, float(rng.uniform(-1.0, 1.0)))
+        # anywhere, also inside furniture or people (back faces, circles around the sensor)
+        pose = (float(rng.uniform(x0, x1)), float(rng.uniform(y0, y1)), float(rng.uniform(-4, 4)))
+        people = world.people_positions + rng.normal(0.0, 0.5, world.people_positions.shape) * (i % 2)
+        args = (pose, people, world.people.radius, world.people.texture)
+        ranges, tex = world.laser.cast(*args, rng=np.random.default_rng(i))
+        ref_ranges, ref_tex = world.laser.cast(*args, rng=np.random.default_rng(i), reference=True)
+        np.testing.assert_array_equal(ranges, ref_ranges)
+        np.testing.assert_array_equal(tex, ref_tex)
+
+
+def test_compiled_cast_equals_reference_on_segment_soups_without_people() -> None:
+    rng = np.random.default_rng(8)
+    laser = Laser(fov_deg=270.0, n_beams=61, max_range=4.0, noise_std=0.0)
+    for _ in range(30):
+        a = rng.uniform(-5, 5, (10, 2))
+        b = a + rng.uniform(-3, 3, (10, 2))
+        laser.set_segments(a, b, np.arange(10), one_sided=rng.random(10) < 0.5)
+        pose = (float(rng.uniform(-1, 1)), float(rng.uniform(-1, 1)), float(rng.uniform(-4, 4)))
+        for centres in (None, np.zeros((0, 2))):
+            got = laser.cast(pose, centres, np.zeros(0), np.zeros(0, dtype=np.int64))
+            ref = laser.cast(pose, centres, np.zeros(0), np.zeros(0, dtype=np.int64), reference=True)
+            np.testing.assert_array_equal(got[0], ref[0])
+            np.testing.assert_array_equal(got[1], ref[1])

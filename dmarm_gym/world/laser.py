@@ -1,10 +1,13 @@
-"""A Hokuyo-like 2-D laser that casts all beams at once with numpy (no pymunk queries)."""
+"""A Hokuyo-like 2-D laser that casts all beams at once (numpy + one compiled loop; no pymunk
+queries)."""
 
 from __future__ import annotations
 
 import math
 
 import numpy as np
+
+from dmarm_gym.world import _laser_kernel
 
 
 class Laser:
@@ -41,6 +44,7 @@ class Laser:
         self._turn = 2.0 * math.pi / self._step
         self._inv_step = 1.0 / self._step
         self._no_hit = np.full(self.n_beams, np.inf)
+        self._empty = np.zeros(0)
         self._no_tex = np.full(self.n_beams, -1, dtype=np.int64)
         self._m = 0
         self._seg_cx = self._seg_ex = self._seg_ey = np.zeros(0)
@@ -91,12 +95,15 @@ class Laser:
         radii: np.ndarray | None = None,
         circle_tex: np.ndarray | None = None,
         rng: np.random.Generator | None = None,
+        reference: bool = False,
     ) -> tuple[np.ndarray, np.ndarray]:
         """Cast every beam from ``pose`` against the static segments and optional circles.
 
         :param pose: sensor pose (x, y, theta) in the world frame.
         :param centres: (p, 2) circle centres (people); ``radii`` (p,), ``circle_tex`` (p,).
         :param rng: noise source; None gives noise-free ranges.
+        :param reference: use the pure-numpy pair evaluation instead of the compiled kernel
+            (same results bit for bit; kept as the reference the kernel is tested against).
         :return: ranges (n_beams,) in [0, max_range] and texture ids (n_beams,), -1 for no hit.
         """
         x, y, th = float(pose[0]), float(pose[1]), float(pose[2])
@@ -112,7 +119,10 @@ class Laser:
         dx, dy = np.cos(world_angles), np.sin(world_angles)
         best = self._no_hit.copy()
         tex = self._no_tex.copy()
-        self._cast_all(x, y, th, dx, dy, centres, radii, circle_tex, best, tex)
+        if reference:
+            self._cast_all(x, y, th, dx, dy, centres, radii, circle_tex, best, tex)
+        else:
+            self._cast_compiled(x, y, th, dx, dy, centres, radii, circle_tex, best, tex)
         miss = best > rmax                 # best is inf (no hit) or a finite range >= 0
         tex[miss] = -1
         ranges = np.minimum(best, rmax)
@@ -138,6 +148,39 @@ class Laser:
         beam = (lo.astype(np.int64) - first).repeat(cnt)
         beam += np.arange(total)
         return beam, ids.repeat(cnt), first
+
+    def _cast_compiled(self, x: float, y: float, th: float, dx: np.ndarray, dy: np.ndarray,
+                       centres: np.ndarray | None, radii: np.ndarray | None,
+                       circle_tex: np.ndarray | None, best: np.ndarray, tex: np.ndarray) -> None:
+        """:meth:`_cast_all` with the pair loop in one compiled call (see ``_laser_kernel``)."""
+        m = self._m
+        a0 = th + self._a0                          # bearings are measured from the first beam
+        ang = np.arctan2(self._end_y - y, self._end_x - x)
+        q = 0
+        if centres is not None and len(centres):
+            fx = x - centres[:, 0]
+            fy = y - centres[:, 1]
+            ff = fx * fx + fy * fy
+            rr = radii * radii
+            reach = self.max_range + radii
+            near = ((ff > rr) & (ff < reach * reach)).nonzero()[0]
+            q = len(near)
+        if q:
+            fx, fy, ff, rr = fx[near], fy[near], ff[near], rr[near]
+            half = np.arcsin(np.sqrt(rr / ff))
+            c_start = np.arctan2(-fy, -fx) - a0 - half
+            c_span = 2.0 * half
+            cc = ff - rr
+            if len(self._tex_tab) < m + q:
+                self._grow(m + q)
+            obj_tex = self._tex_tab
+            obj_tex[m: m + q] = circle_tex[near]
+        else:
+            fx = fy = cc = c_start = c_span = self._empty
+            obj_tex = self._seg_tex
+        _laser_kernel.cast_pairs(x, y, a0, ang, self._one_sided, self._seg_cx, self._seg_ex,
+                                 self._seg_ey, c_start, c_span, fx, fy, cc, obj_tex, dx, dy,
+                                 self._inv_step, self._turn, best, tex)
 
     def _cast_all(self, x: float, y: float, th: float, dx: np.ndarray, dy: np.ndarray,
                   centres: np.ndarray | None, radii: np.ndarray | None,
