@@ -15,6 +15,14 @@ from dmarm_gym.world.geometry import point_segment_distance, polygon_edges, wrap
 from dmarm_gym.world.laser import Laser
 from dmarm_gym.world.people import People
 
+try:  # pymunk's cffi functions: its property setters/getters add ~1 us of Python per call
+    from pymunk._chipmunk_cffi import lib as _cp
+
+    _CP = all(hasattr(_cp, f) for f in ("cpBodySetVelocity", "cpBodyGetPosition",
+                                       "cpBodySetAngularVelocity", "cpBodyGetAngle"))
+except ImportError:  # pragma: no cover - other pymunk layout: use the public properties
+    _cp, _CP = None, False
+
 ROBOT, WALL, FURNITURE, PERSON = 1, 2, 3, 4
 """pymunk collision types."""
 
@@ -225,6 +233,9 @@ class World:
         self._robot_ctrl = self._motor(space, body, rc["max_force"])
         self._body = body
         self._robot_shape = shape
+        self._cp_robot = ((body._body, self._robot_ctrl._body)
+                          if _CP and hasattr(body, "_body") and hasattr(self._robot_ctrl, "_body")
+                          else None)
 
         counts = cfg["people"]["count"]
         if not cfg["people"]["enabled"]:
@@ -244,6 +255,11 @@ class World:
             self._person_bodies.append(pb)
             self._person_ctrls.append(self._motor(space, pb, cfg["people"]["max_force"]))
         self._people_pos = self.people.start_positions.copy()
+        # cffi handles of the people's bodies and motors (None: use the pymunk properties)
+        self._cp_people: tuple[list, list] | None = None
+        if _CP and all(hasattr(b, "_body") for b in (*self._person_bodies, *self._person_ctrls)):
+            self._cp_people = ([b._body for b in self._person_bodies],
+                               [c._body for c in self._person_ctrls])
 
         self._contacts = {"wall": 0, "furniture": 0, "person": 0}
         for ctype, name in ((WALL, "wall"), (FURNITURE, "furniture"), (PERSON, "person")):
@@ -332,25 +348,47 @@ class World:
             pc = cfg["people"]
             vel = self.people.velocities(self._people_pos, dt, self._pose[:2],
                                          cfg["robot"]["radius"], pc["yield_gap"])
-            for ctrl, (a, b) in zip(self._person_ctrls, vel.tolist(), strict=True):
-                ctrl.velocity = (a, b)
+            if self._cp_people is not None:
+                set_velocity = _cp.cpBodySetVelocity
+                for ptr, ab in zip(self._cp_people[1], vel.tolist(), strict=True):
+                    set_velocity(ptr, ab)        # what Body.velocity = (a, b) does
+            else:
+                for ctrl, (a, b) in zip(self._person_ctrls, vel.tolist(), strict=True):
+                    ctrl.velocity = (a, b)
         # Command the chord of the unicycle arc: the mid-step heading and the chord speed, so
         # a free robot ends the step exactly where (v, omega) would take it.
         th = self._pose[2] + 0.5 * omega * dt
         half = 0.5 * omega * dt
         chord = v * (math.sin(half) / half if half != 0.0 else 1.0)
-        self._robot_ctrl.velocity = (chord * math.cos(th), chord * math.sin(th))
-        self._body.angular_velocity = omega
+        cp_robot = self._cp_robot
+        if cp_robot is not None:
+            _cp.cpBodySetVelocity(cp_robot[1], (chord * math.cos(th), chord * math.sin(th)))
+            _cp.cpBodySetAngularVelocity(cp_robot[0], omega)
+        else:
+            self._robot_ctrl.velocity = (chord * math.cos(th), chord * math.sin(th))
+            self._body.angular_velocity = omega
         step = self.space.step
         for _ in range(n_sub):
             step(h)
         if self.people.n:
-            self._people_pos = np.array([tuple(pb.position) for pb in self._person_bodies])
+            if self._cp_people is not None:
+                get_position = _cp.cpBodyGetPosition
+                pts = []
+                for ptr in self._cp_people[0]:
+                    p = get_position(ptr)
+                    pts.append((p.x, p.y))
+                self._people_pos = np.array(pts)
+            else:
+                self._people_pos = np.array([tuple(pb.position) for pb in self._person_bodies])
         self.time += dt
         x0, y0, th0 = self._pose
-        body = self._body
-        px, py = body.position
-        th1 = wrap_angle(body.angle)
+        if cp_robot is not None:
+            p = _cp.cpBodyGetPosition(cp_robot[0])
+            px, py = p.x, p.y
+            th1 = wrap_angle(_cp.cpBodyGetAngle(cp_robot[0]))
+        else:
+            px, py = self._body.position
+            th1 = wrap_angle(self._body.angle)
         self._pose = (float(px), float(py), th1)
         dth = wrap_angle(th1 - th0)
         mid = th0 + 0.5 * dth
