@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import math
 
 import numpy as np
@@ -244,3 +245,24 @@ def test_attentive_people_stop_in_front_of_the_robot() -> None:
     assert hits == 0 and 0.2 < gap < 0.3     # they stop about 0.3 m short
     hits, _ = run({"yield_gap": 0.3, "attentive": 0.0})
     assert hits >= 1                         # inattentive people do not
+
+
+@pytest.mark.parametrize("floor", ["office", "office_b"])
+def test_compiled_people_velocities_equal_numpy_reference_bit_for_bit(floor: str) -> None:
+    groups = Floor.load(floor).people
+    counts = {g.name: max(0, min(len(g.goals) - 4, 8)) for g in groups}   # > 8 people: sums
+    world = World(floor, config={"people": {"count": counts}}, seed=5)
+    rng = np.random.default_rng(0)
+    for t in range(300):
+        world.step(0.3, float(rng.uniform(-1.0, 1.0)))
+        people = world.people
+        pos = world.people_positions
+        if t % 3 == 0:                       # crowd them so that they push each other
+            pos = pos + rng.normal(0.0, 0.3, pos.shape)
+        robot = None if t % 7 == 0 else (world.pose[0] + rng.normal(0.0, 0.5), world.pose[1])
+        a, b = copy.deepcopy(people), copy.deepcopy(people)
+        gap = 0.5 if t % 5 else 0.0
+        np.testing.assert_array_equal(a.velocities(pos, 0.1, robot, 0.17, gap),
+                                      b.velocities_reference(pos, 0.1, robot, 0.17, gap))
+        for key in ("leg_time", "dwell", "target", "goal"):
+            np.testing.assert_array_equal(getattr(a, key), getattr(b, key))

@@ -9,8 +9,11 @@ is abandoned for the next goal. Everything is vectorised over people.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
+from dmarm_gym.world import _people_kernel
 from dmarm_gym.world.floor import Floor
 
 ARRIVE_RADIUS = 0.15
@@ -70,6 +73,7 @@ class People:
         self.leg_time = np.zeros(self.n)
         self._reach = self.radius[:, None] + self.radius[None, :] + PUSH_RANGE
         self._self_gap = np.eye(self.n) * 1e9
+        self._due = np.zeros(self.n, dtype=bool)
 
     def _next_goal(self, i: int, pos: np.ndarray) -> None:
         g = self.groups[self.group[i]]
@@ -81,6 +85,31 @@ class People:
 
     def velocities(self, pos: np.ndarray, dt: float, robot: tuple[float, float] | None = None,
                    robot_radius: float = 0.17, yield_gap: float = 0.0) -> np.ndarray:
+        """Advance timers by ``dt`` and return the desired (n, 2) velocities at ``pos``.
+
+        Compiled (``_people_kernel``); equal bit for bit to :meth:`velocities_reference`,
+        whose docstring describes the model.
+        """
+        if self.n == 0:
+            return np.zeros((0, 2))
+        pos = np.ascontiguousarray(pos, dtype=np.float64)
+        dt = float(dt)
+        due = self._due
+        if _people_kernel.advance_timers(self.target, pos, dt, ARRIVE_RADIUS, self.leg_time,
+                                         self.dwell, due):
+            for i in due.nonzero()[0].tolist():
+                self._next_goal(i, pos[i])
+                self.dwell[i] = self.rng.uniform(*self.groups[self.group[i]].dwell)
+        vel = np.empty((self.n, 2))
+        rx, ry = (math.nan, math.nan) if robot is None else (float(robot[0]), float(robot[1]))
+        _people_kernel.desired_velocities(
+            self.target, pos, dt, ARRIVE_RADIUS, self.speed, self._reach, self._self_gap,
+            self.radius, self.attentive, rx, ry, float(robot_radius), float(yield_gap), vel)
+        return vel
+
+    def velocities_reference(self, pos: np.ndarray, dt: float,
+                             robot: tuple[float, float] | None = None,
+                             robot_radius: float = 0.17, yield_gap: float = 0.0) -> np.ndarray:
         """Advance timers by ``dt`` and return the desired (n, 2) velocities at ``pos``.
 
         Walls and furniture need no steering term: every goal link keeps a person's radius of
