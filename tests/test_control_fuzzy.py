@@ -94,6 +94,22 @@ def test_lookup_table_is_exact_on_grid_nodes():
     np.testing.assert_allclose([tab(*p) for p in pts], tab.rulebase.evaluate(pts), atol=1e-12)
 
 
+@pytest.mark.parametrize("mode", list(Mode))
+def test_compiled_interpolation_equals_python_reference_bit_for_bit(mode):
+    tab = lookup_table(mode)
+    rng = np.random.default_rng(int(mode))
+    lo = np.array([a[0] for a in tab.axes])
+    hi = np.array([a[-1] for a in tab.axes])
+    for i in range(2000):
+        if i % 4 == 0:                      # grid nodes, where the bisection can go either way
+            x = [float(a[rng.integers(len(a))]) for a in tab.axes]
+        else:                               # also outside the grid (clipped)
+            x = rng.uniform(lo - 0.3 * (hi - lo), hi + 0.3 * (hi - lo)).tolist()
+        assert tab.interpolate(x) == tab.interpolate_reference(x)
+    with pytest.raises(ValueError, match="expected"):
+        tab.interpolate([0.0])
+
+
 def test_outputs_stay_in_the_paper_speed_range():
     for mode in Mode:
         tab = lookup_table(mode)

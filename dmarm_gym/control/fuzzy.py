@@ -18,6 +18,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from dmarm_gym.control import _kernels
+
 if TYPE_CHECKING:
     from skfuzzy.control import ControlSystem, ControlSystemSimulation
 
@@ -291,9 +293,7 @@ class LookupTable:
         grid = np.stack(np.meshgrid(*self.axes, indexing="ij"), axis=-1)
         values = rulebase.evaluate(grid.reshape(-1, len(self.axes)))
         self.values = values.reshape(*grid.shape[:-1], len(rulebase.outputs))
-        self._axes_list = [a.tolist() for a in self.axes]
-        self._lo = [a[0] for a in self._axes_list]
-        self._hi = [a[-1] for a in self._axes_list]
+        self._prepare()
 
     @classmethod
     def from_arrays(cls, rulebase: RuleBase, axes: Sequence[np.ndarray], values: np.ndarray
@@ -312,10 +312,20 @@ class LookupTable:
             raise ValueError(f"values: expected finite array of shape {shape}, got {values.shape}")
         self = cls.__new__(cls)
         self.rulebase, self.axes, self.values = rulebase, axes, values
-        self._axes_list = [a.tolist() for a in axes]
+        self._prepare()
+        return self
+
+    def _prepare(self) -> None:
+        """Lookup structures of the point evaluators (lists for Python, flat arrays for numba)."""
+        self._axes_list = [a.tolist() for a in self.axes]
         self._lo = [a[0] for a in self._axes_list]
         self._hi = [a[-1] for a in self._axes_list]
-        return self
+        self._flat_axes = np.ascontiguousarray(np.concatenate(self.axes), dtype=np.float64)
+        self._offsets = np.cumsum([0] + [len(a) for a in self.axes]).astype(np.int64)
+        self._flat_values = np.ascontiguousarray(self.values, dtype=np.float64).reshape(-1)
+        self._strides = np.array([s // self.values.itemsize for s in
+                                  np.ascontiguousarray(self.values).strides[:-1]], dtype=np.int64)
+        self._n_out = int(self.values.shape[-1])
 
     @property
     def size(self) -> int:
@@ -327,7 +337,15 @@ class LookupTable:
         return np.array(self.interpolate(x))
 
     def interpolate(self, x: Sequence[float]) -> list[float]:
-        """:meth:`__call__` on a sequence of inputs, returning a list of floats."""
+        """:meth:`__call__` on a sequence of inputs, returning a list of floats (compiled;
+        equal bit for bit to :meth:`interpolate_reference`)."""
+        if len(x) != len(self._axes_list):
+            raise ValueError(f"expected {len(self._axes_list)} inputs, got {len(x)}")
+        return _kernels.interpolate(np.array(x, dtype=np.float64), self._flat_axes, self._offsets,
+                                    self._flat_values, self._strides, self._n_out).tolist()
+
+    def interpolate_reference(self, x: Sequence[float]) -> list[float]:
+        """The interpolation in plain Python (the reference of the compiled version)."""
         if len(x) != len(self._axes_list):
             raise ValueError(f"expected {len(self._axes_list)} inputs, got {len(x)}")
         block = self.values
