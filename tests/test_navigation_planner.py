@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import random
+
 import networkx as nx
 import numpy as np
 import pytest
@@ -9,6 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from dmarm_gym.navigation import TopoPlanner, plan_path, waypoint_along
+from dmarm_gym.navigation.planner import shortest_path_tree
 
 
 def corridor_map() -> nx.Graph:
@@ -156,3 +159,20 @@ def test_malformed_node_positions_are_rejected(bad) -> None:
     g.nodes[3]["pos"] = bad
     with pytest.raises(ValueError, match="node 3"):
         TopoPlanner(g)
+
+
+def test_shortest_path_tree_matches_networkx_multi_source_dijkstra() -> None:
+    rng = random.Random(0)
+    for trial in range(150):
+        n = rng.randint(1, 60)
+        g = nx.gnm_random_graph(n, rng.randint(0, 3 * n), seed=trial)
+        for a, b in g.edges:   # ties (equal and zero weights), ints, and a missing weight
+            g.edges[a, b]["weight"] = rng.choice([1.0, 0.5, 0.0, 2, rng.random()])
+        if g.number_of_edges():
+            del g.edges[next(iter(g.edges))]["weight"]
+        goals = rng.sample(list(g.nodes), rng.randint(1, min(3, n)))
+        dist, paths = nx.multi_source_dijkstra(g, goals, weight=lambda u, v, d: float(d.get("weight", 1.0)))
+        ref = {node: (p[-2] if len(p) > 1 else None) for node, p in paths.items()}
+        got_dist, got_hop = shortest_path_tree(g, goals)
+        assert got_dist == dist and list(got_dist) == list(dist)
+        assert got_hop == ref

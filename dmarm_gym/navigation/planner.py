@@ -10,6 +10,8 @@ from __future__ import annotations
 import bisect
 import math
 from collections.abc import Collection, Hashable, Iterable, Sequence
+from heapq import heappop, heappush
+from itertools import count
 from typing import Any
 
 import networkx as nx
@@ -60,10 +62,40 @@ def shortest_path_tree(
     """
     _check_graph(graph)
     goals = _goal_set(graph, list(goals))
-    dist, paths = nx.multi_source_dijkstra(
-        graph, goals, weight=lambda _u, _v, data: _edge_weight(data, weight)
-    )
-    next_hop = {node: (path[-2] if len(path) > 1 else None) for node, path in paths.items()}
+    # networkx.multi_source_dijkstra's algorithm (same pop order, ties and distances), keeping
+    # only each node's predecessor instead of a full path list per node.
+    adj = graph._adj if isinstance(getattr(graph, "_adj", None), dict) else graph.adj
+    inf = math.inf
+    dist: dict[Hashable, float] = {}
+    seen: dict[Hashable, float] = {}
+    hop: dict[Hashable, Hashable] = {}
+    order = count()
+    fringe: list[tuple[float, int, Hashable]] = []
+    for g in goals:
+        seen[g] = 0
+        heappush(fringe, (0, next(order), g))
+    while fringe:
+        d, _, v = heappop(fringe)
+        if v in dist:
+            continue
+        dist[v] = d
+        for u, data in adj[v].items():
+            w = data.get(weight, 1.0)
+            if type(w) is not float or not 0.0 <= w < inf:
+                w = _edge_weight(data, weight)       # converts, or raises on a bad weight
+            vu = d + w
+            if u in dist:
+                if vu < dist[u]:
+                    raise ValueError("Contradictory paths found: negative weights?")
+            elif u not in seen or vu < seen[u]:
+                seen[u] = vu
+                heappush(fringe, (vu, next(order), u))
+                hop[u] = v
+    # keys: the goals, then the other nodes in order of distance (as networkx builds its paths)
+    next_hop: dict[Hashable, Hashable | None] = dict.fromkeys(goals)
+    for v in dist:
+        if v not in next_hop:
+            next_hop[v] = hop[v]
     return dist, next_hop
 
 
