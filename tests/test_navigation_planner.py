@@ -176,3 +176,20 @@ def test_shortest_path_tree_matches_networkx_multi_source_dijkstra() -> None:
         got_dist, got_hop = shortest_path_tree(g, goals)
         assert got_dist == dist and list(got_dist) == list(dist)
         assert got_hop == ref
+
+
+def test_carrot_kernel_matches_numpy_nearest_segment_search() -> None:
+    from dmarm_gym.navigation import _kernels
+    from dmarm_gym.navigation.planner import Polyline, _nearest_segment_reference
+
+    rng = np.random.default_rng(0)
+    for trial in range(400):
+        k = int(rng.integers(2, 60))
+        pts = np.cumsum(rng.normal(0.0, 0.3, (k, 2)), axis=0)
+        if trial % 5 == 0:                   # a repeated point: a zero-length segment
+            pts[rng.integers(k)] = pts[rng.integers(k)]
+        line = Polyline(pts)
+        for j in range(6):
+            x, y = (pts[rng.integers(k)] + (0.0 if j % 2 else rng.normal(0.0, 0.5, 2))).tolist()
+            got = _kernels.nearest_segment(line._ax, line._ay, line._vx, line._vy, line._len2, x, y)
+            assert got == _nearest_segment_reference(line, x, y)

@@ -17,6 +17,8 @@ from typing import Any
 import networkx as nx
 import numpy as np
 
+from dmarm_gym.navigation import _kernels
+
 __all__ = ["Polyline", "TopoPlanner", "plan_path", "shortest_path_tree", "waypoint_along"]
 
 
@@ -379,21 +381,27 @@ class Polyline:
         pts = self.points
         if pts.shape[0] == 1:
             return pts[0].copy()
-        ax, ay, vx, vy = self._ax, self._ay, self._vx, self._vy
-        t = ((x - ax) * vx + (y - ay) * vy) / self._len2
-        np.maximum(t, 0.0, out=t)            # t is finite: the same as np.clip(t, 0, 1)
-        np.minimum(t, 1.0, out=t)
-        dx = ax + t * vx - x
-        dy = ay + t * vy - y
-        d2 = dx * dx + dy * dy
-        i = int((d2 <= d2.min() + 1e-12).nonzero()[0][-1])
+        i, t_i = _kernels.nearest_segment(self._ax, self._ay, self._vx, self._vy, self._len2,
+                                          float(x), float(y))
         cum, length = self._cum_list, self._len_list
-        s_target = cum[i] + float(t[i]) * length[i] + max(float(lookahead), 0.0)
+        s_target = cum[i] + t_i * length[i] + max(float(lookahead), 0.0)
         if s_target >= cum[-1]:
             return pts[-1].copy()
         j = bisect.bisect_right(cum, s_target) - 1
         frac = (s_target - cum[j]) / length[j] if length[j] > 0 else 0.0
         return pts[j] + frac * self._v[j]
+
+
+def _nearest_segment_reference(line: Polyline, x: float, y: float) -> tuple[int, float]:
+    """The numpy formulas of the carrot's nearest-segment search (reference for the kernel)."""
+    ax, ay, vx, vy = line._ax, line._ay, line._vx, line._vy
+    t = ((x - ax) * vx + (y - ay) * vy) / line._len2
+    np.clip(t, 0.0, 1.0, out=t)
+    dx = ax + t * vx - x
+    dy = ay + t * vy - y
+    d2 = dx * dx + dy * dy
+    i = int(np.flatnonzero(d2 <= d2.min() + 1e-12)[-1])
+    return i, float(t[i])
 
 
 def waypoint_along(points: np.ndarray, position: Sequence[float], lookahead: float = 0.75) -> np.ndarray | None:
