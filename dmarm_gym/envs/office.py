@@ -152,7 +152,7 @@ class DMARMEnv(gym.Env):
         self._mode: int | None = None
         self._steps = 0
         self._prev_remaining = self.route.remaining(*self.world.pose[:2])
-        self._inserted = np.zeros(3)
+        self._inserted = [0.0, 0.0, 0.0]
         self._plan_ok = False
         self._plan_wp: np.ndarray | None = None
         self._episode_collisions = dict.fromkeys(COLLISION_KINDS, 0)
@@ -250,7 +250,7 @@ class DMARMEnv(gym.Env):
                 break
         if learn:  # edges and stored locations change even without insertions
             self._graph_dirty = True
-        self._inserted = np.array([ins_w, ins_e, ins_s], dtype=np.float64) / n_steps
+        self._inserted = [ins_w / n_steps, ins_e / n_steps, ins_s / n_steps]   # shares, floats
         self._mode = int(mode)
         for kind, count in collisions.items():
             self._episode_collisions[kind] += count
@@ -415,7 +415,7 @@ class DMARMEnv(gym.Env):
             parts["place_belief"] = np.asarray(r.label_belief, dtype=np.float64).tolist()
             parts["place_confidence"] = [float(r.confidence)]
             parts["activation"] = [float(r.wm_activation), float(r.em_activation), float(r.sm_activation)]
-            parts["novelty"] = self._inserted.tolist()
+            parts["novelty"] = list(self._inserted)
             parts["plan_ok"] = [float(self._plan_ok)]
         else:
             self._plan_ok, self._plan_wp = False, None
@@ -430,7 +430,8 @@ class DMARMEnv(gym.Env):
         if len(values) != spec.size:
             raise RuntimeError(f"observation has {len(values)} values, expected {spec.size} (a bug)")
         flat = np.array(values, dtype=np.float32)
-        if np.isnan(flat).any():
+        total = sum(values)                         # NaN if any value is NaN (or inf - inf)
+        if total != total and np.isnan(flat).any():
             sl = spec.slices
             bad = [k for k, s in sl.items() if np.isnan(flat[s]).any()]
             raise RuntimeError(f"observation entries {bad} are NaN (a bug: please report)")
