@@ -227,3 +227,16 @@ def test_compiled_cast_equals_reference_on_segment_soups_without_people() -> Non
             ref = laser.cast(pose, centres, np.zeros(0), np.zeros(0, dtype=np.int64), reference=True)
             np.testing.assert_array_equal(got[0], ref[0])
             np.testing.assert_array_equal(got[1], ref[1])
+
+
+@pytest.mark.parametrize("config", [
+    {}, {"laser": {"n_beams": 91}, "features": {"range_bins": 91, "appearance_bins": 20}},
+    {"features": {"appearance": False, "range_bins": 7}}, {"laser": {"noise_std": 0.0}},
+])
+def test_compiled_features_equal_numpy_reference_bit_for_bit(config: dict) -> None:
+    world = World("office", config=config, seed=1)
+    rng = np.random.default_rng(0)
+    for _ in range(150):
+        world.step(0.4, float(rng.uniform(-1.5, 1.5)))
+        got, ref = world.features(), world.features_reference()
+        assert got.tobytes() == ref.tobytes()

@@ -84,3 +84,35 @@ def cast_pairs(x, y, a0, ang, one_sided, cx, ex, ey, c_start, c_span, fx, fy, cc
                 if t <= best[b]:
                     best[b] = t
                     tex[b] = obj_tex[j]
+
+
+@njit(cache=True, nogil=True)
+def scan_features(ranges, tex, starts, max_range, app_bins, out):  # pragma: no cover
+    """Memory input of a scan into ``out``: per bin ``min(ranges[bin]) / max_range``, then the
+    share of beams per texture id (``count / n_beams``; -1 = no hit counts nowhere), all
+    clipped to [0, 1]. The same operations as ``minimum.reduceat``, ``bincount`` and the
+    divisions of :meth:`World.features_reference`."""
+    n = ranges.shape[0]
+    bins = starts.shape[0]
+    for k in range(bins):
+        a = starts[k]
+        b = starts[k + 1] if k + 1 < bins else n
+        if b <= a:
+            b = a + 1                        # reduceat: an empty slice yields ranges[a]
+        r = ranges[a]
+        for i in range(a + 1, b):
+            if ranges[i] < r:
+                r = ranges[i]
+        out[k] = r / max_range
+    if app_bins:
+        for j in range(app_bins):
+            out[bins + j] = 0.0
+        for i in range(n):
+            t = tex[i]
+            if 0 <= t < app_bins:
+                out[bins + t] += 1.0
+        for j in range(app_bins):
+            out[bins + j] = out[bins + j] / n
+    for k in range(out.shape[0]):
+        v = out[k]
+        out[k] = 0.0 if v < 0.0 else 1.0 if v > 1.0 else v

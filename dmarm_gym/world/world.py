@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 import pymunk
 
+from dmarm_gym.world import _laser_kernel
 from dmarm_gym.world.floor import Floor
 from dmarm_gym.world.geometry import point_segment_distance, polygon_edges, wrap_angle
 from dmarm_gym.world.laser import Laser
@@ -460,18 +461,21 @@ class World:
         1; beams that hit nothing count in no bin).
         """
         if self._features is None:
-            bins, app = self._bins, self._app_bins
-            f = np.empty(bins + app)
-            np.divide(np.minimum.reduceat(self._ranges, self._bin_starts), self.laser.max_range,
-                      out=f[:bins])
-            if app:
-                # texture id -1 (no hit) lands in bin 0 of the shifted count and is dropped
-                counts = np.bincount(self._tex + 1, minlength=app + 1)
-                np.divide(counts[1: app + 1], self.laser.n_beams, out=f[bins:])
-            np.maximum(f, 0.0, out=f)          # np.clip(f, 0, 1) without its wrapper cost
-            np.minimum(f, 1.0, out=f)
+            f = np.empty(self._bins + self._app_bins)
+            _laser_kernel.scan_features(self._ranges, self._tex, self._bin_starts,
+                                        float(self.laser.max_range), self._app_bins, f)
             self._features = f
         return self._features.copy()
+
+    def features_reference(self) -> np.ndarray:
+        """:meth:`features` with numpy calls (the reference of the compiled version)."""
+        r = np.minimum.reduceat(self._ranges, self._bin_starts) / self.laser.max_range
+        parts = [r]
+        if self._app_bins:
+            t = self._tex[self._tex >= 0]
+            parts.append(np.bincount(t, minlength=self._app_bins)[: self._app_bins]
+                         / self.laser.n_beams)
+        return np.clip(np.concatenate(parts), 0.0, 1.0)
 
     @property
     def static_segments(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
