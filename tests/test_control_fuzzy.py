@@ -306,3 +306,28 @@ def test_from_arrays_validates():
     bad[0, 0] = np.nan
     with pytest.raises(ValueError, match="finite"):
         LookupTable.from_arrays(rb, tab.axes, bad)
+
+
+def test_sector_minima_kernel_matches_reduceat_and_validates():
+    from dmarm_gym.control import _kernels
+
+    rng = np.random.default_rng(4)
+    angles = np.linspace(-2.0, 2.0, 180)
+    summary = SectorSummary(cap=3.0)
+    for _ in range(200):
+        ranges = rng.uniform(0.0, 6.0, 180)
+        ranges[rng.integers(180)] = np.inf
+        out = summary(ranges, angles)
+        lo, hi, starts, _ = summary._runs
+        mins = np.empty(len(starts))
+        assert _kernels.piece_minima(ranges, lo, hi, starts, mins)
+        np.testing.assert_array_equal(mins, np.minimum.reduceat(ranges[lo:hi], starts))
+        capped = np.minimum(ranges, 3.0)
+        assert out == {name: float(capped[ix].min()) for name, ix in summary._idx.items()}
+    for bad, msg in ((np.nan, "NaN"), (-0.5, ">= 0")):
+        ranges = np.full(180, 1.0)
+        ranges[7] = bad
+        with pytest.raises(ValueError, match=msg):
+            summary(ranges, angles, check=False, validate=True)
+        with pytest.raises(ValueError, match=msg):
+            Behaviours().command(Mode.AVOID, ranges, angles, 0.0, 1.0)

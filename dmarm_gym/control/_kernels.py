@@ -65,3 +65,25 @@ def interpolate(x, axes, offsets, values, strides, n_out):  # pragma: no cover -
             vals[p] = va + t * (vals[h + p] - va)
         size = h
     return vals[:n_out].copy()
+
+
+@njit(cache=True, nogil=True)
+def piece_minima(ranges, lo, hi, starts, out):  # pragma: no cover - compiled
+    """``out[k] = min(ranges[lo + starts[k] : lo + starts[k + 1]])`` (the last piece ends at
+    ``hi``), as ``np.minimum.reduceat(ranges[lo:hi], starts)`` for increasing ``starts``.
+
+    :return: True if every range (the whole array) is >= 0 (False also for NaN).
+    """
+    for i in range(ranges.shape[0]):
+        if not ranges[i] >= 0.0:
+            return False
+    m = starts.shape[0]
+    for k in range(m):
+        a = lo + starts[k]
+        b = lo + starts[k + 1] if k + 1 < m else hi
+        r = ranges[a]
+        for i in range(a + 1, b):
+            if ranges[i] < r:
+                r = ranges[i]
+        out[k] = r
+    return True

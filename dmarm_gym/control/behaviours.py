@@ -155,15 +155,18 @@ class Behaviours:
         """Crisp rule-base inputs for ``mode`` and the output sign (-1 when mirrored)."""
         mode = _check_mode(mode)
         key = angles.tobytes() if type(angles) is np.ndarray and angles.dtype == np.float64 else None
-        ranges, angles = check_scan(ranges, angles, angles_ok=key is not None and key == self._angles_ok)
+        # A known beam layout: shapes here, ranges >= 0 in the sector pass (same errors, as
+        # the angles are known to be finite); otherwise the full check first.
+        known = key is not None and key == self._angles_ok
+        ranges, angles = check_scan(ranges, angles, angles_ok=known, values_ok=known)
         if key is None:
             key = angles.tobytes()
         self._angles_ok = key
+        s = self.sectors(ranges, angles, check=False, key=key, validate=True)
         b = math.remainder(_check_real("goal_bearing", goal_bearing), 2 * math.pi)
         d = _check_real("goal_distance", goal_distance)
         if d < 0:
             raise ValueError(f"goal_distance must be >= 0, got {d}")
-        s = self.sectors(ranges, angles, check=False, key=key)
         if mode != Mode.WALL:
             left = min(s["front_left"], s["left"])
             right = min(s["front_right"], s["right"])

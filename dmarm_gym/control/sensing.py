@@ -10,6 +10,8 @@ import math
 
 import numpy as np
 
+from dmarm_gym.control import _kernels
+
 #: Sector bounds in degrees, ``name: (low, high)``; beams with ``low <= angle < high``.
 SECTORS: dict[str, tuple[float, float]] = {
     "right": (-115.0, -65.0),
@@ -20,12 +22,14 @@ SECTORS: dict[str, tuple[float, float]] = {
 }
 
 
-def check_scan(ranges: np.ndarray, angles: np.ndarray, angles_ok: bool = False
-               ) -> tuple[np.ndarray, np.ndarray]:
+def check_scan(ranges: np.ndarray, angles: np.ndarray, angles_ok: bool = False,
+               values_ok: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """Validate a scan: 1-D float arrays of equal length, no NaN, ranges >= 0, finite angles.
 
     :param angles_ok: skip the finiteness test of ``angles`` (the caller validated this beam
         layout before).
+    :param values_ok: skip the ``ranges >= 0`` test (the caller makes it, e.g.
+        ``SectorSummary(..., validate=True)``).
     """
     ranges = np.asarray(ranges, dtype=np.float64)
     angles = np.asarray(angles, dtype=np.float64)
@@ -33,7 +37,7 @@ def check_scan(ranges: np.ndarray, angles: np.ndarray, angles_ok: bool = False
         raise ValueError(f"ranges must be a non-empty 1-D array, got shape {ranges.shape}")
     if angles.shape != ranges.shape:
         raise ValueError(f"angles must have the shape of ranges {ranges.shape}, got {angles.shape}")
-    if not (ranges >= 0).all():            # one pass; NaN fails the comparison too
+    if not values_ok and not (ranges >= 0).all():   # one pass; NaN fails the comparison too
         if np.isnan(ranges).any():
             raise ValueError("ranges contain NaN")
         raise ValueError("ranges must be >= 0")
@@ -94,10 +98,12 @@ class SectorSummary:
         return lo, hi, np.array(cuts, dtype=np.intp) - lo, parts
 
     def __call__(self, ranges: np.ndarray, angles: np.ndarray, check: bool = True,
-                 key: bytes | None = None) -> dict[str, float]:
+                 key: bytes | None = None, validate: bool = False) -> dict[str, float]:
         """``{sector: min range}``; a sector without beams reports ``cap``.
 
         :param key: ``angles.tobytes()`` if the caller has it (saves recomputing it).
+        :param validate: with ``check=False``, still raise ``ValueError`` (as
+            :func:`check_scan`) for NaN or negative ranges, tested in the same pass.
         """
         if check:
             ranges, angles = check_scan(ranges, angles)
@@ -106,12 +112,24 @@ class SectorSummary:
         runs = self._runs
         if runs is not None:
             lo, hi, starts, parts = runs
-            mins = np.minimum.reduceat(ranges[lo:hi], starts).tolist()
+            mins = None
+            if type(ranges) is np.ndarray and ranges.dtype == np.float64 and ranges.ndim == 1:
+                mins_arr = np.empty(len(starts))
+                if _kernels.piece_minima(ranges, lo, hi, starts, mins_arr):
+                    mins = mins_arr.tolist()
+                elif validate:
+                    check_scan(ranges, angles)      # NaN or negative: raise the usual error
+            elif validate:
+                check_scan(ranges, angles)
+            if mins is None:
+                mins = np.minimum.reduceat(ranges[lo:hi], starts).tolist()
             out = {}
             for name, ks in parts:
-                v = min([mins[k] for k in ks])
+                v = mins[ks[0]] if len(ks) == 1 else min([mins[k] for k in ks])
                 out[name] = v if v < cap else cap
             return out
+        if validate:
+            check_scan(ranges, angles)
         r = np.minimum(ranges, cap)
         out = {}
         for name, ix in idx.items():
