@@ -209,9 +209,11 @@ def test_compiled_cast_equals_numpy_reference_bit_for_bit(floor: str, laser: dic
         people = world.people_positions + rng.normal(0.0, 0.5, world.people_positions.shape) * (i % 2)
         args = (pose, people, world.people.radius, world.people.texture)
         ranges, tex = world.laser.cast(*args, rng=np.random.default_rng(i))
+        low = world.laser.last_min_range
         ref_ranges, ref_tex = world.laser.cast(*args, rng=np.random.default_rng(i), reference=True)
         np.testing.assert_array_equal(ranges, ref_ranges)
         np.testing.assert_array_equal(tex, ref_tex)
+        assert low == world.laser.last_min_range == ref_ranges.min()
 
 
 def test_compiled_cast_equals_reference_on_segment_soups_without_people() -> None:

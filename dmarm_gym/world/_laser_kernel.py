@@ -116,3 +116,54 @@ def scan_features(ranges, tex, starts, max_range, app_bins, out):  # pragma: no 
     for k in range(out.shape[0]):
         v = out[k]
         out[k] = 0.0 if v < 0.0 else 1.0 if v > 1.0 else v
+
+
+@njit(cache=True, nogil=True)
+def near_circles(x, y, centres, radii, max_range, out):  # pragma: no cover - compiled
+    """Circles that can be hit and do not contain the sensor, compacted in order into the
+    rows of ``out``: ``f_x, f_y, |f|^2, r^2`` with ``f = sensor - centre``.
+
+    :return: their number ``q`` and their indices in ``out[4, :q]``.
+    """
+    q = 0
+    for i in range(centres.shape[0]):
+        fx = x - centres[i, 0]
+        fy = y - centres[i, 1]
+        ff = fx * fx + fy * fy
+        r = radii[i]
+        rr = r * r
+        reach = max_range + r
+        if ff > rr and ff < reach * reach:
+            out[0, q] = fx
+            out[1, q] = fy
+            out[2, q] = ff
+            out[3, q] = rr
+            out[4, q] = i
+            q += 1
+    return q
+
+
+@njit(cache=True, nogil=True)
+def finish_scan(best, tex, rmax, noise, ranges):  # pragma: no cover - compiled
+    """Ranges of a scan from the nearest hits: ``min(best, rmax)``, plus ``noise`` (if given)
+    clipped to [0, rmax] on hits; beams past ``rmax`` read ``rmax`` with texture -1.
+
+    :return: the shortest range.
+    """
+    noisy = noise.shape[0] > 0
+    low = math.inf
+    for b in range(best.shape[0]):
+        d = best[b]
+        if d > rmax:
+            tex[b] = -1
+            r = rmax
+        else:
+            r = d
+            if noisy:
+                r = r + noise[b]
+                r = r if r > 0.0 else 0.0   # noise on a hit >= 0: never an exact -0.0
+                r = r if r < rmax else rmax
+        ranges[b] = r
+        if r < low:
+            low = r
+    return low

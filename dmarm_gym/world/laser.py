@@ -45,6 +45,8 @@ class Laser:
         self._inv_step = 1.0 / self._step
         self._no_hit = np.full(self.n_beams, np.inf)
         self._empty = np.zeros(0)
+        self._circ = np.empty((5, 8))        # circle rows of the compiled cast (see near_circles)
+        self.last_min_range = math.inf       #: shortest range of the last cast
         self._no_tex = np.full(self.n_beams, -1, dtype=np.int64)
         self._m = 0
         self._seg_cx = self._seg_ex = self._seg_ey = np.zeros(0)
@@ -123,14 +125,21 @@ class Laser:
             self._cast_all(x, y, th, dx, dy, centres, radii, circle_tex, best, tex)
         else:
             self._cast_compiled(x, y, th, dx, dy, centres, radii, circle_tex, best, tex)
-        miss = best > rmax                 # best is inf (no hit) or a finite range >= 0
-        tex[miss] = -1
-        ranges = np.minimum(best, rmax)
-        if rng is not None and self.noise_std > 0.0:
-            ranges += rng.normal(0.0, self.noise_std, n)
-            np.maximum(ranges, 0.0, out=ranges)
-            np.minimum(ranges, rmax, out=ranges)
-            ranges[miss] = rmax
+        noise = (rng.normal(0.0, self.noise_std, n) if rng is not None and self.noise_std > 0.0
+                 else self._empty)
+        if reference:
+            miss = best > rmax                 # best is inf (no hit) or a finite range >= 0
+            tex[miss] = -1
+            ranges = np.minimum(best, rmax)
+            if len(noise):
+                ranges += noise
+                np.maximum(ranges, 0.0, out=ranges)
+                np.minimum(ranges, rmax, out=ranges)
+                ranges[miss] = rmax
+            self.last_min_range = float(ranges.min())
+        else:
+            ranges = np.empty(n)
+            self.last_min_range = _laser_kernel.finish_scan(best, tex, rmax, noise, ranges)
         return ranges, tex
 
     def _expand(self, lo: np.ndarray, hi: np.ndarray, ids: np.ndarray
@@ -158,15 +167,16 @@ class Laser:
         ang = np.arctan2(self._end_y - y, self._end_x - x)
         q = 0
         if centres is not None and len(centres):
-            fx = x - centres[:, 0]
-            fy = y - centres[:, 1]
-            ff = fx * fx + fy * fy
-            rr = radii * radii
-            reach = self.max_range + radii
-            near = ((ff > rr) & (ff < reach * reach)).nonzero()[0]
-            q = len(near)
+            p = len(centres)
+            if self._circ.shape[1] < p:
+                self._circ = np.empty((5, p))
+            circ = self._circ
+            q = _laser_kernel.near_circles(x, y, np.ascontiguousarray(centres, dtype=np.float64),
+                                           np.ascontiguousarray(radii, dtype=np.float64),
+                                           self.max_range, circ)
         if q:
-            fx, fy, ff, rr = fx[near], fy[near], ff[near], rr[near]
+            fx, fy, ff, rr = circ[0, :q], circ[1, :q], circ[2, :q], circ[3, :q]
+            near = circ[4, :q].astype(np.int64)
             half = np.arcsin(np.sqrt(rr / ff))
             c_start = np.arctan2(-fy, -fx) - a0 - half
             c_span = 2.0 * half

@@ -397,7 +397,7 @@ class World:
         self._velocity = (ds / dt, dth / dt)
         self._integrate_odometry(ds, dth)
         self._scan()
-        return StepInfo(dict(self._contacts), self.time, self.region, float(self._ranges.min()))
+        return StepInfo(dict(self._contacts), self.time, self.region, self.laser.last_min_range)
 
     def _integrate_odometry(self, ds: float, dth: float) -> None:
         oc = self.config["odometry"]
