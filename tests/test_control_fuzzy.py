@@ -331,3 +331,17 @@ def test_sector_minima_kernel_matches_reduceat_and_validates():
             summary(ranges, angles, check=False, validate=True)
         with pytest.raises(ValueError, match=msg):
             Behaviours().command(Mode.AVOID, ranges, angles, 0.0, 1.0)
+
+
+def test_wall_estimate_with_cached_window_beams_is_unchanged():
+    rng = np.random.default_rng(6)
+    for angles in (np.linspace(-2.09, 2.09, 180), np.linspace(-np.pi, np.pi, 90, endpoint=False)):
+        summary = SectorSummary(cap=3.0)
+        for _ in range(100):
+            ranges = rng.uniform(0.2, 6.0, len(angles))
+            summary(ranges, angles)
+            trig = (summary.cos, summary.sin, summary.deg)
+            for side in ("left", "right"):
+                assert wall_estimate(ranges, angles, side, trig=trig,
+                                     candidates=summary.window_beams(side)) == \
+                    wall_estimate(ranges, angles, side, trig=trig)

@@ -176,7 +176,8 @@ class Behaviours:
             side = "left" if s["left"] < s["right"] else "right"
         self.last_side = side
         sec = self.sectors
-        est = wall_estimate(ranges, angles, side, cap=sec.cap, trig=(sec.cos, sec.sin, sec.deg))
+        est = wall_estimate(ranges, angles, side, cap=sec.cap, trig=(sec.cos, sec.sin, sec.deg),
+                            candidates=sec.window_beams(side))
         if est is None:                       # no wall in sight: "far", parallel
             err, heading = 0.6, 0.0
         else:

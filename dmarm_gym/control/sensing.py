@@ -69,6 +69,7 @@ class SectorSummary:
         # lo); sector k is the minimum of the pieces ``parts[k]``.
         self._runs: tuple[int, int, np.ndarray, list[tuple[str, list[int]]]] | None = None
         self.cos = self.sin = self.deg = np.zeros(0)   #: trig of the last beam layout
+        self._windows: dict[tuple, tuple[bytes | None, np.ndarray]] = {}
 
     def _masks(self, angles: np.ndarray, key: bytes | None = None) -> dict[str, np.ndarray]:
         if key is None:
@@ -81,6 +82,21 @@ class SectorSummary:
             self._runs = self._plan_runs(self._idx)
             self._key = key
         return self._idx
+
+    def window_beams(self, side: str, window: tuple[float, float] = (40.0, 140.0)) -> np.ndarray:
+        """Indices of the beams of the last layout inside ``window`` (degrees) on ``side``, as
+        :func:`wall_estimate` selects them (cached per layout)."""
+        key = (side, window)
+        got = self._windows.get(key)
+        if got is None or got[0] != self._key:
+            deg = self.deg
+            if side == "right":
+                ix = np.flatnonzero((deg <= -window[0]) & (deg >= -window[1]))
+            else:
+                ix = np.flatnonzero((deg >= window[0]) & (deg <= window[1]))
+            got = (self._key, ix)
+            self._windows[key] = got
+        return got[1]
 
     @staticmethod
     def _plan_runs(idx: dict[str, np.ndarray]
@@ -139,13 +155,15 @@ class SectorSummary:
 
 def wall_estimate(ranges: np.ndarray, angles: np.ndarray, side: str, cap: float = 3.0,
                   window: tuple[float, float] = (40.0, 140.0), min_points: int = 4,
-                  trig: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
-                  ) -> tuple[float, float] | None:
+                  trig: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+                  candidates: np.ndarray | None = None) -> tuple[float, float] | None:
     """Fit a line to the returns on one side: ``(distance, heading)`` or ``None``.
 
     :param side: ``"left"`` or ``"right"``.
     :param window: absolute beam angles (degrees) on that side used for the fit.
     :param trig: optional precomputed ``(cos, sin, degrees)`` of ``angles``.
+    :param candidates: optional indices (ascending) of the beams inside ``window`` on ``side``
+        (:meth:`SectorSummary.window_beams`); saves the angle tests.
     :return: perpendicular distance (m) from the laser centre to the fitted line and the
         robot heading relative to the line (rad, in ``[-pi/2, pi/2]``, positive = turned
         away from the wall), or ``None`` with fewer than ``min_points`` returns below ``cap``.
@@ -153,11 +171,12 @@ def wall_estimate(ranges: np.ndarray, angles: np.ndarray, side: str, cap: float 
     if side not in ("left", "right"):
         raise ValueError(f"side must be 'left' or 'right', got {side!r}")
     c, s, deg = trig if trig is not None else (np.cos(angles), np.sin(angles), np.degrees(angles))
-    if side == "right":
-        sel = (deg <= -window[0]) & (deg >= -window[1]) & (ranges < 0.98 * cap)
+    if candidates is not None:                # beams inside the window, ascending
+        idx = candidates[ranges[candidates] < 0.98 * cap]
+    elif side == "right":
+        idx = np.flatnonzero((deg <= -window[0]) & (deg >= -window[1]) & (ranges < 0.98 * cap))
     else:
-        sel = (deg >= window[0]) & (deg <= window[1]) & (ranges < 0.98 * cap)
-    idx = np.flatnonzero(sel)
+        idx = np.flatnonzero((deg >= window[0]) & (deg <= window[1]) & (ranges < 0.98 * cap))
     if idx.size < min_points:
         return None
     r = ranges[idx]
