@@ -4,7 +4,8 @@ Each person walks straight to a goal at its own speed, dwells there for a random
 picks a random goal visible from it (links are precomputed when the floor loads, with a
 person's radius of clearance). A short-range push keeps people apart; contacts with walls,
 furniture and the robot are left to the physics. A leg that takes far too long (blocked)
-is abandoned for the next goal. Everything is vectorised over people.
+is abandoned for the next goal. The per-step update is a compiled loop over people
+(``_people_kernel``; the numpy version is kept as ``People.velocities_reference``).
 """
 
 from __future__ import annotations
