@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import math
+import pickle
 
 import numpy as np
 import pytest
@@ -266,3 +267,17 @@ def test_compiled_people_velocities_equal_numpy_reference_bit_for_bit(floor: str
                                       b.velocities_reference(pos, 0.1, robot, 0.17, gap))
         for key in ("leg_time", "dwell", "target", "goal"):
             np.testing.assert_array_equal(getattr(a, key), getattr(b, key))
+
+
+@pytest.mark.parametrize("clone", ["pickle", "deepcopy"])
+def test_copied_world_continues_identically(clone: str) -> None:
+    world = World("office", seed=0)
+    for _ in range(10):
+        world.step(0.3, 0.1)
+    other = pickle.loads(pickle.dumps(world)) if clone == "pickle" else copy.deepcopy(world)
+    for i in range(40):
+        a, b = world.step(0.4, 0.5 * math.sin(i / 5)), other.step(0.4, 0.5 * math.sin(i / 5))
+        assert a == b
+        assert world.pose == other.pose
+        np.testing.assert_array_equal(world.scan(), other.scan())
+        np.testing.assert_array_equal(world.people_positions, other.people_positions)

@@ -234,9 +234,6 @@ class World:
         self._robot_ctrl = self._motor(space, body, rc["max_force"])
         self._body = body
         self._robot_shape = shape
-        self._cp_robot = ((body._body, self._robot_ctrl._body)
-                          if _CP and hasattr(body, "_body") and hasattr(self._robot_ctrl, "_body")
-                          else None)
 
         counts = cfg["people"]["count"]
         if not cfg["people"]["enabled"]:
@@ -256,11 +253,10 @@ class World:
             self._person_bodies.append(pb)
             self._person_ctrls.append(self._motor(space, pb, cfg["people"]["max_force"]))
         self._people_pos = self.people.start_positions.copy()
-        # cffi handles of the people's bodies and motors (None: use the pymunk properties)
-        self._cp_people: tuple[list, list] | None = None
-        if _CP and all(hasattr(b, "_body") for b in (*self._person_bodies, *self._person_ctrls)):
-            self._cp_people = ([b._body for b in self._person_bodies],
-                               [c._body for c in self._person_ctrls])
+        # Call chipmunk on the bodies' cffi handles (``Body._body``, read each step: the
+        # handles are not picklable, and a copied world has new ones).
+        self._cp = _CP and all(hasattr(b, "_body") for b in (
+            body, self._robot_ctrl, *self._person_bodies, *self._person_ctrls))
 
         self._contacts = {"wall": 0, "furniture": 0, "person": 0}
         for ctype, name in ((WALL, "wall"), (FURNITURE, "furniture"), (PERSON, "person")):
@@ -349,10 +345,10 @@ class World:
             pc = cfg["people"]
             vel = self.people.velocities(self._people_pos, dt, self._pose[:2],
                                          cfg["robot"]["radius"], pc["yield_gap"])
-            if self._cp_people is not None:
+            if self._cp:
                 set_velocity = _cp.cpBodySetVelocity
-                for ptr, ab in zip(self._cp_people[1], vel.tolist(), strict=True):
-                    set_velocity(ptr, ab)        # what Body.velocity = (a, b) does
+                for ctrl, ab in zip(self._person_ctrls, vel.tolist(), strict=True):
+                    set_velocity(ctrl._body, ab)     # what ctrl.velocity = (a, b) does
             else:
                 for ctrl, (a, b) in zip(self._person_ctrls, vel.tolist(), strict=True):
                     ctrl.velocity = (a, b)
@@ -361,10 +357,9 @@ class World:
         th = self._pose[2] + 0.5 * omega * dt
         half = 0.5 * omega * dt
         chord = v * (math.sin(half) / half if half != 0.0 else 1.0)
-        cp_robot = self._cp_robot
-        if cp_robot is not None:
-            _cp.cpBodySetVelocity(cp_robot[1], (chord * math.cos(th), chord * math.sin(th)))
-            _cp.cpBodySetAngularVelocity(cp_robot[0], omega)
+        if self._cp:
+            _cp.cpBodySetVelocity(self._robot_ctrl._body, (chord * math.cos(th), chord * math.sin(th)))
+            _cp.cpBodySetAngularVelocity(self._body._body, omega)
         else:
             self._robot_ctrl.velocity = (chord * math.cos(th), chord * math.sin(th))
             self._body.angular_velocity = omega
@@ -372,21 +367,22 @@ class World:
         for _ in range(n_sub):
             step(h)
         if self.people.n:
-            if self._cp_people is not None:
+            if self._cp:
                 get_position = _cp.cpBodyGetPosition
                 pts = []
-                for ptr in self._cp_people[0]:
-                    p = get_position(ptr)
+                for pb in self._person_bodies:
+                    p = get_position(pb._body)
                     pts.append((p.x, p.y))
                 self._people_pos = np.array(pts)
             else:
                 self._people_pos = np.array([tuple(pb.position) for pb in self._person_bodies])
         self.time += dt
         x0, y0, th0 = self._pose
-        if cp_robot is not None:
-            p = _cp.cpBodyGetPosition(cp_robot[0])
+        if self._cp:
+            handle = self._body._body
+            p = _cp.cpBodyGetPosition(handle)
             px, py = p.x, p.y
-            th1 = wrap_angle(_cp.cpBodyGetAngle(cp_robot[0]))
+            th1 = wrap_angle(_cp.cpBodyGetAngle(handle))
         else:
             px, py = self._body.position
             th1 = wrap_angle(self._body.angle)
