@@ -64,9 +64,10 @@ def shortest_path_tree(
     """
     _check_graph(graph)
     goals = _goal_set(graph, list(goals))
-    # networkx.multi_source_dijkstra's algorithm (same pop order, ties and distances), keeping
-    # only each node's predecessor instead of a full path list per node.
-    adj = graph._adj if isinstance(getattr(graph, "_adj", None), dict) else graph.adj
+    # Multi-source Dijkstra from the goals (heap ordered by distance, then push order; the
+    # same distances and ties as nx.multi_source_dijkstra, tested against it), keeping only
+    # each node's predecessor instead of a full path list per node.
+    adj = graph.adj
     inf = math.inf
     dist: dict[Hashable, float] = {}
     seen: dict[Hashable, float] = {}
@@ -86,10 +87,7 @@ def shortest_path_tree(
             if type(w) is not float or not 0.0 <= w < inf:
                 w = _edge_weight(data, weight)       # converts, or raises on a bad weight
             vu = d + w
-            if u in dist:
-                if vu < dist[u]:
-                    raise ValueError("Contradictory paths found: negative weights?")
-            elif u not in seen or vu < seen[u]:
+            if u not in dist and (u not in seen or vu < seen[u]):  # weights are >= 0
                 seen[u] = vu
                 heappush(fringe, (vu, next(order), u))
                 hop[u] = v
