@@ -251,6 +251,11 @@ def test_bad_input_raises_clear_errors() -> None:
         mem.step(np.zeros(4), label=3)  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="pose"):
         mem.step(np.zeros(4), pose=(1.0,))
+    for bad in ((0.0, 0.0, np.inf), [1, np.nan], np.array([0.0, np.inf])):  # plain and array paths
+        with pytest.raises(ValueError, match="pose must be finite"):
+            mem.step(np.zeros(4), pose=bad)
+    with pytest.raises(TypeError, match="pose must be None or"):
+        mem.step(np.zeros(4), pose=(1.0, "north"))
     with pytest.raises(TypeError, match="x must be"):
         mem.step("abcd")  # type: ignore[arg-type]
     assert mem.n_neurons == {"working": 0, "episodic": 0, "semantic": 0}  # nothing learned
