@@ -387,10 +387,10 @@ class DMARMEnv(gym.Env):
             wp = np.array(self.route.target, dtype=np.float64)  # at the goal node: head for the target
         self._plan_ok, self._plan_wp = True, wp
 
-    def _waypoint_entry(self, target: np.ndarray) -> np.ndarray:
+    def _waypoint_entry(self, target: np.ndarray) -> list[float]:
         bearing, distance = self._robot_frame(target)
         rng = self.config["waypoint_range"]
-        return np.array([math.sin(bearing), math.cos(bearing), min(distance, rng) / rng])
+        return [math.sin(bearing), math.cos(bearing), min(distance, rng) / rng]
 
     def _observe(self) -> Any:
         # The entries are gathered as Python floats in key order and converted to float32 once
@@ -407,7 +407,7 @@ class DMARMEnv(gym.Env):
             mode = [0.0] * len(self._modes)
             mode[self._mode] = 1.0
             parts["mode"] = mode
-        x, y, th = world.pose
+        x, y, _ = world.pose
         parts["progress"] = [self.route.fraction_done(x, y)]
         if cfg["use_memory_obs"]:
             r = self._last
@@ -419,11 +419,7 @@ class DMARMEnv(gym.Env):
             parts["plan_ok"] = [float(self._plan_ok)]
         else:
             self._plan_ok, self._plan_wp = False, None
-        target = self._plan_wp if self._plan_ok else self.route.target
-        dx, dy = float(target[0]) - x, float(target[1]) - y
-        bearing, distance = _wrap(math.atan2(dy, dx) - th), math.hypot(dx, dy)
-        rng = cfg["waypoint_range"]
-        parts["waypoint"] = [math.sin(bearing), math.cos(bearing), min(distance, rng) / rng]
+        parts["waypoint"] = self._waypoint_entry(self._plan_wp if self._plan_ok else self.route.target)
         values: list[float] = []
         for k in spec.keys:
             values += parts[k]
