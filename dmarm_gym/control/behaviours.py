@@ -196,10 +196,6 @@ class Behaviours:
         :param goal_distance: distance to the goal (m, >= 0).
         :return: ``(v, omega)``: v in [0.05, 0.5] m/s, omega in [-1.5, 1.5] rad/s.
         """
-        mode = _check_mode(mode)
         x, sign = self.inputs(mode, ranges, angles, goal_bearing, goal_distance)
-        table = _TABLES.get(mode)
-        if table is None:
-            table = lookup_table(mode)
-        v, omega = table.interpolate(x)
+        v, omega = lookup_table(mode).interpolate(x)
         return float(v), float(sign * omega)
