@@ -282,12 +282,3 @@ def test_copied_world_continues_identically(clone: str) -> None:
         np.testing.assert_array_equal(world.scan(), other.scan())
         np.testing.assert_array_equal(world.people_positions, other.people_positions)
 
-
-def test_direct_chipmunk_calls_equal_pymunk_properties() -> None:
-    fast = World("office", seed=3)
-    if not fast._cp:
-        pytest.skip("this pymunk build lacks the chipmunk functions; World uses the properties")
-    slow = World("office", seed=3)
-    slow._cp = False                      # the public Body properties instead of cffi calls
-    for x, y in zip(_trajectory(fast, 120), _trajectory(slow, 120), strict=True):
-        np.testing.assert_array_equal(x, y)

@@ -16,14 +16,6 @@ from dmarm_gym.world.geometry import point_segment_distance, polygon_edges, wrap
 from dmarm_gym.world.laser import Laser
 from dmarm_gym.world.people import People
 
-try:  # pymunk's cffi functions: its property setters/getters add ~1 us of Python per call
-    from pymunk._chipmunk_cffi import lib as _cp
-
-    _CP = all(hasattr(_cp, f) for f in ("cpBodySetVelocity", "cpBodyGetPosition",
-                                       "cpBodySetAngularVelocity", "cpBodyGetAngle"))
-except ImportError:  # pragma: no cover - other pymunk layout: use the public properties
-    _cp, _CP = None, False
-
 ROBOT, WALL, FURNITURE, PERSON = 1, 2, 3, 4
 """pymunk collision types."""
 
@@ -253,10 +245,6 @@ class World:
             self._person_bodies.append(pb)
             self._person_ctrls.append(self._motor(space, pb, cfg["people"]["max_force"]))
         self._people_pos = self.people.start_positions.copy()
-        # Call chipmunk on the bodies' cffi handles (``Body._body``, read each step: the
-        # handles are not picklable, and a copied world has new ones).
-        self._cp = _CP and all(hasattr(b, "_body") for b in (
-            body, self._robot_ctrl, *self._person_bodies, *self._person_ctrls))
 
         self._contacts = {"wall": 0, "furniture": 0, "person": 0}
         for ctype, name in ((WALL, "wall"), (FURNITURE, "furniture"), (PERSON, "person")):
@@ -345,47 +333,25 @@ class World:
             pc = cfg["people"]
             vel = self.people.velocities(self._people_pos, dt, self._pose[:2],
                                          cfg["robot"]["radius"], pc["yield_gap"])
-            if self._cp:
-                set_velocity = _cp.cpBodySetVelocity
-                for ctrl, ab in zip(self._person_ctrls, vel.tolist(), strict=True):
-                    set_velocity(ctrl._body, ab)     # what ctrl.velocity = (a, b) does
-            else:
-                for ctrl, (a, b) in zip(self._person_ctrls, vel.tolist(), strict=True):
-                    ctrl.velocity = (a, b)
+            for ctrl, (a, b) in zip(self._person_ctrls, vel.tolist(), strict=True):
+                ctrl.velocity = (a, b)
         # Command the chord of the unicycle arc: the mid-step heading and the chord speed, so
         # a free robot ends the step exactly where (v, omega) would take it.
         th = self._pose[2] + 0.5 * omega * dt
         half = 0.5 * omega * dt
         chord = v * (math.sin(half) / half if half != 0.0 else 1.0)
-        if self._cp:
-            _cp.cpBodySetVelocity(self._robot_ctrl._body, (chord * math.cos(th), chord * math.sin(th)))
-            _cp.cpBodySetAngularVelocity(self._body._body, omega)
-        else:
-            self._robot_ctrl.velocity = (chord * math.cos(th), chord * math.sin(th))
-            self._body.angular_velocity = omega
+        self._robot_ctrl.velocity = (chord * math.cos(th), chord * math.sin(th))
+        self._body.angular_velocity = omega
         step = self.space.step
         for _ in range(n_sub):
             step(h)
         if self.people.n:
-            if self._cp:
-                get_position = _cp.cpBodyGetPosition
-                pts = []
-                for pb in self._person_bodies:
-                    p = get_position(pb._body)
-                    pts.append((p.x, p.y))
-                self._people_pos = np.array(pts)
-            else:
-                self._people_pos = np.array([tuple(pb.position) for pb in self._person_bodies])
+            self._people_pos = np.array([tuple(pb.position) for pb in self._person_bodies])
         self.time += dt
         x0, y0, th0 = self._pose
-        if self._cp:
-            handle = self._body._body
-            p = _cp.cpBodyGetPosition(handle)
-            px, py = p.x, p.y
-            th1 = wrap_angle(_cp.cpBodyGetAngle(handle))
-        else:
-            px, py = self._body.position
-            th1 = wrap_angle(self._body.angle)
+        body = self._body
+        px, py = body.position
+        th1 = wrap_angle(body.angle)
         self._pose = (float(px), float(py), th1)
         dth = wrap_angle(th1 - th0)
         mid = th0 + 0.5 * dth
