@@ -128,16 +128,13 @@ class SectorSummary:
         runs = self._runs
         if runs is not None:
             lo, hi, starts, parts = runs
-            mins = None
-            if type(ranges) is np.ndarray and ranges.dtype == np.float64 and ranges.ndim == 1:
-                mins_arr = np.empty(len(starts))
-                if _kernels.piece_minima(ranges, lo, hi, starts, mins_arr):
-                    mins = mins_arr.tolist()
-                elif validate:
-                    check_scan(ranges, angles)      # NaN or negative: raise the usual error
-            elif validate:
-                check_scan(ranges, angles)
-            if mins is None:
+            ranges = np.asarray(ranges, dtype=np.float64)
+            mins_arr = np.empty(len(starts))
+            if _kernels.piece_minima(ranges, lo, hi, starts, mins_arr):
+                mins = mins_arr.tolist()
+            else:                                   # NaN or negative ranges
+                if validate:
+                    check_scan(ranges, angles)      # raise the usual error
                 mins = np.minimum.reduceat(ranges[lo:hi], starts).tolist()
             out = {}
             for name, ks in parts:
