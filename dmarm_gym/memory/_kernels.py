@@ -35,8 +35,8 @@ def build_query(x, context, scale, q):  # pragma: no cover - compiled
 
 @njit(cache=True, nogil=True)
 def _dots(S, n, q):  # pragma: no cover - compiled
-    """``S[:n] @ q`` in blocks of ``CHUNK`` rows (BLAS gemv per block)."""
-    out = np.empty(n, dtype=S.dtype)
+    """``S[:n] @ q`` in blocks of ``CHUNK`` rows (BLAS gemv/gemm per block; ``q`` 1-D or 2-D)."""
+    out = np.empty((n,) + q.shape[1:], dtype=S.dtype)
     for i in range(0, n, CHUNK):
         j = min(i + CHUNK, n)
         out[i:j] = np.dot(S[i:j], q)
@@ -131,10 +131,7 @@ def cosine_search(S, sq, bn, n, q, B, printed, T):  # pragma: no cover - compile
     qsum = 0.0
     for k in range(B):
         qsum += qn[k]
-    dots = np.empty((n, B))
-    for i in range(0, n, CHUNK):
-        j = min(i + CHUNK, n)
-        dots[i:j] = np.dot(S[i:j], Q)
+    dots = _dots(S, n, Q)
     for j in range(n):
         dsum = 0.0
         for k in range(B):
