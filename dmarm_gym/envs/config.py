@@ -146,34 +146,20 @@ def validate_config(config: Mapping[str, Any] | None, base: Mapping[str, Any] | 
             raise TypeError(f"config[{key!r}] must be an int, got {value!r}")
         if value < 1:
             raise ValueError(f"config[{key!r}] must be >= 1, got {value}")
-    for key in _POSITIVE_FLOATS:
-        value = cfg[key]
-        if not _is_number(value):
-            raise TypeError(f"config[{key!r}] must be a number, got {value!r}")
-        if not (math.isfinite(value) and value > 0):
-            raise ValueError(f"config[{key!r}] must be finite and > 0, got {value}")
-        cfg[key] = float(value)
-    for key in _FINITE_FLOATS:
-        value = cfg[key]
-        if not _is_number(value):
-            raise TypeError(f"config[{key!r}] must be a number, got {value!r}")
-        if not math.isfinite(value):
-            raise ValueError(f"config[{key!r}] must be finite, got {value}")
-        cfg[key] = float(value)
-    for key in _NON_NEGATIVE_FLOATS:
-        value = cfg[key]
-        if not _is_number(value):
-            raise TypeError(f"config[{key!r}] must be a number, got {value!r}")
-        if not (math.isfinite(value) and value >= 0):
-            raise ValueError(f"config[{key!r}] must be finite and >= 0, got {value}")
-        cfg[key] = float(value)
-    for key in _PROBABILITIES:
-        value = cfg[key]
-        if not _is_number(value):
-            raise TypeError(f"config[{key!r}] must be a number, got {value!r}")
-        if not (0.0 <= value <= 1.0):
-            raise ValueError(f"config[{key!r}] must be in [0, 1], got {value}")
-        cfg[key] = float(value)
+    float_rules = (  # keys, accepted values, what the error says they must be
+        (_POSITIVE_FLOATS, lambda v: math.isfinite(v) and v > 0, "finite and > 0"),
+        (_FINITE_FLOATS, math.isfinite, "finite"),
+        (_NON_NEGATIVE_FLOATS, lambda v: math.isfinite(v) and v >= 0, "finite and >= 0"),
+        (_PROBABILITIES, lambda v: 0.0 <= v <= 1.0, "in [0, 1]"),
+    )
+    for keys, ok, must in float_rules:
+        for key in keys:
+            value = cfg[key]
+            if not _is_number(value):
+                raise TypeError(f"config[{key!r}] must be a number, got {value!r}")
+            if not ok(value):
+                raise ValueError(f"config[{key!r}] must be {must}, got {value}")
+            cfg[key] = float(value)
     rate = cfg["label_rate"]
     if not _is_number(rate):
         raise TypeError(f"config['label_rate'] must be a number, got {rate!r}")
