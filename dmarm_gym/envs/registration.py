@@ -8,6 +8,8 @@ from gymnasium.envs.registration import register, registry
 ENV_IDS: dict[str, str] = {
     "DMARMOffice-v0": "dmarm_gym.envs.office:DMARMOfficeEnv",
     "DMARMOfficeB-v0": "dmarm_gym.envs.office:DMARMOfficeBEnv",
+    "DMARMNav-v0": "dmarm_gym.envs.nav:DMARMNavEnv",
+    "DMARMNavWings-v0": "dmarm_gym.envs.nav:DMARMNavWingsEnv",
 }
 
 #: registered id -> vector entry point (``gym.make_vec(id, num_envs=N,

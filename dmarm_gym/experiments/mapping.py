@@ -115,8 +115,13 @@ class LiveView:
 def build_map(floor: str = "office", traverses: int = 3, seed: int = 0, variant: str = "soarin",
               out: str | Path = "out/map", label_rate: float | None = None, replay: bool = True,
               max_steps: int | None = None, progress: bool = True, title: str | None = None,
-              live: Any = None) -> dict[str, Any]:
+              live: Any = None, memory_config: dict[str, Any] | None = None,
+              rules: bool = True) -> dict[str, Any]:
     """Explore, save the map, the picture and the table into ``out``.
+
+    With ``rules`` and a floor that has place rules (:func:`dmarm_gym.envs.rules.default_rules`),
+    one more tour with the map frozen follows, on which the user speaks them
+    (:func:`dmarm_gym.experiments.place_rules.learn_rules`); they are saved with the map.
 
     :return: dict with ``result`` (:class:`~dmarm_gym.experiments.runner.ExploreResult`) and the
         written ``paths`` (map, picture, table, summary).
@@ -130,7 +135,14 @@ def build_map(floor: str = "office", traverses: int = 3, seed: int = 0, variant:
     fl = Floor.load(floor)
     res = runner.explore(floor, traverses, seed=seed, variant=variant, replay=replay,
                          label_rate=runner.DEFAULT_LABEL_RATE if label_rate is None else label_rate,
-                         progress=progress, max_steps=max_steps, record=False, live=live)
+                         progress=progress, max_steps=max_steps, record=False, live=live,
+                         memory_config=memory_config)
+    from dmarm_gym.envs.rules import default_rules
+
+    if rules and default_rules(fl):
+        from dmarm_gym.experiments.place_rules import learn_rules
+
+        learn_rules(res.memory, fl, seed=seed, max_steps=max_steps)
     out.mkdir(parents=True, exist_ok=True)
     paths = {"map": out / MAP_FILE, "picture": out / PICTURE_FILE, "table": out / TABLE_FILE,
              "summary": out / "summary.json"}
@@ -157,10 +169,13 @@ def run(args: argparse.Namespace) -> int:
 
         return run_map(args)
     live = LiveView(args.live_every) if args.live else None
+    lm = getattr(args, "location_mismatch", None)
+    if lm is not None and not (lm >= 0 and lm == lm and lm != float("inf")):
+        raise ValueError(f"--location-mismatch must be a finite number >= 0 metres, got {lm!r}")
     try:
         out = build_map(args.floor, args.traverses, args.seed, args.variant, args.out, args.label_rate,
                         replay=not args.no_replay, max_steps=args.max_steps, progress=not args.quiet,
-                        live=live)
+                        live=live, memory_config={"location_mismatch": lm} if lm else None)
     finally:
         if live is not None:
             live.close()

@@ -11,7 +11,7 @@ runs Dijkstra from every cell of the goal region.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Collection, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -108,6 +108,17 @@ class FloorDistances:
             self._fields[region] = np.asarray(dist, dtype=np.float64)
         return self._fields[region]
 
+    def free_cells(self, region: str) -> np.ndarray:
+        """Centres ``(n, 2)`` of the drivable cells inside ``region``.
+
+        :raises ValueError: unknown region.
+        """
+        if region not in self.floor.place_names:
+            raise ValueError(f"unknown place {region!r}; places of {self.floor.name!r}: "
+                             f"{list(self.floor.place_names)}")
+        k = self.floor.place_names.index(region)
+        return self._pts[(self._region == k) & self._free].copy()
+
     def _cell(self, xy: Sequence[float]) -> int:
         x, y = float(xy[0]), float(xy[1])
         if not (math.isfinite(x) and math.isfinite(y)):
@@ -129,3 +140,54 @@ class FloorDistances:
         if self._region[k] >= 0 and self.floor.place_names[self._region[k]] == region:
             return 0.0
         return float(self.field(region)[k])
+
+    def travel_time(self, xy: Sequence[float], region: str | Sequence[float], speeds: Mapping[str, float],
+                    default_speed: float, blocked: Collection[str] = ()) -> float:
+        """Shortest driving time (s) from ``xy`` to ``region`` (a place, or a point ``(x, y)``)
+        when each place has its own speed.
+
+        :param speeds: place -> speed (m/s) driven there (e.g. the speed limit of slow places).
+        :param default_speed: speed (m/s) in every other place.
+        :param blocked: places that may not be driven through (no-go); ``region`` itself and the
+            start's place are never blocked.
+        :return: seconds (0 inside ``region``; inf if cut off).
+        :raises ValueError: unknown region or place, or a speed that is not finite and > 0.
+        """
+        from scipy.sparse import diags
+        from scipy.sparse.csgraph import dijkstra
+
+        names = self.floor.place_names
+        point = None if isinstance(region, str) else self._cell(region)
+        for p in (*speeds, *blocked, *((region,) if point is None else ())):
+            if p not in names:
+                raise ValueError(f"unknown place {p!r}; places of {self.floor.name!r}: {list(names)}")
+        vals = [default_speed, *speeds.values()]
+        if not all(isinstance(v, (int, float)) and math.isfinite(v) and v > 0 for v in vals):
+            raise ValueError(f"speeds must be finite and > 0, got {vals}")
+        k = self._cell(xy)
+        if point is None and self._region[k] >= 0 and names[self._region[k]] == region:
+            return 0.0
+        if point is not None and point == k:
+            return 0.0
+        start_place = names[self._region[k]] if self._region[k] >= 0 else None
+        goal_place = names[self._region[point]] if point is not None and self._region[point] >= 0 else region
+        key = (region if point is None else point, tuple(sorted(speeds.items())), float(default_speed),
+               tuple(sorted(set(blocked) - {goal_place, start_place})))
+        cache = self.__dict__.setdefault("_time_fields", {})
+        if key not in cache:
+            slowness = np.full(len(self._pts), 1.0 / float(default_speed))
+            for place, v in speeds.items():
+                slowness[self._region == names.index(place)] = 1.0 / float(v)
+            ok = self._free.copy()
+            for place in key[3]:
+                ok &= self._region != names.index(place)
+            keep = diags(ok.astype(np.float64))
+            g = keep @ self._graph @ keep                      # no edge into a blocked cell
+            w = diags(slowness)
+            graph = (w @ g + g @ w) * 0.5                      # edge time: mean slowness x length
+            goals = np.array([point]) if point is not None else \
+                np.flatnonzero((self._region == names.index(region)) & ok)
+            if goals.size == 0:
+                raise ValueError(f"place {region!r} has no drivable cell at {self.cell} m")
+            cache[key] = np.asarray(dijkstra(graph.tocsr(), directed=False, indices=goals, min_only=True))
+        return float(cache[key][k])

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -170,11 +171,16 @@ class World:
         return cfg
 
     # ------------------------------------------------------------------ reset
-    def reset(self, seed: int | None = None) -> None:
-        """Put the robot on the dock, re-draw furniture offsets and re-spawn people.
+    def reset(self, seed: int | None = None, start: Sequence[float] | None = None) -> None:
+        """Put the robot on the dock (or at ``start``), re-draw furniture offsets and re-spawn people.
 
         :param seed: re-seed all generators; None continues the current random streams.
+        :param start: ``(x, y, theta)`` to start from instead of the dock (people spawn away
+            from it as they do from the dock); it must lie inside the floor's outline.
+        :raises ValueError: if ``start`` is not three finite numbers or lies outside every region.
         """
+        if start is not None:
+            start = self._check_start(start)
         if seed is not None or self._seed_seq is None:
             if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer))):
                 raise TypeError(f"seed must be an int or None, got {type(seed).__name__}")
@@ -214,7 +220,7 @@ class World:
         space.add(*shapes)
 
         body = pymunk.Body(rc["mass"], math.inf)
-        x, y, th = self.floor.dock
+        x, y, th = self.floor.dock if start is None else start
         body.position = (x, y)
         body.angle = th
         shape = pymunk.Circle(body, rc["radius"])
@@ -258,6 +264,17 @@ class World:
         self._odom = self._pose
         self._velocity = (0.0, 0.0)
         self._scan()
+
+    def _check_start(self, start: Sequence[float]) -> tuple[float, float, float]:
+        try:
+            vals = tuple(float(v) for v in start)
+        except (TypeError, ValueError):
+            raise ValueError(f"start must be (x, y, theta), got {start!r}") from None
+        if len(vals) != 3 or not all(math.isfinite(v) for v in vals):
+            raise ValueError(f"start must be three finite numbers (x, y, theta), got {start!r}")
+        if self.floor.region_at(vals[0], vals[1]) is None:
+            raise ValueError(f"start {vals[:2]} lies outside every region of floor {self.floor.name!r}")
+        return vals
 
     @staticmethod
     def _motor(space: pymunk.Space, body: pymunk.Body, max_force: float) -> pymunk.Body:

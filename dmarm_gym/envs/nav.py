@@ -1,0 +1,675 @@
+"""``DMARMNav-v0``: go where the user says, on a floor whose rules only the map knows.
+
+Each episode the robot starts at the dock or at a random place, and the user says where to go
+("take me to the kitchen"); the existing parser turns that into a place, and the DM-ARM map
+resolves the place to a goal node and plans a path to it. The behaviours follow the plan; the
+policy chooses the behaviour mode every ``decision_interval`` control steps, as in the office
+envs. The floor has place rules (:mod:`dmarm_gym.envs.rules`): slow zones, no-go places, busy
+places. They were spoken to the robot while mapping and are known only through the map, and
+look-alike rooms and corridors carry different rules, so the laser cannot tell which applies.
+
+Success: the robot reaches the goal place before the time budget runs out, with no serious
+collision and no rule violation. See ``docs/env.md`` ("DMARMNav-v0") and ``docs/results_nav.md``.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any, SupportsFloat
+
+import gymnasium as gym
+import numpy as np
+
+from dmarm_gym.envs.config import COLLISION_KINDS, FrozenConfig, validate_config
+from dmarm_gym.envs.config import default_config as office_default_config
+from dmarm_gym.envs.labels import parse_utterance
+from dmarm_gym.envs.nav_observation import NAV_MEMORY_KEYS, NavObservationSpec
+from dmarm_gym.envs.office import DMARMEnv
+from dmarm_gym.envs.rules import RULES, PlaceRules, check_rules, default_rules
+from dmarm_gym.envs.step import StepStats
+
+__all__ = ["GOAL_TEMPLATES", "NAV_REWARD_TERMS", "DMARMNavEnv", "DMARMNavWingsEnv", "nav_default_config"]
+
+#: reward terms of the navigation env, in the order they are summed (``info["rewards"]``)
+NAV_REWARD_TERMS: tuple[str, ...] = (
+    "progress", "time", "wall", "furniture", "person", "serious", "speeding", "violation", "arrive",
+)
+
+#: how the simulated user asks for a goal
+GOAL_TEMPLATES: tuple[str, ...] = (
+    "take me to the {}",
+    "go to the {}",
+    "please drive to the {}",
+    "can you go to the {}",
+    "I need you in the {}",
+    "head for the {}",
+)
+
+#: office-env keys that mean nothing here (no fixed route, no docking, a frozen map)
+_OFFICE_ONLY = ("goal_source", "waypoint_radius", "dock_radius", "plan_goal_radius", "replan_interval",
+                "graph_refresh", "replay_on_dock", "replay_sweeps", "slow_places", "label_rate",
+                "label_typo_prob", "label_garble_prob")
+
+#: metres: the location-coherent episodic learning of the maps this env builds (DMARM config
+#: ``location_mismatch``); without it the map's nodes store means of distant poses and no
+#: drivable path reaches most places of office_loop (navigation.navgraph)
+NAV_LOCATION_MISMATCH = 0.5
+
+_MAP_CACHE: dict[str, Any] = {}
+
+
+def nav_default_config(floor: str = "office_loop") -> dict[str, Any]:
+    """A fresh dict with every configuration key of ``DMARMNav-v0`` (see ``docs/env.md``)."""
+    cfg = {k: v for k, v in office_default_config(floor).items() if k not in _OFFICE_ONLY}
+    cfg.update({
+        "learn": False,            # the map is frozen (learning while navigating is not supported)
+        "max_episode_time": 300.0,  # hard cap (s); the episode's budget is usually shorter
+        "reward_progress": 1.0,    # per metre of progress along the map's plan
+        "reward_time": -0.1,       # per second
+        # task
+        "place_rules": None,       # ground-truth {place: [rule, ...]}; None: envs.rules.default_rules
+        "start": "dock",           # "dock" or "random" (a random free pose in a random place)
+        "goals": None,             # places goals are drawn from; None: every place without no-go
+        "arrive_radius": 0.75,     # m: arrived when this close to the map's goal node
+        "time_factor": 1.3,        # budget = time_factor * fastest rule-abiding time + time_margin
+        "time_margin": 15.0,       # s
+        "budget_speed": 0.45,      # m/s assumed outside slow places for the budget
+        "slow_tolerance": 0.5,     # m driven above the speed limit in slow places before a violation
+        "busy_people": 4,          # people in a busy place's group (its floor default otherwise)
+        "reward_violation": -10.0,  # once, when a rule violation ends the episode
+        "reward_arrive": 10.0,     # once, on success
+        "busy_contact_factor": 2.0,  # person contacts in busy places cost this much more
+        # map
+        "map_traverses": 3,        # traverses of the map built when memory_path is None
+        "localise": "pose",        # map node of the robot: nearest to the pose, or the "memory" BMU
+        "max_edge": 1.0,           # m: longest map link the planner may use (navigation.navgraph)
+        "near_link": 0.4,          # m: map nodes this close are linked for the planner
+        "goal_range": 40.0,        # m: goal_distance is min(plan length left, range) / range
+        "rule_lookahead": 2.0,     # m of plan ahead whose rules are reported in rules_ahead
+    })
+    return cfg
+
+
+def _check(cfg: dict[str, Any]) -> dict[str, Any]:
+    """Validate the navigation keys of a merged config (office keys are validated elsewhere)."""
+    from dmarm_gym.envs.config import _is_int, _is_number
+
+    if cfg["learn"]:
+        raise ValueError("config['learn']=True is not supported by DMARMNav-v0: it navigates on a "
+                         "frozen map (build or extend the map with `dmarm map`)")
+    if cfg["start"] not in ("dock", "random"):
+        raise ValueError(f"config['start'] must be 'dock' or 'random', got {cfg['start']!r}")
+    if cfg["localise"] not in ("pose", "memory"):
+        raise ValueError(f"config['localise'] must be 'pose' or 'memory', got {cfg['localise']!r}")
+    for key in ("arrive_radius", "time_factor", "budget_speed", "slow_tolerance", "goal_range",
+                "rule_lookahead", "busy_contact_factor", "max_edge"):
+        v = cfg[key]
+        if not _is_number(v) or not (math.isfinite(v) and v > 0):
+            raise ValueError(f"config[{key!r}] must be a finite number > 0, got {v!r}")
+        cfg[key] = float(v)
+    for key in ("time_margin", "near_link"):
+        v = cfg[key]
+        if not _is_number(v) or not (math.isfinite(v) and v >= 0):
+            raise ValueError(f"config[{key!r}] must be a finite number >= 0, got {v!r}")
+        cfg[key] = float(v)
+    for key in ("reward_violation", "reward_arrive"):
+        v = cfg[key]
+        if not _is_number(v) or not math.isfinite(v):
+            raise ValueError(f"config[{key!r}] must be a finite number, got {v!r}")
+        cfg[key] = float(v)
+    for key in ("busy_people", "map_traverses"):
+        v = cfg[key]
+        if not _is_int(v) or v < (1 if key == "map_traverses" else 0):
+            raise ValueError(f"config[{key!r}] must be an int >= {1 if key == 'map_traverses' else 0}, got {v!r}")
+        cfg[key] = int(v)
+    goals = cfg["goals"]
+    if goals is not None:
+        if isinstance(goals, str) or not hasattr(goals, "__iter__"):
+            raise TypeError(f"config['goals'] must be None or a list of place names, got {goals!r}")
+        cfg["goals"] = tuple(goals)
+        if not cfg["goals"]:
+            raise ValueError("config['goals'] must not be empty")
+    return cfg
+
+
+@dataclass
+class NavStepStats(StepStats):
+    """:class:`~dmarm_gym.envs.step.StepStats` plus what the navigation rules add.
+
+    :param violation: the rule broken in this step (``"slow"`` or ``"no-go"``), or None.
+    :param busy_person: at-fault person contacts inside busy places.
+    :param arrived: the robot reached the map's goal node.
+    :param distance: metres driven.
+    """
+
+    violation: str | None = None
+    busy_person: int = 0
+    arrived: bool = False
+    distance: float = 0.0
+    counts: dict[str, int] = field(default_factory=dict)
+
+
+def goal_node_of(planner: Any, place: str, radius: float = 1.5) -> Any:
+    """The map's goal node of ``place``: the node labelled ``place`` whose ``radius``-metre
+    neighbourhood holds the most nodes of that label minus nodes of other labels (the heart of
+    the place as the map labels it, away from its doors; a few nodes of a look-alike place that
+    carry the label do not pull the goal away, as a graph medoid would); None if no node has it.
+    """
+    graph = planner.graph
+    placed = [(n, d.get("label")) for n, d in graph.nodes(data=True) if d.get("pos") is not None]
+    if not any(lab == place for _, lab in placed):
+        return None
+    pos = np.array([planner.position(n) for n, _ in placed], dtype=np.float64)
+    mine = np.array([lab == place for _, lab in placed])
+    cand = np.flatnonzero(mine)
+    d2 = ((pos[cand, None, :] - pos[None, :, :]) ** 2).sum(axis=-1) <= radius * radius
+    score = (d2 & mine[None, :]).sum(axis=1) - (d2 & ~mine[None, :]).sum(axis=1)
+    return placed[int(cand[int(np.argmax(score))])][0]
+
+
+class DMARMNavEnv(DMARMEnv):
+    """Goal-conditioned navigation with place rules on a frozen DM-ARM map (``DMARMNav-v0``).
+
+    :param config: dict merged over :meth:`default_config` (unknown keys raise ``ValueError``).
+    :param render_mode: None, ``"rgb_array"`` or ``"human"``.
+
+    Action: ``Discrete(3)`` behaviour modes, as in the office envs. Observation: see
+    :class:`~dmarm_gym.envs.nav_observation.NavObservationSpec`; nothing in it is privileged
+    (no true place, no route progress). ``reset(options={"goal": "kitchen"})`` or
+    ``{"utterance": "take me to the kitchen"}`` sets the goal; ``{"start": (x, y, theta)}`` the start.
+    """
+
+    default_floor = "office_loop"
+
+    @classmethod
+    def default_config(cls) -> dict[str, Any]:
+        """The default configuration (a fresh dict): :func:`nav_default_config` of the floor."""
+        return nav_default_config(cls.default_floor)
+
+    # ------------------------------------------------------------------ setup
+    def _validated(self, updates: Any, current: Mapping[str, Any] | None = None) -> FrozenConfig:
+        if updates is not None and not isinstance(updates, Mapping):
+            validate_config(updates)  # the TypeError naming the argument
+        updates = dict(updates or {})
+        base = dict(current) if current is not None else nav_default_config(updates.get("floor", self.default_floor))
+        unknown = [k for k in updates if k not in base]
+        if unknown:
+            validate_config(dict.fromkeys(unknown), base=base)  # the error with close-match hints
+        merged = {**base, **updates}
+        office = office_default_config(merged["floor"])
+        office_part = validate_config({k: merged[k] for k in merged if k in office}, base=office)
+        nav = {k: office_part[k] if k in office_part else merged[k] for k in base}
+        return FrozenConfig(_check(nav))
+
+    def _make_memory(self, cfg: Mapping[str, Any], world: Any) -> Any:
+        if cfg["memory_path"] is not None:
+            return super()._make_memory(cfg, world)
+        key = json.dumps([world.floor.name, cfg["map_traverses"], cfg["memory_seed"], cfg["memory_variant"],
+                          cfg["memory_config"], str(cfg["floor"])],
+                         sort_keys=True, default=str)
+        if key not in _MAP_CACHE:  # build once per process; each env gets its own copy
+            from dmarm_gym.experiments import runner
+            from dmarm_gym.experiments.place_rules import learn_rules
+
+            seed = 0 if cfg["memory_seed"] is None else cfg["memory_seed"]
+            mcfg = {"location_mismatch": NAV_LOCATION_MISMATCH, **(cfg["memory_config"] or {})}
+            res = runner.explore(world.floor, cfg["map_traverses"], seed=seed, variant=cfg["memory_variant"],
+                                 memory_config=mcfg, record=False)
+            res.memory.meta["floor"] = world.floor.name
+            learn_rules(res.memory, world.floor, self._truth_of(cfg, world.floor), seed=seed)
+            _MAP_CACHE[key] = res.memory
+        return copy.deepcopy(_MAP_CACHE[key])
+
+    @staticmethod
+    def _truth_of(cfg: Mapping[str, Any], floor: Any) -> dict[str, tuple[str, ...]]:
+        rules = cfg["place_rules"]
+        if rules is None:
+            rules = default_rules(floor)
+        return check_rules(rules, floor.place_names)
+
+    def _build(self, cfg: Mapping[str, Any], world: Any = None, memory: Any = None) -> dict[str, Any]:
+        from dmarm_gym.navigation.metrics import FloorDistances
+        from dmarm_gym.world import Floor, World
+
+        floor = world.floor if world is not None else Floor.load(cfg["floor"])
+        truth = self._truth_of(cfg, floor)
+        wcfg = copy.deepcopy(dict(cfg["world_config"] or {}))
+        groups = {g.name for g in floor.people}
+        busy = {p for p, kinds in truth.items() if "busy" in kinds and p in groups}
+        if busy:
+            people = wcfg.setdefault("people", {})
+            counts = dict(people.get("count") or {})
+            for p in busy:
+                counts.setdefault(p, cfg["busy_people"])
+            people["count"] = counts
+        world_key = json.dumps(wcfg, sort_keys=True, default=str)
+        if world is None or getattr(world, "_nav_key", None) != world_key:
+            world = World(floor=floor, config=wcfg, seed=0)
+            world._nav_key = world_key
+        places = tuple(floor.place_names)
+        nogo = {p for p, kinds in truth.items() if "no-go" in kinds}
+        goals = cfg["goals"] if cfg["goals"] is not None else tuple(p for p in places if p not in nogo)
+        bad = [g for g in goals if g not in places or g in nogo]
+        if bad:
+            raise ValueError(f"config['goals'] has unknown or no-go place(s) {bad}; places: {list(places)}, "
+                             f"no-go: {sorted(nogo)}")
+        if memory is None:
+            memory = self._make_memory(cfg, world)
+        learned = PlaceRules.from_meta(memory.labels, memory.meta.get("place_rules"))
+        if truth and not learned.votes.any():
+            from dmarm_gym.experiments.place_rules import learn_rules
+
+            gym.logger.warn("the map holds no place rules: the user speaks them on one frozen tour now "
+                            "(`dmarm map` stores them in the map file)")
+            seed = 0 if cfg["memory_seed"] is None else cfg["memory_seed"]
+            learned = learn_rules(memory, floor, truth, seed=seed)
+        angles = np.asarray(world.laser.angles, dtype=np.float64)
+        n = angles.shape[0]
+        k = min(cfg["laser_sectors"], n)
+        spec = NavObservationSpec(n_sectors=k)
+        dt = float(world.config["dt"])
+        distances = FloorDistances(floor)
+        starts = FloorDistances(floor, clearance=0.45)   # start poses well clear of obstacles
+        return {
+            "world": world, "floor": floor, "places": places, "dt": dt, "memory": memory,
+            "truth": truth, "learned": learned, "goal_places": tuple(goals),
+            "_slow": frozenset(p for p, kinds in truth.items() if "slow" in kinds),
+            "_nogo": frozenset(nogo), "_busy": frozenset(p for p, kinds in truth.items() if "busy" in kinds),
+            "distances": distances, "_starts": starts,
+            "_angles": angles, "_max_range": float(world.laser.max_range),
+            "_sector_starts": np.linspace(0, n, k + 1).round().astype(np.int64)[:-1],
+            "spec_obs": spec, "_obs_low": spec.flat_space.low.copy(), "_obs_high": spec.flat_space.high.copy(),
+            "observation_space": spec.dict_space if cfg["observation"] == "dict" else spec.flat_space,
+            "metadata": {**type(self).metadata, "render_fps": max(1, round(1.0 / dt))},
+        }
+
+    def _install(self, cfg: FrozenConfig, parts: dict[str, Any]) -> None:
+        new_memory = parts["memory"] is not getattr(self, "memory", None)
+        super()._install(cfg, parts)
+        if new_memory or not hasattr(self, "nav_planner"):
+            self._make_planners()
+
+    def _make_planners(self) -> None:
+        """The map's planners: one avoiding nodes the map labels no-go, one over every node."""
+        from dmarm_gym.control.route import is_corridor
+        from dmarm_gym.navigation.planner import TopoPlanner
+
+        from dmarm_gym.navigation.navgraph import navigation_graph
+
+        graph = navigation_graph(self.memory.to_networkx(), self.config["max_edge"], self.config["near_link"])
+        known = self.learned.known()
+        nogo = {p for p, kinds in known.items() if "no-go" in kinds}
+        keep = [n for n, d in graph.nodes(data=True) if d.get("label") not in nogo]
+        self.full_planner = TopoPlanner(graph, power=2.0)
+        self.nav_planner = TopoPlanner(graph.subgraph(keep).copy(), power=2.0) if len(keep) < len(graph) \
+            else self.full_planner
+        strengths = self.learned.strengths()
+        index = {p: i for i, p in enumerate(self.learned.places)}
+        self._node_rules = {n: strengths[index[d["label"]]] if d.get("label") in index else np.zeros(len(RULES))
+                            for n, d in graph.nodes(data=True)}
+        self._node_label = {n: d.get("label") for n, d in graph.nodes(data=True)}
+        self._node_corridor = {n: float(is_corridor(d.get("label"))) for n, d in graph.nodes(data=True)}
+
+    # ------------------------------------------------------------------ episodes
+    def _reset_episode_state(self) -> None:
+        self._episode_over = False
+        self._episode_return = 0.0
+        self._last_reward = 0.0
+        self._serious = False
+        self._mode: int | None = None
+        self._steps = 0
+        self._inserted = [0.0, 0.0, 0.0]
+        self._episode_collisions = dict.fromkeys(COLLISION_KINDS, 0)
+        self._episode_at_fault = dict.fromkeys(COLLISION_KINDS, 0)
+        self._speeding = 0.0          # m driven above the limit in slow places
+        self._violation: str | None = None
+        self._arrived = False
+        self._distance = 0.0
+        self._wp: np.ndarray | None = None
+        self._here: Any = None
+        self._prev_remaining = 0.0
+        self.follower: Any = None
+        self.goal_node: Any = None
+        self.goal: str | None = None
+        self.goal_utterance: str | None = None
+        self.start_place: str | None = None
+        self.shortest = 0.0
+        self.time_budget = math.inf
+
+    def _draw_start(self, rng: np.random.Generator, options: Mapping[str, Any]) -> tuple[tuple[float, float, float] | None, str]:
+        """The start pose (None: the dock) and its place."""
+        if options.get("start") is not None:
+            pose = tuple(float(v) for v in options["start"])
+            place = self.floor.region_at(pose[0], pose[1]) if len(pose) == 3 else None
+            return pose, place or ""
+        if self.config["start"] == "dock":
+            x, y, _ = self.floor.dock
+            return None, self.floor.region_at(x, y) or ""
+        candidates = [p for p in self.places if p not in self._nogo]
+        place = candidates[int(rng.integers(len(candidates)))]
+        cells = self._starts.free_cells(place)
+        if cells.shape[0] == 0:
+            x, y, _ = self.floor.dock
+            return None, self.floor.region_at(x, y) or ""
+        x, y = cells[int(rng.integers(cells.shape[0]))]
+        return (float(x), float(y), float(rng.uniform(-math.pi, math.pi))), place
+
+    def _draw_goal(self, rng: np.random.Generator, start_place: str, options: Mapping[str, Any]) -> tuple[str, str]:
+        """The goal utterance and the place the parser reads from it."""
+        if options.get("utterance") is not None:
+            text = options["utterance"]
+            if not isinstance(text, str):
+                raise TypeError(f"options['utterance'] must be a str, got {type(text).__name__}")
+        else:
+            goal = options.get("goal")
+            if goal is None:
+                pool = [g for g in self.goal_places if g != start_place] or list(self.goal_places)
+                goal = pool[int(rng.integers(len(pool)))]
+            elif goal not in self.places:
+                raise ValueError(f"options['goal'] {goal!r} is not a place of floor {self.floor.name!r}: "
+                                 f"{list(self.places)}")
+            text = GOAL_TEMPLATES[int(rng.integers(len(GOAL_TEMPLATES)))].format(goal)
+        place = parse_utterance(text, self.places, warn=False)
+        if place is None:
+            raise ValueError(f"the goal utterance {text!r} names no place of floor {self.floor.name!r} "
+                             f"({list(self.places)})")
+        return text, place
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
+        """Start an episode: a start pose, a spoken goal, a plan on the map.
+
+        :param seed: seeds the episode (start, goal, world); None continues the random stream.
+        :param options: ``{"config": {...}}`` (:meth:`configure` first), ``{"goal": place}``,
+            ``{"utterance": text}``, ``{"start": (x, y, theta)}``; other keys are ignored.
+        :raises ValueError: an unknown goal place, an utterance that names no place, a bad start.
+        """
+        gym.Env.reset(self, seed=seed)
+        if options is not None and not isinstance(options, dict):
+            raise TypeError(f"options must be None or a dict, got {type(options).__name__}")
+        options = options or {}
+        if options.get("config") is not None:
+            self.configure(options["config"])
+        if self._pending is not None:
+            cfg, parts = self._pending
+            self._pending = None
+            self._install(cfg, parts)
+        rng = self.np_random
+        world_seed = int(rng.integers(2**31 - 1))
+        start, start_place = self._draw_start(rng, options)
+        utterance, goal = self._draw_goal(rng, start_place, options)
+        self.world.reset(seed=world_seed, start=start)
+        self.memory.reset_context()
+        self._reset_episode_state()
+        self.goal, self.goal_utterance, self.start_place = goal, utterance, start_place
+        self._region = self.world.region
+        self._last = self.memory.step(self.world.features(), pose=self.world.pose, learn=False)
+        x, y, _ = self.world.pose
+        self.shortest = self.distances.distance((x, y), goal)
+        self._start_plan()
+        # the budget: the fastest rule-abiding drive (on the floor plan) to the map's goal node
+        speeds = {p: 0.8 * self.config["speed_limit"] for p in self._slow}
+        target = goal if self.goal_node is None else self.follower.planner.position(self.goal_node)
+        fastest = self.distances.travel_time((x, y), target if target is not None else goal, speeds,
+                                             self.config["budget_speed"], self._nogo - {goal})
+        if not math.isfinite(fastest):
+            fastest = self.distances.travel_time((x, y), goal, speeds, self.config["budget_speed"],
+                                                 self._nogo - {goal})
+        self.time_budget = min(self.config["max_episode_time"],
+                               self.config["time_factor"] * fastest + self.config["time_margin"])
+        obs = self._observe()
+        if self.render_mode == "human":
+            self.render()
+        return obs, self._info(None)
+
+    def _start_plan(self) -> None:
+        """Resolve the goal on the map and commit to a path (the no-go-free planner first)."""
+        from dmarm_gym.navigation.follow import PathFollower
+
+        x, y, _ = self.world.pose
+        self.follower = None
+        self.goal_node = None
+        for planner in dict.fromkeys((self.nav_planner, self.full_planner)):
+            goal_node = goal_node_of(planner, self.goal)
+            if goal_node is None:   # the map has no node of that place (or only no-go ones)
+                continue
+            f = PathFollower(planner, goal_node, lookahead=self.config["plan_lookahead"])
+            if f.replan((x, y), float(self.world.time), start=self._localise(planner)):
+                self.follower, self.goal_node = f, goal_node
+                break
+        self._prev_remaining = self.follower.remaining if self.follower is not None else 0.0
+        self._update_plan()
+
+    def _localise(self, planner: Any) -> Any:
+        """The map node the robot is at: nearest to the pose, or the episodic BMU."""
+        r = self._last
+        if self.config["localise"] == "memory" and r is not None and r.em_bmu in planner.graph:
+            return r.em_bmu
+        return planner.nearest_node(self.world.pose[:2])
+
+    def _update_plan(self) -> None:
+        """After a control step: the node here, the carrot, and whether the goal node is reached."""
+        x, y, _ = self.world.pose
+        f = self.follower
+        self._here = self._localise(self.full_planner)
+        if f is None:
+            self._wp = None
+            return
+        self._wp = f.waypoint((x, y), float(self.world.time))
+        goal_pos = f.planner.position(self.goal_node)
+        if goal_pos is not None and math.hypot(goal_pos[0] - x, goal_pos[1] - y) <= self.config["arrive_radius"]:
+            self._arrived = True          # at the map's goal node of the place
+
+    # ------------------------------------------------------------------ step pieces
+    def _control_command(self, mode: int) -> tuple[float, float]:
+        if self._wp is None:
+            return 0.0, 0.0
+        bearing, distance = self._robot_frame(self._wp)
+        return self.behaviours.command(mode, self.world.scan(), self._angles, bearing, distance)
+
+    def _begin_simulate(self) -> NavStepStats:
+        self._serious = False
+        return NavStepStats()
+
+    def _after_world_step(self, stats: StepStats, sinfo: Any, speed_before: float) -> str | None:
+        cfg = self.config
+        region = sinfo.region
+        for kind, count in sinfo.collisions.items():
+            if count:
+                stats.collisions[kind] = stats.collisions.get(kind, 0) + int(count)
+                impact = self._impact_speed(kind, speed_before)
+                if impact >= cfg["fault_speed"]:
+                    stats.at_fault[kind] = stats.at_fault.get(kind, 0) + int(count)
+                    if kind == "person" and region in self._busy:
+                        stats.busy_person += int(count)
+                if kind in cfg["terminate_on"] and impact >= cfg["serious_speed"]:
+                    stats.serious = True
+        self._region = region
+        if region in self._slow:
+            over = max(0.0, abs(self.world.velocity[0]) - cfg["speed_limit"]) * self.dt
+            stats.speeding += over
+            self._speeding += over
+            if self._speeding > cfg["slow_tolerance"] and self._violation is None:
+                self._violation = stats.violation = "slow"
+        if region in self._nogo and region != self.goal and self._violation is None:
+            self._violation = stats.violation = "no-go"
+        return None
+
+    def _after_memory_step(self, stats: StepStats, r: Any) -> bool:
+        self._last = r
+        x0, y0 = self._pose_before
+        self._update_plan()
+        x, y, _ = self.world.pose
+        step = math.hypot(x - x0, y - y0)
+        self._distance += step
+        stats.distance += step
+        remaining = self.follower.remaining if self.follower is not None else self._prev_remaining
+        if math.isfinite(remaining):
+            limit = 2.0 * self.config["max_speed"] * self.dt    # a re-plan is not progress
+            stats.progress += min(max(self._prev_remaining - remaining, -limit), limit)
+            self._prev_remaining = remaining
+        stats.arrived = self._arrived
+        stats.n_steps += 1
+        self._steps += 1
+        if stats.serious:
+            self._serious = True
+        return self._is_terminated() or self._is_truncated()
+
+    def _control_step(self, mode: int, stats: StepStats) -> bool:
+        x, y, _ = self.world.pose
+        self._pose_before = (x, y)
+        return super()._control_step(mode, stats)
+
+    def _end_simulate(self, mode: int, stats: StepStats) -> None:
+        self._mode = int(mode)
+        for kind, count in stats.collisions.items():
+            self._episode_collisions[kind] += count
+        for kind, count in stats.at_fault.items():
+            self._episode_at_fault[kind] += count
+
+    @property
+    def success(self) -> bool:
+        """Reached the goal place (ground truth) with no serious collision and no rule violation."""
+        return bool(self._arrived and self.world.region == self.goal and not self._serious
+                    and self._violation is None)
+
+    def _rewards(self, stats: StepStats) -> dict[str, float]:
+        cfg = self.config
+        person = stats.at_fault["person"] + (cfg["busy_contact_factor"] - 1.0) * stats.busy_person
+        ended = self._is_terminated() or self._is_truncated()
+        return {
+            "progress": cfg["reward_progress"] * stats.progress,
+            "time": cfg["reward_time"] * stats.n_steps * self.dt,
+            "wall": cfg["reward_wall"] * stats.at_fault["wall"],
+            "furniture": cfg["reward_furniture"] * stats.at_fault["furniture"],
+            "person": cfg["reward_person"] * person,
+            "serious": cfg["reward_serious"] if stats.serious else 0.0,
+            "speeding": cfg["reward_speeding"] * stats.speeding,
+            "violation": cfg["reward_violation"] if stats.violation is not None else 0.0,
+            "arrive": cfg["reward_arrive"] if ended and self.success else 0.0,
+        }
+
+    def _reward(self, rewards: dict[str, float]) -> float:
+        total = 0.0
+        for name in NAV_REWARD_TERMS:
+            total += rewards[name]
+        return float(total)
+
+    def _is_terminated(self) -> bool:
+        """Arrived at the goal node, a serious collision or a rule violation."""
+        return bool(self._arrived or self._serious or self._violation is not None)
+
+    def _is_truncated(self) -> bool:
+        """Out of the episode's time budget without terminating."""
+        return (not self._is_terminated()) and self.world.time >= self.time_budget - 1e-9
+
+    # ------------------------------------------------------------------ observation and info
+    def _rules_ahead(self) -> np.ndarray:
+        f = self.follower
+        if f is None or f.path is None:
+            return np.zeros(len(RULES))
+        cum, pts = f._cum, f.points
+        out = np.zeros(len(RULES))
+        for ahead in np.linspace(0.5, self.config["rule_lookahead"], 4):
+            s = min(f.progress + ahead, float(cum[-1]))
+            px = float(np.interp(s, cum, pts[:, 0]))
+            py = float(np.interp(s, cum, pts[:, 1]))
+            node = f.planner.nearest_node((px, py))
+            if node is not None:
+                np.maximum(out, self._node_rules[node], out=out)
+        return out
+
+    def _observe(self) -> Any:
+        cfg = self.config
+        world = self.world
+        spec = self.spec_obs
+        flat = np.zeros(spec.size, dtype=np.float64)
+        sl = spec.slices
+        ranges = world.scan()
+        flat[sl["laser"]] = np.minimum.reduceat(ranges, self._sector_starts) / self._max_range
+        v, omega = world.velocity
+        flat[sl["speed"]] = (v / cfg["max_speed"], omega / cfg["max_turn_rate"])
+        if self._mode is not None:
+            flat[sl["mode"].start + self._mode] = 1.0
+        if cfg["use_memory_obs"]:
+            r = self._last
+            flat[sl["activation"]] = (float(r.wm_activation), float(r.em_activation), float(r.sm_activation))
+            flat[sl["place_confidence"]] = float(r.confidence)
+            if self._here is not None:
+                flat[sl["rules_here"]] = self._node_rules[self._here]
+                flat[sl["corridor"]] = self._node_corridor[self._here]
+            if self._wp is not None:
+                bearing, distance = self._robot_frame(self._wp)
+                rng_ = cfg["waypoint_range"]
+                flat[sl["waypoint"]] = (math.sin(bearing), math.cos(bearing), min(distance, rng_) / rng_)
+                flat[sl["plan_ok"]] = 1.0
+                flat[sl["goal_distance"]] = min(self.follower.remaining, cfg["goal_range"]) / cfg["goal_range"]
+                flat[sl["rules_ahead"]] = self._rules_ahead()
+        if np.isnan(flat).any():
+            bad = [k for k, s in sl.items() if np.isnan(flat[s]).any()]
+            raise RuntimeError(f"observation entries {bad} are NaN (a bug: please report)")
+        out = np.clip(flat, self._obs_low, self._obs_high).astype(np.float32)
+        if cfg["observation"] == "flat":
+            return out
+        return {k: out[s] for k, s in sl.items()}
+
+    def _info(self, stats: StepStats | None, rewards: dict[str, float] | None = None,
+              ended: bool = False) -> dict[str, Any]:
+        r = self._last
+        zeros = dict.fromkeys(COLLISION_KINDS, 0)
+        info: dict[str, Any] = {
+            "time": float(self.world.time),
+            "region": self._region,
+            "place": None if r is None else r.label,
+            "goal": self.goal,
+            "goal_utterance": self.goal_utterance,
+            "start_place": self.start_place,
+            "arrived": bool(self._arrived),
+            "serious_collision": bool(self._serious),
+            "violation": self._violation,
+            "distance": float(self._distance),
+            "shortest": float(self.shortest),
+            "time_budget": float(self.time_budget),
+            "plan_ok": self._wp is not None,
+            "collisions": zeros.copy() if stats is None else dict(stats.collisions),
+            "episode_collisions": dict(self._episode_collisions),
+            "at_fault": zeros.copy() if stats is None else dict(stats.at_fault),
+            "episode_at_fault": dict(self._episode_at_fault),
+        }
+        if rewards is not None:
+            info["rewards"] = dict(rewards)
+        if ended:
+            ok = self.success
+            info["is_success"] = ok
+            ell = self.shortest
+            info["spl"] = float(ok * ell / max(self._distance, ell)) if ell > 0 else float(ok)
+        return info
+
+    def status_lines(self) -> list[str]:
+        """The status bar: time, mode, place belief, goal, rules here, reward."""
+        from dmarm_gym.control import Mode
+
+        r = self._last
+        mode = "-" if self._mode is None else Mode(self._mode).name.lower()
+        place = "place: unknown" if r is None or r.label is None else f"place: {r.label} ({float(r.confidence):.2f})"
+        here = self._node_rules.get(self._here) if self._here is not None else None
+        rules = ",".join(k for k, s in zip(RULES, here if here is not None else (), strict=False) if s >= 0.5) or "-"
+        return [
+            f"t {self.world.time:6.1f}/{self.time_budget:.0f} s   mode: {mode}   {place}   rules here: {rules}",
+            f"goal: {self.goal}   region: {self._region or '-'}   reward {self._last_reward:+.2f}   "
+            f"return {self._episode_return:+.2f}" + (f"   VIOLATION {self._violation}" if self._violation else ""),
+        ]
+
+    @property
+    def memory_obs_keys(self) -> tuple[str, ...]:
+        """Observation entries derived from the map (zeroed when ``use_memory_obs`` is False)."""
+        return NAV_MEMORY_KEYS
+
+
+class DMARMNavWingsEnv(DMARMNavEnv):
+    """``DMARMNavWings-v0``: the navigation task on ``office_wings``."""
+
+    default_floor = "office_wings"
