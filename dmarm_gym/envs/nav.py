@@ -75,10 +75,10 @@ def nav_default_config(floor: str = "office_loop") -> dict[str, Any]:
         "start": "dock",           # "dock" or "random" (a random free pose in a random place)
         "goals": None,             # places goals are drawn from; None: every place without no-go
         "arrive_radius": 0.75,     # m: arrived when this close to the map's goal node
-        "time_factor": 1.3,        # budget = time_factor * fastest rule-abiding time + time_margin
-        "time_margin": 15.0,       # s
+        "time_factor": 1.2,        # budget = time_factor * fastest rule-abiding time + time_margin
+        "time_margin": 10.0,       # s
         "budget_speed": 0.45,      # m/s assumed outside slow places for the budget
-        "slow_tolerance": 0.5,     # m driven above the speed limit in slow places before a violation
+        "slow_tolerance": 0.3,     # m driven above the speed limit in slow places before a violation
         "busy_people": 4,          # people in a busy place's group (its floor default otherwise)
         "reward_violation": -10.0,  # once, when a rule violation ends the episode
         "reward_arrive": 10.0,     # once, on success

@@ -81,7 +81,9 @@ def run_episode(env: Any, policy: Any, seed: int, floor: str) -> NavEpisode:
 
 # ------------------------------------------------------------------------------- maps
 def build_floor_map(out: Path, floor: str, traverses: int, progress: bool = False) -> Path:
-    """``dmarm map --floor FLOOR --traverses T --seed 0 --out OUT/maps/NAME`` (kept if present)."""
+    """``dmarm map --floor FLOOR --traverses T --seed 0 --location-mismatch 0.5 --out
+    OUT/maps/NAME`` (kept if present): the map with its spoken place rules."""
+    from dmarm_gym.envs.nav import NAV_LOCATION_MISMATCH
     from dmarm_gym.experiments.mapping import MAP_FILE, build_map
     from dmarm_gym.experiments.place_rules import learn_rules
     from dmarm_gym.memory import DMARM
@@ -91,7 +93,8 @@ def build_floor_map(out: Path, floor: str, traverses: int, progress: bool = Fals
     folder = out / "maps" / name
     path = folder / MAP_FILE
     if not path.exists():
-        build_map(floor, traverses, seed=0, out=folder, progress=progress)
+        build_map(floor, traverses, seed=0, out=folder, progress=progress,
+                  memory_config={"location_mismatch": NAV_LOCATION_MISMATCH})
     mem = DMARM.load(path)
     if not mem.meta.get("place_rules"):      # a map from before rules were spoken: add them
         learn_rules(mem, floor, seed=0)
@@ -371,6 +374,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--episodes", type=positive_int, default=40, help="evaluation episodes per floor (default: 40)")
     parser.add_argument("--heldout-seed", type=non_negative_int, default=HELDOUT_SEED)
     parser.add_argument("--quick", action="store_true", help="a smoke run: 1 traverse, 1 seed, 512 steps, 3 episodes")
+    parser.add_argument("--stage", choices=("all", "maps", "train", "eval", "report"), default="all",
+                        help="run one stage only (to spread training runs over processes; default: all)")
+    parser.add_argument("--only", nargs=2, metavar=("SEED", "VARIANT"), default=None,
+                        help="with --stage train: one run, VARIANT 'map' or 'nomap'")
+    parser.add_argument("--eval-floor", default=None, help="with --stage eval: one floor only")
+    parser.add_argument("--no-ppo", action="store_true", help="with --stage eval: the rule policies only")
     args = parser.parse_args(argv)
     if args.quick:
         args.traverses, args.train_seeds, args.timesteps, args.episodes = 1, 1, 512, 3
@@ -381,15 +390,36 @@ def main(argv: list[str] | None = None) -> int:
     held = heldout_floor(out, args.heldout_seed)
     held_map = build_floor_map(out, str(held), args.traverses)
     log("maps: " + ", ".join(str(p) for _, p in maps) + f", held-out {held_map}")
+    if args.stage == "maps":
+        return 0
     models: dict[str, list[Path]] = {"ppo-map": [], "ppo-nomap": []}
-    for seed in range(args.train_seeds):
-        for use_map in (True, False):
-            models["ppo-map" if use_map else "ppo-nomap"].append(
-                train_ppo(out, maps, seed, use_map, args.timesteps, log=log))
+    if args.stage == "train" and args.only is not None:
+        seed, variant = int(args.only[0]), args.only[1]
+        if variant not in ("map", "nomap"):
+            raise SystemExit(f"--only VARIANT must be 'map' or 'nomap', got {variant!r}")
+        train_ppo(out, maps, seed, variant == "map", args.timesteps, log=log)
+        return 0
+    if args.stage in ("all", "train", "eval", "report") and not (args.stage == "eval" and args.no_ppo):
+        for seed in range(args.train_seeds):
+            for use_map in (True, False):
+                if args.stage in ("eval", "report"):
+                    path = out / "models" / f"ppo-{'map' if use_map else 'nomap'}-s{seed}" / "model.zip"
+                    if not path.exists():
+                        raise SystemExit(f"{path} is missing: run --stage train first")
+                else:
+                    path = train_ppo(out, maps, seed, use_map, args.timesteps, log=log)
+                models["ppo-map" if use_map else "ppo-nomap"].append(path)
+    if args.stage == "train":
+        return 0
+    from dmarm_gym.world import Floor
+
     episodes: list[NavEpisode] = []
     for floor, map_path in [*maps, (str(held), held_map)]:
+        if args.eval_floor is not None and Floor.load(floor).name != args.eval_floor:
+            continue
         episodes += evaluate_floor(out, floor, map_path, models, args.episodes, log=log)
-    from dmarm_gym.world import Floor
+    if args.stage == "eval":
+        return 0
 
     meta = {"command": "python -m dmarm_gym.experiments.nav_benchmark " + " ".join(sys.argv[1:] if argv is None else argv),
             "commit": _commit(), "date": time.strftime("%Y-%m-%d"), "traverses": args.traverses,
