@@ -89,6 +89,7 @@ def nav_default_config(floor: str = "office_loop") -> dict[str, Any]:
         "max_edge": 1.0,           # m: longest map link the planner may use (navigation.navgraph)
         "near_link": 0.4,          # m: map nodes this close are linked for the planner
         "goal_range": 40.0,        # m: goal_distance is min(plan length left, range) / range
+        "memory_interval": 1,      # control steps between memory steps (1: every 0.1 s, as mapping)
         "rule_lookahead": 2.0,     # m of plan ahead whose rules are reported in rules_ahead
     })
     return cfg
@@ -121,10 +122,10 @@ def _check(cfg: dict[str, Any]) -> dict[str, Any]:
         if not _is_number(v) or not math.isfinite(v):
             raise ValueError(f"config[{key!r}] must be a finite number, got {v!r}")
         cfg[key] = float(v)
-    for key in ("busy_people", "map_traverses"):
+    for key, low in (("busy_people", 0), ("map_traverses", 1), ("memory_interval", 1)):
         v = cfg[key]
-        if not _is_int(v) or v < (1 if key == "map_traverses" else 0):
-            raise ValueError(f"config[{key!r}] must be an int >= {1 if key == 'map_traverses' else 0}, got {v!r}")
+        if not _is_int(v) or v < low:
+            raise ValueError(f"config[{key!r}] must be an int >= {low}, got {v!r}")
         cfg[key] = int(v)
     goals = cfg["goals"]
     if goals is not None:
@@ -332,6 +333,7 @@ class DMARMNavEnv(DMARMEnv):
         self._wp: np.ndarray | None = None
         self._here: Any = None
         self._prev_remaining = 0.0
+        self._memory_clock = 0
         self.follower: Any = None
         self.goal_node: Any = None
         self.goal: str | None = None
@@ -519,9 +521,20 @@ class DMARMNavEnv(DMARMEnv):
         return self._is_terminated() or self._is_truncated()
 
     def _control_step(self, mode: int, stats: StepStats) -> bool:
-        x, y, _ = self.world.pose
+        """One control step; the memory steps every ``memory_interval`` control steps."""
+        world = self.world
+        x, y, _ = world.pose
         self._pose_before = (x, y)
-        return super()._control_step(mode, stats)
+        v, omega = self._control_command(mode)
+        speed_before = world.velocity[0]
+        sinfo = world.step(v, omega)
+        self._after_world_step(stats, sinfo, speed_before)
+        self._memory_clock += 1
+        r = self._last
+        if self._memory_clock >= self.config["memory_interval"]:
+            self._memory_clock = 0
+            r = self.memory.step(world.features(), pose=world.pose, learn=False)
+        return self._after_memory_step(stats, r)
 
     def _end_simulate(self, mode: int, stats: StepStats) -> None:
         self._mode = int(mode)

@@ -34,6 +34,9 @@ TRAIN_FLOORS: tuple[str, ...] = ("office_loop", "office_wings")
 HELDOUT_SEED = 11
 #: first evaluation episode seed (training resets never use these)
 EVAL_SEED = 100_000
+#: env settings of every run: the memory steps once per decision (0.5 s) to halve the cost of
+#: an episode on this 2-core machine; the rules and the plan are read every control step
+BENCH_CONFIG: dict[str, Any] = {"memory_interval": 5}
 
 
 @dataclass
@@ -119,7 +122,8 @@ def make_env(floor: str, map_path: Path, use_map: bool = True, **config: Any) ->
     """A ``DMARMNav-v0`` env on ``floor`` with the saved map (frozen)."""
     from dmarm_gym.envs.nav import DMARMNavEnv
 
-    return DMARMNavEnv(config={"floor": floor, "memory_path": str(map_path), "use_memory_obs": use_map, **config})
+    return DMARMNavEnv(config={"floor": floor, "memory_path": str(map_path), "use_memory_obs": use_map,
+                               **BENCH_CONFIG, **config})
 
 
 # ------------------------------------------------------------------------------- training

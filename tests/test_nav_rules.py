@@ -1,0 +1,171 @@
+"""Place rules from speech, the drivable map graph, travel times and the goal node (no env)."""
+
+from __future__ import annotations
+
+import math
+
+import networkx as nx
+import numpy as np
+import pytest
+
+from dmarm_gym.envs.rules import RULES, PlaceRules, RuleSpeaker, check_rules, default_rules, parse_rule
+from dmarm_gym.navigation.navgraph import navigation_graph
+from dmarm_gym.world import Floor
+
+PLACES = ("lobby", "kitchen", "meeting room 1", "meeting room 2", "south corridor")
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("this is a quiet zone", ("slow", None)),
+    ("Slow down here!", ("slow", None)),
+    ("please drive slowly here", ("slow", None)),
+    ("keep out of here", ("no-go", None)),
+    ("Do not enter here.", ("no-go", None)),
+    ("no robots allowed in here", ("no-go", None)),
+    ("the kitchen is busy now", ("busy", "kitchen")),
+    ("careful, the kitchn is crowded", ("busy", "kitchen")),       # a typo in the place
+    ("slow down in the meeting room 2", ("slow", "meeting room 2")),
+    ("this is no longer a quiet zone", (None, None)),                # negated
+    ("the kitchen is not busy", (None, None)),
+    ("slow down, it is crowded here", (None, None)),                 # two rules: ambiguous
+    ("take me to the kitchen", (None, None)),                        # a goal, not a rule
+    ("", (None, None)),
+])
+def test_parse_rule(text: str, expected: tuple) -> None:
+    assert parse_rule(text, PLACES) == expected
+
+
+def test_parse_rule_rejects_non_text() -> None:
+    with pytest.raises(TypeError, match="text must be a str"):
+        parse_rule(3, PLACES)  # type: ignore[arg-type]
+
+
+def test_speaker_utterances_parse_back_to_the_true_rule() -> None:
+    truth = {"kitchen": ("busy",), "south corridor": ("slow",), "lobby": ("no-go",)}
+    speaker = RuleSpeaker(truth, rate=10.0, dt=0.1, name_prob=0.5)
+    rng = np.random.default_rng(0)
+    heard = 0
+    for region in ["kitchen", "south corridor", "lobby", "meeting room 1", None] * 40:
+        text = speaker.maybe_utter(region, rng)
+        if region not in truth:
+            assert text is None                       # places without rules stay silent
+            continue
+        if text is None:
+            continue
+        heard += 1
+        rule, place = parse_rule(text, PLACES)
+        assert rule == truth[region][0], text
+        assert place in (None, region), text
+    assert heard > 50
+
+
+def test_place_rules_strength_is_votes_over_expected_votes() -> None:
+    k = PlaceRules(PLACES, rate=0.5)
+    k.expose("south corridor", 20.0)                 # 10 expected votes
+    k.expose("meeting room 1", 4.0)                  # 2 expected, floored at MIN_VOTES = 3
+    for _ in range(8):
+        assert k.hear("slow down here", "south corridor") == ("slow", "south corridor")
+    k.hear("this is a quiet zone", "meeting room 1")
+    assert k.hear("the kitchen is busy now", "lobby") == ("busy", "kitchen")   # named: not the belief
+    assert k.hear("hello", "lobby") is None
+    s = k.strengths()
+    i = {p: j for j, p in enumerate(PLACES)}
+    assert s[i["south corridor"], RULES.index("slow")] == pytest.approx(0.8)
+    assert s[i["meeting room 1"], RULES.index("slow")] == pytest.approx(1 / 3)
+    assert s[i["kitchen"], RULES.index("busy")] == 1.0
+    assert s[i["lobby"]].sum() == 0.0
+    assert k.known() == {"south corridor": ("slow",), "kitchen": ("busy",)}
+    back = PlaceRules.from_meta(PLACES, k.to_meta())
+    np.testing.assert_array_equal(back.strengths(), s)
+
+
+@pytest.mark.parametrize("meta, match", [
+    ({"votes": {"attic": {"slow": 1}}}, "unknown place 'attic'"),
+    ({"votes": {"lobby": {"fast": 1}}}, "unknown rule 'fast'"),
+    ({"votes": {"lobby": {"slow": -1}}}, "must be a number >= 0"),
+    ({"exposure": {"lobby": float("nan")}}, "must be a number >= 0"),
+    ({"rate": 0}, "rate must be"),
+    ({"colour": 1}, "unknown key"),
+    ([1, 2], "must be an object"),
+])
+def test_place_rules_from_bad_meta(meta: object, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        PlaceRules.from_meta(PLACES, meta)
+
+
+def test_check_rules_names_the_problem() -> None:
+    assert check_rules({"kitchen": ["busy"]}, PLACES) == {"kitchen": ("busy",)}
+    with pytest.raises(ValueError, match="unknown place 'attic'"):
+        check_rules({"attic": ["slow"]}, PLACES)
+    with pytest.raises(ValueError, match="unknown rule"):
+        check_rules({"kitchen": ["loud"]}, PLACES)
+    with pytest.raises(TypeError, match="must be a list of rules"):
+        check_rules({"kitchen": "busy"}, PLACES)
+
+
+def test_default_rules_give_look_alikes_different_rules() -> None:
+    loop = default_rules(Floor.load("office_loop"))
+    assert loop["meeting room 1"] == ("slow",) and "meeting room 2" not in loop
+    assert loop["south corridor"] == ("slow",) and "north corridor" not in loop
+    assert default_rules(Floor.load("office")) == {}
+
+
+def test_navigation_graph_drops_long_links_and_links_near_nodes() -> None:
+    g = nx.Graph()
+    g.add_node(0, pos=(0.0, 0.0))
+    g.add_node(1, pos=(0.8, 0.0))
+    g.add_node(2, pos=(5.0, 0.0))      # a look-alike 5 m away, linked by the map
+    g.add_node(3, pos=(1.1, 0.0))      # near node 1, not linked by the map
+    g.add_node(4, pos=None)
+    g.add_edge(0, 1, weight=0.8)
+    g.add_edge(0, 2, weight=5.0)
+    h = navigation_graph(g, max_edge=1.0, near=0.4)
+    assert set(map(frozenset, h.edges())) == {frozenset((0, 1)), frozenset((1, 3))}
+    assert h.edges[1, 3]["kind"] == "near" and h.edges[1, 3]["weight"] == pytest.approx(0.3)
+    assert g.has_edge(0, 2)            # the input is not changed
+    with pytest.raises(ValueError, match="max_edge"):
+        navigation_graph(g, max_edge=0.0)
+
+
+def test_travel_time_with_slow_and_blocked_places() -> None:
+    from dmarm_gym.navigation.metrics import FloorDistances
+
+    fd = FloorDistances("office_loop")
+    start = (1.0, 9.0)                                      # lobby
+    d = fd.distance(start, "kitchen")
+    t = fd.travel_time(start, "kitchen", {}, 0.5)
+    assert t == pytest.approx(d / 0.5, rel=1e-9)           # one speed: distance / speed
+    slow = fd.travel_time(start, "kitchen", {"south corridor": 0.1}, 0.5)
+    assert slow > t                                        # slower or round the ring
+    east = fd.travel_time(start, "east corridor", {}, 0.5)
+    around = fd.travel_time(start, "east corridor", {}, 0.5, blocked=("south corridor",))
+    assert math.isfinite(around) and around >= east        # the north way round
+    assert fd.travel_time(start, "east corridor", {}, 0.5, blocked=("south corridor", "north corridor")) == math.inf
+    assert fd.travel_time(start, "kitchen", {}, 0.5, blocked=("south corridor",)) == math.inf  # its only door
+    assert fd.travel_time(start, "lobby", {}, 0.5) == 0.0
+    point = fd.travel_time(start, (21.0, 2.0), {}, 0.5)     # a point in the kitchen
+    assert point >= t
+    with pytest.raises(ValueError, match="unknown place"):
+        fd.travel_time(start, "attic", {}, 0.5)
+    with pytest.raises(ValueError, match="speeds must be finite"):
+        fd.travel_time(start, "kitchen", {"lab": 0.0}, 0.5)
+
+
+def test_goal_node_is_the_heart_of_the_label() -> None:
+    from dmarm_gym.envs.nav import goal_node_of
+    from dmarm_gym.navigation.planner import TopoPlanner
+
+    g = nx.Graph()
+    # five "kitchen" nodes in a cluster round (10, 0), one stray "kitchen" node at the door
+    # among corridor nodes, and a corridor chain
+    for i, (x, y) in enumerate([(10, 0), (10.5, 0), (9.5, 0), (10, 0.5), (10, -0.5)]):
+        g.add_node(i, pos=(float(x), float(y)), label="kitchen")
+    g.add_node(5, pos=(7.0, 0.0), label="kitchen")
+    for j, x in enumerate([6.0, 6.5, 7.5, 8.0]):
+        g.add_node(10 + j, pos=(x, 0.0), label="corridor")
+    nodes = list(g.nodes)
+    for a, b in zip(nodes[:-1], nodes[1:], strict=True):
+        g.add_edge(a, b, weight=1.0)
+    planner = TopoPlanner(g)
+    assert goal_node_of(planner, "kitchen") == 0
+    assert goal_node_of(planner, "attic") is None
