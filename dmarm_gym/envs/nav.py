@@ -60,6 +60,18 @@ _OFFICE_ONLY = ("goal_source", "waypoint_radius", "dock_radius", "plan_goal_radi
 NAV_LOCATION_MISMATCH = 0.5
 
 _MAP_CACHE: dict[str, Any] = {}
+_GRID_CACHE: dict[tuple[str, float], Any] = {}
+
+
+def _floor_grid(floor: Any, clearance: float) -> Any:
+    """A :class:`~dmarm_gym.navigation.metrics.FloorDistances` of ``floor``, built once per
+    process for each floor and clearance (its fields are cached inside it)."""
+    from dmarm_gym.navigation.metrics import FloorDistances
+
+    key = (json.dumps(floor.name) + str(id(floor)) if not floor.name else floor.name, float(clearance))
+    if key not in _GRID_CACHE:
+        _GRID_CACHE[key] = FloorDistances(floor, clearance=clearance)
+    return _GRID_CACHE[key]
 
 
 def nav_default_config(floor: str = "office_loop") -> dict[str, Any]:
@@ -233,7 +245,6 @@ class DMARMNavEnv(DMARMEnv):
         return check_rules(rules, floor.place_names)
 
     def _build(self, cfg: Mapping[str, Any], world: Any = None, memory: Any = None) -> dict[str, Any]:
-        from dmarm_gym.navigation.metrics import FloorDistances
         from dmarm_gym.world import Floor, World
 
         floor = world.floor if world is not None else Floor.load(cfg["floor"])
@@ -273,8 +284,8 @@ class DMARMNavEnv(DMARMEnv):
         k = min(cfg["laser_sectors"], n)
         spec = NavObservationSpec(n_sectors=k)
         dt = float(world.config["dt"])
-        distances = FloorDistances(floor)
-        starts = FloorDistances(floor, clearance=0.45)   # start poses well clear of obstacles
+        distances = _floor_grid(floor, 0.2)
+        starts = _floor_grid(floor, 0.45)                  # start poses well clear of obstacles
         return {
             "world": world, "floor": floor, "places": places, "dt": dt, "memory": memory,
             "truth": truth, "learned": learned, "goal_places": tuple(goals),
