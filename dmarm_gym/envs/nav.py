@@ -60,7 +60,7 @@ _OFFICE_ONLY = ("goal_source", "waypoint_radius", "dock_radius", "plan_goal_radi
 NAV_LOCATION_MISMATCH = 0.5
 
 _MAP_CACHE: dict[str, Any] = {}
-_GRID_CACHE: dict[tuple[str, float], Any] = {}
+_GRID_CACHE: dict[tuple[Any, ...], Any] = {}
 
 
 def _floor_grid(floor: Any, clearance: float) -> Any:
@@ -68,7 +68,8 @@ def _floor_grid(floor: Any, clearance: float) -> Any:
     process for each floor and clearance (its fields are cached inside it)."""
     from dmarm_gym.navigation.metrics import FloorDistances
 
-    key = (json.dumps(floor.name) + str(id(floor)) if not floor.name else floor.name, float(clearance))
+    key = (floor.name, tuple(float(v) for v in floor.bounds()), tuple(floor.place_names),
+           len(floor.furniture), float(clearance))
     if key not in _GRID_CACHE:
         _GRID_CACHE[key] = FloorDistances(floor, clearance=clearance)
     return _GRID_CACHE[key]
