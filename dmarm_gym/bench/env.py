@@ -1,6 +1,7 @@
 """Environment benchmark: ``DMARMOffice-v0`` steps per second beside the world alone.
 
-``python -m dmarm_gym.bench env [--quick] [--json]``. Single process, memory learning on
+``python -m dmarm_gym.bench env [--quick] [--json]``. Also ``DMARMNav-v0`` rows (frozen map).
+Single process, memory learning on
 (fresh map), the route driven with the paper's region rule (fast in the corridor, obstacle
 avoidance elsewhere). Rates are in process CPU time (best of several repeats, so other jobs on a
 shared machine disturb them less), with the wall-clock rate beside them. The fuzzy lookup
@@ -53,6 +54,25 @@ def _env_run(
         cpu, wall = time.process_time() - c0, time.perf_counter() - w0
         run.n_neurons = env.memory.n_neurons  # type: ignore[attr-defined]
         return n_steps, cpu, wall
+
+    return run
+
+
+def _nav_run(n_steps: int, memory_interval: int = 1) -> Callable[[], tuple[int, float, float]]:
+    """``DMARMNav-v0`` at decision_interval=1 on a frozen 1-traverse map of office_loop (built
+    before timing), modes from the map's rules (obstacle avoidance where they say slow)."""
+    from dmarm_gym.envs.nav import DMARMNavEnv
+
+    env = DMARMNavEnv(config={"decision_interval": 1, "map_traverses": 1, "memory_interval": memory_interval})
+
+    def run() -> tuple[int, float, float]:
+        obs, _ = env.reset(seed=0)
+        c0, w0 = time.process_time(), time.perf_counter()
+        for _ in range(n_steps):
+            obs, _, term, trunc, _ = env.step(0 if max(obs["rules_here"][0], obs["rules_ahead"][0]) >= 0.5 else 2)
+            if term or trunc:
+                obs, _ = env.reset()
+        return n_steps, time.process_time() - c0, time.perf_counter() - w0
 
     return run
 
@@ -131,6 +151,11 @@ def run(quick: bool = False) -> dict[str, Any]:
                      "steps": steps, "steps_per_s": steps / cpu, "steps_per_s_wall": steps / wall,
                      "control_steps_per_s": steps * interval / cpu,
                      "n_neurons": dict(fn.n_neurons)})  # type: ignore[attr-defined]
+    for mi in (1, 5):
+        cpu, wall, steps = _time(_nav_run(n, mi), repeats)
+        rows.append({"name": f"DMARMNav-v0, frozen map, interval=1, memory every {mi}", "interval": 1,
+                     "steps": steps, "steps_per_s": steps / cpu, "steps_per_s_wall": steps / wall,
+                     "control_steps_per_s": steps / cpu, "n_neurons": {}})
     acc: dict[str, float] = {}
     _time(_env_run(1, n, acc), 1)
     breakdown = {k: 1e3 * v / n for k, v in sorted(acc.items(), key=lambda kv: -kv[1])}
@@ -142,6 +167,7 @@ def run(quick: bool = False) -> dict[str, Any]:
         "rows": rows,
         "target_env_steps_per_s": TARGET_ENV_STEPS_PER_S,
         "meets_target": bool(env_rate >= TARGET_ENV_STEPS_PER_S),
+        "nav_meets_target": bool(rows[3]["steps_per_s"] >= TARGET_ENV_STEPS_PER_S),
         "breakdown_ms_per_step": breakdown,
         "loadavg": list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
         "quick": bool(quick),
@@ -159,11 +185,12 @@ def table(results: dict[str, Any]) -> str:
                      f"{r['control_steps_per_s']:16.0f}")
     target = results["target_env_steps_per_s"]
     verdict = "met" if results["meets_target"] else "NOT met"
-    lines.append(f"target: >= {target:.0f} env steps/s at decision_interval=1 ({verdict})")
+    lines.append(f"target: >= {target:.0f} env steps/s at decision_interval=1 ({verdict}; "
+                 f"DMARMNav-v0 with the memory every step: {'met' if results.get('nav_meets_target') else 'NOT met'})")
     lines.append("CPU ms per env step at decision_interval=1, by part:")
     for k, v in results["breakdown_ms_per_step"].items():
         lines.append(f"  {k:40s} {v:7.3f}")
-    for r in results["rows"][1:]:
+    for r in results["rows"][1:3]:
         lines.append(f"map after {r['name']}: {r['n_neurons']}")
     if results.get("loadavg"):
         lines.append("load average: " + " ".join(f"{x:.2f}" for x in results["loadavg"]))
