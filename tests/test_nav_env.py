@@ -218,3 +218,16 @@ def test_benchmark_summary_and_paired_gap_by_hand() -> None:
     s = summarise(eps)["f"]
     assert s["ppo-nomap/s1"]["fault_per_100m"] == pytest.approx(100 * 2 / 20.0)
     assert s["ppo-map/s1"]["slow_violations"] == 1
+
+
+def test_load_policy_knows_the_navigation_policies(nav_map: Path) -> None:
+    from dmarm_gym.agents import load_policy
+    from dmarm_gym.agents.nav import MapRulePolicy, OraclePolicy, RegionRulePolicy
+
+    env = make(nav_map)
+    assert isinstance(load_policy("map-rules"), MapRulePolicy)
+    assert isinstance(load_policy("fuzzy-region=paper"), RegionRulePolicy)
+    oracle_policy = load_policy("oracle", env=env)
+    assert isinstance(oracle_policy, OraclePolicy)
+    obs, _ = env.reset(seed=0, options={"start": (9.0, 5.0, 0.0), "goal": "meeting room 1"})
+    assert oracle_policy.act(obs) == 0                      # in the slow south corridor

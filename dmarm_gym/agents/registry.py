@@ -12,6 +12,9 @@ from dmarm_gym.agents.sb3 import SB3_ALGOS, SB3Policy
 POLICY_SPECS: tuple[str, ...] = (
     "fuzzy",
     "random",
+    "map-rules",
+    "fuzzy-region",
+    "oracle",
     *(f"fixed:{m}" for m in MODE_NAMES),
     *(f"{a}:PATH" for a in SB3_ALGOS),
 )
@@ -20,7 +23,8 @@ POLICY_SPECS: tuple[str, ...] = (
 def load_policy(spec: str, env: Any = None, seed: int | None = None) -> Policy:
     """Return the policy named by ``spec``.
 
-    :param spec: ``"fuzzy"``, ``"random"``, ``"fixed:<avoid|wall|fast>"`` or
+    :param spec: ``"fuzzy"``, ``"random"``, ``"fixed:<avoid|wall|fast>"``, the navigation env's
+        ``"map-rules"``, ``"fuzzy-region"`` and ``"oracle"`` (:mod:`dmarm_gym.agents.nav`), or
         ``"<ppo|a2c|dqn>:<path to model .zip>"``; an optional ``"=NAME"`` suffix renames the
         policy in tables (``"ppo:runs/a/model.zip=ppo-nomap"``).
     :param env: the env the policy will run in; the fuzzy switcher reads its observation
@@ -36,6 +40,12 @@ def load_policy(spec: str, env: Any = None, seed: int | None = None) -> Policy:
     policy: Policy
     if kind == "fuzzy" and not sep:
         policy = FuzzySwitcher() if env is None else FuzzySwitcher.from_env(env)
+    elif kind in ("map-rules", "fuzzy-region", "oracle") and not sep:
+        from dmarm_gym.agents.nav import MapRulePolicy, OraclePolicy, RegionRulePolicy
+
+        policy = {"map-rules": MapRulePolicy, "fuzzy-region": RegionRulePolicy, "oracle": OraclePolicy}[kind]()
+        if env is not None:
+            policy.bind(env)
     elif kind == "random" and not sep:
         policy = RandomPolicy(n_modes=len(MODE_NAMES), seed=seed)
     elif kind == "fixed" and sep:
