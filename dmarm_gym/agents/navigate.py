@@ -49,7 +49,7 @@ def navigate(
     max_time: float = 240.0,
     modes: Mapping[str, str | int] | None = None,
     world_config: Mapping[str, Any] | None = None,
-    goal: str = "centre",
+    goal: str = "inside",
     localise: str = "pose",
     video: str | os.PathLike | None = None,
 ) -> dict[str, Any]:
@@ -62,8 +62,10 @@ def navigate(
     :param max_time: give up after this many simulated seconds.
     :param modes: place name -> mode name/index for the behaviours (places it does not name:
         fast in corridor-like places, obstacle avoidance elsewhere).
-    :param goal: ``"centre"`` drives to the place's most central node, ``"nearest"`` to the
-        nearest node with the label (may stop at the place's border).
+    :param goal: ``"inside"`` drives to the nearest node well inside the place (see
+        :meth:`dmarm_gym.navigation.TopoPlanner.place_goal`), ``"centre"`` to the place's most
+        central node, ``"nearest"`` to the nearest node with the label (may stop at the
+        place's border).
     :param localise: ``"pose"`` (map node nearest the true pose, the role SLAM plays in the
         paper) or ``"memory"`` (the episodic BMU).
     :param video: write the drive, one frame per control step with a status bar, to this
@@ -79,8 +81,8 @@ def navigate(
     path = Path(map_path)
     if not path.is_file():
         raise ValueError(f"map file not found: {str(map_path)!r}")
-    if goal not in ("centre", "nearest"):
-        raise ValueError(f"goal must be 'centre' or 'nearest', got {goal!r}")
+    if goal not in ("inside", "centre", "nearest"):
+        raise ValueError(f"goal must be 'inside', 'centre' or 'nearest', got {goal!r}")
     if localise not in ("pose", "memory"):
         raise ValueError(f"localise must be 'pose' or 'memory', got {localise!r}")
     floor_obj = Floor.load(floor)
@@ -143,8 +145,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="give up after this many seconds (default: 240)")
     parser.add_argument("--mode", action="append", default=[], metavar="PLACE=MODE",
                         help=f"behaviour per place, MODE in {', '.join(MODE_NAMES)} (repeatable)")
-    parser.add_argument("--goal", choices=("centre", "nearest"), default="centre",
-                        help="drive to the place's centre nodes or to its nearest labelled node (default: centre)")
+    parser.add_argument("--goal", choices=("inside", "centre", "nearest"), default="inside",
+                        help="drive to the nearest node well inside the place, to its central node or to "
+                             "its nearest labelled node (default: inside)")
     parser.add_argument("--localise", choices=("pose", "memory"), default="pose",
                         help="localise on the node nearest the true pose or on the episodic BMU (default: pose)")
     parser.add_argument("--json", default=None, metavar="FILE", help="also write the result as JSON")

@@ -17,6 +17,11 @@ from dmarm_gym.cliargs import (
     positive_int,
 )
 
+#: metres: ``dmarm map`` builds location-coherent episodic nodes (``config["location_mismatch"]``,
+#: docs/model.md): a node stores where it won, not a mean of look-alike places, so paths on the
+#: map stay in free space (``dmarm navigate``); None is the paper's episodic layer
+MAP_LOCATION_MISMATCH: float = 0.5
+
 #: file names written into the output folder
 MAP_FILE = "map.npz"
 PICTURE_FILE = "semantic_map.png"
@@ -36,6 +41,9 @@ def add_arguments(parser: argparse.ArgumentParser, traverses: int = 3, out: str 
     parser.add_argument("--label-rate", type=fraction, default=None,
                         help="share of steps that carry a text label (default: 0.04)")
     parser.add_argument("--no-replay", action="store_true", help="do not replay while docked")
+    parser.add_argument("--location-mismatch", type=_metres_or_off, default=MAP_LOCATION_MISMATCH, metavar="M",
+                        help="a new episodic node where the winner is stored farther than M metres from the "
+                             f"pose ('off': the paper's layer; default: {MAP_LOCATION_MISMATCH})")
     parser.add_argument("--max-steps", type=positive_int, default=None, help="step limit per traverse")
     parser.add_argument("--quiet", action="store_true", help="no progress bar and no table")
     parser.add_argument("--live", action="store_true",
@@ -46,6 +54,19 @@ def add_arguments(parser: argparse.ArgumentParser, traverses: int = 3, out: str 
         from dmarm_gym.experiments.logs_cli import add_map_arguments
 
         add_map_arguments(parser)
+
+
+def _metres_or_off(text: str) -> float | None:
+    """``--location-mismatch``: a positive number of metres, or ``off``."""
+    if text.strip().lower() in ("off", "none"):
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected metres > 0 or 'off', got {text!r}") from None
+    if not (value > 0 and value < float("inf")):
+        raise argparse.ArgumentTypeError(f"expected metres > 0 or 'off', got {text!r}")
+    return value
 
 
 def format_table(metrics: list[Any]) -> str:
@@ -115,8 +136,10 @@ class LiveView:
 def build_map(floor: str = "office", traverses: int = 3, seed: int = 0, variant: str = "soarin",
               out: str | Path = "out/map", label_rate: float | None = None, replay: bool = True,
               max_steps: int | None = None, progress: bool = True, title: str | None = None,
-              live: Any = None) -> dict[str, Any]:
+              live: Any = None, location_mismatch: float | None = MAP_LOCATION_MISMATCH) -> dict[str, Any]:
     """Explore, save the map, the picture and the table into ``out``.
+
+    :param location_mismatch: the memory's ``config["location_mismatch"]`` (metres; None: off).
 
     :return: dict with ``result`` (:class:`~dmarm_gym.experiments.runner.ExploreResult`) and the
         written ``paths`` (map, picture, table, summary).
@@ -130,7 +153,8 @@ def build_map(floor: str = "office", traverses: int = 3, seed: int = 0, variant:
     fl = Floor.load(floor)
     res = runner.explore(floor, traverses, seed=seed, variant=variant, replay=replay,
                          label_rate=runner.DEFAULT_LABEL_RATE if label_rate is None else label_rate,
-                         progress=progress, max_steps=max_steps, record=False, live=live)
+                         progress=progress, max_steps=max_steps, record=False, live=live,
+                         memory_config={"location_mismatch": location_mismatch})
     out.mkdir(parents=True, exist_ok=True)
     paths = {"map": out / MAP_FILE, "picture": out / PICTURE_FILE, "table": out / TABLE_FILE,
              "summary": out / "summary.json"}
@@ -144,7 +168,7 @@ def build_map(floor: str = "office", traverses: int = 3, seed: int = 0, variant:
     )
     write_rows(paths["table"], [m.row() for m in res.metrics])
     summary = {"floor": fl.name, "traverses": traverses, "seed": seed, "variant": variant,
-               "replay": replay, "stream_digest": res.digest, "neurons": res.memory.n_neurons,
+               "replay": replay, "location_mismatch": location_mismatch, "stream_digest": res.digest, "neurons": res.memory.n_neurons,
                "traverse_metrics": [m.row() for m in res.metrics]}
     paths["summary"].write_text(json.dumps(summary, indent=1, default=float), encoding="utf-8")
     return {"result": res, "paths": paths}
@@ -160,7 +184,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         out = build_map(args.floor, args.traverses, args.seed, args.variant, args.out, args.label_rate,
                         replay=not args.no_replay, max_steps=args.max_steps, progress=not args.quiet,
-                        live=live)
+                        live=live, location_mismatch=args.location_mismatch)
     finally:
         if live is not None:
             live.close()

@@ -16,7 +16,33 @@ import numpy as np
 from dmarm_gym.navigation.follow import PathFollower
 from dmarm_gym.navigation.planner import TopoPlanner
 
-__all__ = ["navigate_to"]
+__all__ = ["label_evidence", "navigate_to"]
+
+#: ``goal`` values of :func:`navigate_to`
+GOALS = ("inside", "centre", "nearest")
+
+
+def label_evidence(memory: Any) -> dict[Any, str]:
+    """Episodic node id -> the place it was told most often (its own label votes).
+
+    These are the nodes that were BMU when the user named the place, so their label is
+    evidence rather than read from the nearest look-alike in feature space. Empty for a
+    memory without per-node votes (maps saved before they existed).
+    """
+    em = getattr(memory, "em", None)
+    labels = tuple(getattr(memory, "labels", ()) or ())
+    if em is None or not labels:
+        return {}
+    try:
+        votes = np.asarray(em.extra("votes"))[:, : len(labels)]
+    except (KeyError, ValueError, AttributeError):
+        return {}
+    ids = np.asarray(em.ids).tolist()
+    total = votes.sum(axis=1)
+    best = votes.argmax(axis=1)
+    top = votes.max(axis=1)
+    return {nid: labels[int(b)] for nid, t, b, m in zip(ids, total.tolist(), best.tolist(), top.tolist(), strict=True)
+            if t > 0 and m > t / 2}           # a strict majority of the node's own votes
 
 
 def _world_of(env_or_world: Any) -> Any:
@@ -41,11 +67,12 @@ def navigate_to(
     learn: bool = False,
     modes: Mapping[str, int] | None = None,
     replan_interval: float = 1.0,
-    goal: str = "centre",
-    max_edge: float | None = None,
+    goal: str = "inside",
+    max_edge: float | None = 1.0,
     power: float = 2.0,
     localise: str = "pose",
     on_step: Callable[[dict[str, Any]], None] | None = None,
+    link_radius: float | None = 0.3,
 ) -> dict[str, Any]:
     """Drive from the robot's current pose to the place ``place`` on the memory's map.
 
@@ -87,14 +114,15 @@ def navigate_to(
     for name, val in (("max_time", max_time), ("arrive_radius", arrive_radius), ("lookahead", lookahead)):
         if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val) or val <= 0:
             raise ValueError(f"{name} must be a finite number > 0, got {val!r}")
-    if goal not in ("centre", "nearest"):
-        raise ValueError(f"goal must be 'centre' or 'nearest', got {goal!r}")
+    if goal not in GOALS:
+        raise ValueError(f"goal must be one of {', '.join(map(repr, GOALS))}, got {goal!r}")
     if localise not in ("pose", "memory"):
         raise ValueError(f"localise must be 'pose' or 'memory', got {localise!r}")
     graph = memory.to_networkx()
-    planner = TopoPlanner(graph, max_edge=max_edge, power=power)
-    fallback = TopoPlanner(graph, power=power) if max_edge is not None else planner
+    planner = TopoPlanner(graph, max_edge=max_edge, power=power, link_radius=link_radius)
+    fallback = TopoPlanner(graph, power=power, link_radius=link_radius) if max_edge is not None else planner
     planner.nodes_of(place)  # raises ValueError listing the known places
+    evidence = label_evidence(memory) if goal == "inside" else {}
     mode_of: dict[str, int] = {} if modes is None else {str(k): int(Mode(int(v))) for k, v in modes.items()}
     behaviours = Behaviours()
     angles = np.asarray(world.laser.angles, dtype=np.float64)
@@ -108,10 +136,12 @@ def navigate_to(
     distance = 0.0
     reason = "timeout"
     arrived = False
+    use_memory = learn or localise != "pose" or on_step is not None
     while float(world.time) - t0 < max_time - 1e-9:
         x, y, th = world.pose
         now = float(world.time) - t0
-        r = memory.step(world.features(), pose=world.pose, learn=learn)
+        # pose localisation on a frozen map reads nothing from the memory's step: skip it
+        r = memory.step(world.features(), pose=world.pose, learn=learn) if use_memory else None
         if learn and float(world.time) - last_graph >= replan_interval:
             graph = memory.to_networkx()
             planner.update(graph)
@@ -119,13 +149,15 @@ def navigate_to(
                 fallback.update(graph)
             last_graph = float(world.time)
             follower = None                       # new map: plan again on it
-        here = r.em_bmu if localise == "memory" and r.em_bmu in planner.graph else planner.nearest_node((x, y))
+        here = r.em_bmu if r is not None and localise == "memory" and r.em_bmu in planner.graph \
+            else planner.nearest_node((x, y))
         if here is None:
             reason = "unreachable"
             break
         if follower is None:
             for pl in (planner, fallback):
-                target = pl.place_centre(place) if goal == "centre" else None
+                target = (pl.place_centre(place) if goal == "centre" else
+                          pl.place_goal(place, start=here, evidence=evidence) if goal == "inside" else None)
                 if target is None:
                     path = pl.plan_to_place(here, place)
                     target = None if path is None else path[-1]
@@ -157,7 +189,7 @@ def navigate_to(
             collisions[kind] = collisions.get(kind, 0) + int(count)
         nx_, ny_, _ = world.pose
         distance += math.hypot(nx_ - x, ny_ - y)
-        if on_step is not None:  # e.g. a video frame per control step (dmarm navigate --video)
+        if on_step is not None and r is not None:  # e.g. a video frame per step (dmarm navigate --video)
             on_step({"mode": mode, "place": r.label, "confidence": float(r.confidence), "goal": place,
                      "goal_node": goal_node, "graph": planner.graph, "distance": distance})
     return {

@@ -177,14 +177,23 @@ class TopoPlanner:
         similar-looking places far apart; a bound keeps paths to edges the robot can drive.
     :param power: plan with edge costs ``length ** power``; ``power > 1`` prefers chains of short
         edges (which follow where the robot actually drove) over long shortcuts.
+    :param link_radius: also join located nodes whose stored locations lie closer than this
+        (m; edge ``kind`` ``"proximity"``; None: no extra edges). On a map with
+        location-coherent nodes (``location_mismatch``) nodes this close were driven through
+        in free space, and the links join driven chains that the map's own edges leave apart.
     """
 
     def __init__(
-        self, graph: nx.Graph, weight: str = "weight", max_edge: float | None = None, power: float = 1.0
+        self, graph: nx.Graph, weight: str = "weight", max_edge: float | None = None, power: float = 1.0,
+        link_radius: float | None = None,
     ) -> None:
         if max_edge is not None and (isinstance(max_edge, bool) or not isinstance(max_edge, (int, float))
                                      or not max_edge > 0):
             raise ValueError(f"max_edge must be None or a number > 0, got {max_edge!r}")
+        if link_radius is not None and (isinstance(link_radius, bool) or not isinstance(link_radius, (int, float))
+                                        or not math.isfinite(link_radius) or not link_radius > 0):
+            raise ValueError(f"link_radius must be None or a finite number > 0, got {link_radius!r}")
+        self.link_radius = None if link_radius is None else float(link_radius)
         if isinstance(power, bool) or not isinstance(power, (int, float)) or not 0.0 < power <= 4.0:
             raise ValueError(f"power must be a number in (0, 4], got {power!r}")
         self.weight = weight
@@ -199,6 +208,8 @@ class TopoPlanner:
         :raises ValueError: if a node has a malformed ``pos`` or an edge a bad weight.
         """
         _check_graph(graph)
+        if self.link_radius is not None:
+            graph = _with_proximity_links(graph, self.link_radius, self.weight)
         if self.max_edge is not None:
             limit = self.max_edge
             long_edges = [(a, b) for a, b, d in graph.edges(data=True) if _edge_weight(d, self.weight) > limit]
@@ -269,6 +280,60 @@ class TopoPlanner:
         xy = np.array([_as_xy(p) for _, p in located])
         d = np.hypot(xy[:, None, 0] - xy[None, :, 0], xy[:, None, 1] - xy[None, :, 1]).sum(axis=1)
         return located[int(np.argmin(d))][0]
+
+    def place_goal(
+        self,
+        place: str,
+        start: Hashable | None = None,
+        evidence: dict[Hashable, str] | None = None,
+        depth_share: float = 0.5,
+    ) -> Hashable:
+        """A goal node well inside ``place``: its *depth* (distance from its stored location to
+        the nearest node of another place) is at least ``depth_share`` of the place's largest
+        depth, and among those it is the one cheapest to reach from ``start`` (the deepest if
+        ``start`` is None or reaches none).
+
+        ``evidence`` maps nodes to the place they were *told* (their own label votes, e.g.
+        :func:`dmarm_gym.navigation.navigate.label_evidence`): when some node of ``place`` has
+        evidence, only those are candidates and only evidence nodes count as "another place",
+        so nodes whose label was read from a look-alike elsewhere neither become the goal nor
+        make a place look shallow. Without evidence the map's labels are used. A node labelled
+        ``place`` at a door, where the mapping route enters and leaves, has a small depth; the
+        place's medoid (:meth:`place_centre`) can lie outside it.
+
+        :raises ValueError: unknown place (lists the known ones), ``depth_share`` not in [0, 1].
+        """
+        if isinstance(depth_share, bool) or not isinstance(depth_share, (int, float)) or not 0.0 <= depth_share <= 1.0:
+            raise ValueError(f"depth_share must be a number in [0, 1], got {depth_share!r}")
+        nodes = self.nodes_of(place)
+        g = self.graph
+        located = [n for n in nodes if g.nodes[n].get("pos") is not None]
+        if not located:
+            return nodes[0]
+        told = {n: str(p) for n, p in (evidence or {}).items() if n in g and g.nodes[n].get("pos") is not None}
+        cands = [n for n in located if told.get(n) == place]
+        if cands:
+            others = [n for n, p in told.items() if p != place]
+        else:
+            cands = located
+            others = [n for n, d in g.nodes(data=True) if d.get("pos") is not None and d.get("label") != place]
+        cxy = np.array([_as_xy(g.nodes[n]["pos"]) for n in cands])
+        if others:
+            oxy = np.array([_as_xy(g.nodes[n]["pos"]) for n in others])
+            depth = np.full(len(cands), np.inf)
+            for i in range(0, len(oxy), 512):                      # bounded memory on large maps
+                blk = oxy[i:i + 512]
+                d = np.hypot(cxy[:, None, 0] - blk[None, :, 0], cxy[:, None, 1] - blk[None, :, 1]).min(axis=1)
+                np.minimum(depth, d, out=depth)
+        else:
+            depth = np.zeros(len(cands))
+        deep = [c for c, dp in zip(cands, depth.tolist(), strict=True) if dp >= depth_share * float(depth.max())]
+        if start is not None and start in g:
+            dist, _ = self._tree(("from", start), [start])
+            reach = [c for c in deep if c in dist]
+            if reach:
+                return min(reach, key=lambda c: dist[c])
+        return cands[int(np.argmax(depth))]
 
     def plan_to_node(self, start: Hashable, goal: Hashable) -> list[Hashable] | None:
         """Shortest path from ``start`` to ``goal`` (None if unreachable).
@@ -348,6 +413,30 @@ class TopoPlanner:
     ) -> np.ndarray | None:
         """Stored location to steer to along ``path`` from ``position`` (see :func:`waypoint_along`)."""
         return waypoint_along(self.path_positions(path), position, lookahead)
+
+
+def _with_proximity_links(graph: nx.Graph, radius: float, weight: str) -> nx.Graph:
+    """A copy of ``graph`` with an edge (``kind="proximity"``) between every two located nodes
+    closer than ``radius`` that the map does not join already."""
+    ids = [n for n, d in graph.nodes(data=True) if d.get("pos") is not None and _is_good_pos(d["pos"])]
+    out = graph.copy()
+    if len(ids) < 2:
+        return out
+    xy = np.array([_as_xy(graph.nodes[n]["pos"]) for n in ids])
+    order = np.argsort(xy[:, 0], kind="stable")          # sweep along x: pairs within radius only
+    xs = xy[order, 0]
+    for a in range(len(ids)):
+        i = int(order[a])
+        hi = int(np.searchsorted(xs, xs[a] + radius, side="right"))
+        if hi <= a + 1:
+            continue
+        js = order[a + 1:hi]
+        d = np.hypot(xy[js, 0] - xy[i, 0], xy[js, 1] - xy[i, 1])
+        for j, dj in zip(js[d < radius].tolist(), d[d < radius].tolist(), strict=True):
+            u, v = ids[i], ids[j]
+            if u != v and not out.has_edge(u, v):
+                out.add_edge(u, v, kind="proximity", **{weight: float(dj)}, count=0)
+    return out
 
 
 class Polyline:

@@ -9,8 +9,8 @@ turns it into a floor document (the schema of ``docs/world.md``), validated by
   (a door with ``"width": null`` opens the whole shared edge, e.g. where corridors meet);
 - furniture templates are placed relative to a place's lower-left corner, so two places with
   the same size, template, texture and door offset look the same to the laser (look-alikes);
-- the route starts at the dock, visits every place of the tour (a point ``visit`` or the
-  place's centre) and returns, along shortest paths on a 0.25 m grid that keep clear of walls
+- the route starts at the dock, visits every place of the tour (a point ``visit``, a list of
+  points driven in order, or the place's centre) and returns, along shortest paths on a 0.25 m grid that keep clear of walls
   and furniture, pulled tight where the straight line keeps its clearance;
 - people groups get goals on a 1 m lattice inside their place, clear of obstacles.
 
@@ -377,9 +377,7 @@ def build_floor(layout: Mapping[str, Any]) -> dict[str, Any]:
         if name not in index:
             _fail(layout, f"tour names an unknown place {name!r}")
         p = index[name]
-        x0, y0, x1, y1 = p["rect"]
-        v = p.get("visit", [(x0 + x1) / 2, (y0 + y1) / 2])
-        stops.append((float(v[0]), float(v[1])))
+        stops += _visit_points(layout, p)
     stops.append((dx, dy))
     route = _route(layout, places, stops, seg_a, seg_b, furniture)
     regions = []
@@ -404,6 +402,26 @@ def build_floor(layout: Mapping[str, Any]) -> dict[str, Any]:
     return {"name": str(layout["name"]), "version": 1, "description": str(layout.get("description", "")),
             "textures": textures, "walls": walls, "furniture": furniture, "regions": regions,
             "dock": [dx, dy, dth], "route": route, "people": people}
+
+
+def _visit_points(layout: Mapping[str, Any], p: Mapping[str, Any]) -> list[tuple[float, float]]:
+    """The tour stops in place ``p``: its ``visit`` point, its list of points (driven in order,
+    e.g. a loop round a room's table, so that the map has nodes deep inside it), or its centre."""
+    x0, y0, x1, y1 = p["rect"]
+    v = p.get("visit", [(x0 + x1) / 2, (y0 + y1) / 2])
+    where = f"places[{p['name']!r}].visit"
+    if not isinstance(v, (list, tuple)) or not v:
+        _fail(layout, f"{where} must be [x, y] or a non-empty list of [x, y]")
+    points = v if isinstance(v[0], (list, tuple)) else [v]
+    out = []
+    for q in points:
+        if not isinstance(q, (list, tuple)) or len(q) != 2:
+            _fail(layout, f"{where} must be [x, y] or a non-empty list of [x, y], got {q!r}")
+        x, y = (_num(layout, c, where) for c in q)
+        if not (x0 < x < x1 and y0 < y < y1):
+            _fail(layout, f"{where} point {[x, y]} lies outside the place's rect {list(p['rect'])}")
+        out.append((x, y))
+    return out
 
 
 # --------------------------------------------------------------------------- generator
@@ -528,24 +546,26 @@ HANDMADE: dict[str, dict[str, Any]] = {
             {"name": "west corridor", "rect": [4, 6, 6, 12], "kind": "corridor", "texture": 4},
             {"name": "east corridor", "rect": [24, 6, 26, 12], "kind": "corridor", "texture": 4},
             {"name": "meeting room 1", "rect": [8, 0, 13, 4], "texture": 8, "tint": [225, 215, 240],
-             "furniture": "meeting", "visit": [10.5, 2.6]},
+             "furniture": "meeting", "visit": [[10.5, 2.7], [12.3, 2.7], [12.3, 1.0], [12.3, 2.7]]},
             {"name": "meeting room 2", "rect": [13, 0, 18, 4], "texture": 8, "tint": [240, 215, 225],
-             "furniture": "meeting", "visit": [15.5, 2.6]},
+             "furniture": "meeting", "visit": [[15.5, 2.7], [17.3, 2.7], [17.3, 1.0], [17.3, 2.7]]},
             {"name": "kitchen", "rect": [18, 0, 24, 4], "texture": 7, "tint": [210, 235, 205],
              "furniture": [{"name": "counter", "kind": "counter", "rect": [3.0, 0.35, 4.0, 0.6], "texture": 7},
                            {"name": "island", "kind": "table", "rect": [3.0, 2.0, 1.6, 0.8], "texture": 11}],
-             "people": {"count": [1, 2], "speed": [0.5, 0.9]}, "visit": [19.3, 2.0]},
+             "people": {"count": [1, 2], "speed": [0.5, 0.9]},
+             "visit": [[19.2, 2.8], [19.2, 1.2], [22.8, 1.2], [22.8, 2.8]]},
             {"name": "lab", "rect": [6, 14, 14, 18], "texture": 12, "tint": [220, 235, 240],
              "furniture": [{"name": "bench", "kind": "desk", "rect": [2.5, 2.6, 2.4, 0.7], "texture": 1},
                            {"name": "bench", "kind": "desk", "rect": [5.8, 2.6, 2.4, 0.7], "texture": 1}],
-             "people": {"count": [1, 3], "speed": [0.5, 1.1]}, "visit": [10.0, 15.6]},
+             "people": {"count": [1, 3], "speed": [0.5, 1.1]},
+             "visit": [[7.5, 15.3], [12.5, 15.3], [10.0, 15.6]]},
             {"name": "library", "rect": [14, 14, 22, 18], "texture": 13, "tint": [240, 235, 205],
              "furniture": [{"name": "shelf", "kind": "shelf", "rect": [2.0, 3.7, 3.0, 0.4], "texture": 14},
                            {"name": "shelf", "kind": "shelf", "rect": [6.0, 3.7, 3.0, 0.4], "texture": 14}],
-             "visit": [18.0, 16.0]},
+             "visit": [[15.5, 16.0], [20.5, 16.0], [18.0, 15.5]]},
             {"name": "server room", "rect": [26, 7, 29, 11], "texture": 15, "tint": [215, 215, 215],
              "furniture": [{"name": "rack", "kind": "shelf", "rect": [2.55, 2.0, 0.6, 2.4], "texture": 14}],
-             "visit": [27.2, 9.125]},
+             "visit": [[27.2, 8.0], [27.2, 10.2], [27.2, 9.125]]},
         ],
         "doors": [
             {"places": ["south corridor", "west corridor"], "width": None},
@@ -579,17 +599,18 @@ HANDMADE: dict[str, dict[str, Any]] = {
             {"name": "workshop", "rect": [28, 3, 34, 11], "texture": 12, "tint": [220, 235, 240],
              "furniture": [{"name": "bench", "kind": "desk", "rect": [3.5, 1.0, 2.4, 0.7], "texture": 1},
                            {"name": "lathe", "kind": "machine", "rect": [5.2, 4.0, 0.8, 1.4], "texture": 14}],
-             "people": {"count": [1, 2], "speed": [0.5, 0.9]}, "visit": [30.0, 6.0]},
+             "people": {"count": [1, 2], "speed": [0.5, 0.9]},
+             "visit": [[30.0, 6.0], [31.8, 7.2], [30.5, 9.0]]},
             {"name": "office a", "rect": [12, 1, 17, 5], "texture": 9, "tint": [225, 215, 240],
              "furniture": [{"name": "desk", "kind": "desk", "rect": [2.5, 1.0, 1.8, 0.7], "texture": 1}],
-             "visit": [14.5, 3.8]},
+             "visit": [[13.0, 3.4], [16.0, 3.4], [16.0, 1.7], [14.5, 3.6]]},
             {"name": "office b", "rect": [17, 1, 22, 5], "texture": 10, "tint": [240, 215, 225],
              "furniture": [{"name": "desk", "kind": "desk", "rect": [3.2, 1.2, 1.4, 0.7], "texture": 1},
                            {"name": "cabinet", "kind": "shelf", "rect": [0.4, 2.0, 0.5, 1.2], "texture": 14}],
-             "visit": [19.5, 3.8]},
+             "visit": [[18.6, 3.6], [18.6, 1.6], [21.3, 3.4], [19.5, 3.6]]},
             {"name": "copy room", "rect": [22, 2, 26, 5], "texture": 13, "tint": [215, 215, 215],
              "furniture": [{"name": "copier", "kind": "machine", "rect": [2.0, 0.5, 1.2, 0.6], "texture": 14}],
-             "visit": [24.0, 3.9]},
+             "visit": [[23.0, 3.8], [25.2, 3.8], [24.0, 3.9]]},
         ],
         "doors": [
             {"places": ["hall", "main corridor"], "width": None},
