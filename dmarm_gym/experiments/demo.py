@@ -44,7 +44,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         out = mapping.build_map(args.floor, args.traverses, args.seed, args.variant, args.out, args.label_rate,
                                 replay=not args.no_replay, max_steps=args.max_steps, progress=not args.quiet,
-                                live=live, location_mismatch=args.location_mismatch)
+                                live=live)
     finally:
         if live is not None:
             live.close()

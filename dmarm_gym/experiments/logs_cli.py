@@ -37,7 +37,8 @@ def add_map_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--calibrate", action="store_true",
                    help="set a_T of the working / episodic layers from the log (calibrate_thresholds)")
     g.add_argument("--location-mismatch", type=float, default=None,
-                   help="metres; default: the log default of docs/real_logs.md (0 = off)")
+                   help="metres; default: the log default of docs/real_logs.md, 0.5 on a "
+                        "simulated floor (0 = off)")
 
 
 def _read(args: argparse.Namespace) -> Any:

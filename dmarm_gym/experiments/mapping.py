@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import math
 from pathlib import Path
 from typing import Any
 
@@ -41,9 +42,6 @@ def add_arguments(parser: argparse.ArgumentParser, traverses: int = 3, out: str 
     parser.add_argument("--label-rate", type=fraction, default=None,
                         help="share of steps that carry a text label (default: 0.04)")
     parser.add_argument("--no-replay", action="store_true", help="do not replay while docked")
-    parser.add_argument("--location-mismatch", type=_metres_or_off, default=MAP_LOCATION_MISMATCH, metavar="M",
-                        help="a new episodic node where the winner is stored farther than M metres from the "
-                             f"pose ('off': the paper's layer; default: {MAP_LOCATION_MISMATCH})")
     parser.add_argument("--max-steps", type=positive_int, default=None, help="step limit per traverse")
     parser.add_argument("--quiet", action="store_true", help="no progress bar and no table")
     parser.add_argument("--live", action="store_true",
@@ -54,19 +52,6 @@ def add_arguments(parser: argparse.ArgumentParser, traverses: int = 3, out: str 
         from dmarm_gym.experiments.logs_cli import add_map_arguments
 
         add_map_arguments(parser)
-
-
-def _metres_or_off(text: str) -> float | None:
-    """``--location-mismatch``: a positive number of metres, or ``off``."""
-    if text.strip().lower() in ("off", "none"):
-        return None
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected metres > 0 or 'off', got {text!r}") from None
-    if not (value > 0 and value < float("inf")):
-        raise argparse.ArgumentTypeError(f"expected metres > 0 or 'off', got {text!r}")
-    return value
 
 
 def format_table(metrics: list[Any]) -> str:
@@ -174,6 +159,20 @@ def build_map(floor: str = "office", traverses: int = 3, seed: int = 0, variant:
     return {"result": res, "paths": paths}
 
 
+def _location_mismatch(args: argparse.Namespace) -> float | None:
+    """``--location-mismatch`` (registered with the log options): None -> the simulated-floor
+    default, 0 -> off.
+
+    :raises ValueError: a negative or non-finite value.
+    """
+    lm = getattr(args, "location_mismatch", None)
+    if lm is None:
+        return MAP_LOCATION_MISMATCH
+    if not (math.isfinite(lm) and lm >= 0):
+        raise ValueError(f"--location-mismatch must be >= 0 metres, got {lm!r}")
+    return float(lm) or None
+
+
 def run(args: argparse.Namespace) -> int:
     """Entry point of ``dmarm map``."""
     if getattr(args, "log", None) is not None:
@@ -184,7 +183,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         out = build_map(args.floor, args.traverses, args.seed, args.variant, args.out, args.label_rate,
                         replay=not args.no_replay, max_steps=args.max_steps, progress=not args.quiet,
-                        live=live, location_mismatch=args.location_mismatch)
+                        live=live, location_mismatch=_location_mismatch(args))
     finally:
         if live is not None:
             live.close()
