@@ -129,3 +129,19 @@ def test_tour_visit_lists_are_driven_in_order_and_checked() -> None:
     room["visit"] = []
     with pytest.raises(LayoutError, match="visit"):
         build_floor(layout)
+
+
+def test_follower_at_the_end_of_its_path_steers_to_the_goal() -> None:
+    from dmarm_gym.navigation.follow import PathFollower
+
+    g = nx.Graph()
+    for i in range(3):
+        g.add_node(i, pos=(float(i), 0.0), label="x")
+    g.add_edge(0, 1, weight=1.0)
+    g.add_edge(1, 2, weight=1.0)
+    f = PathFollower(TopoPlanner(g), goal=2, lookahead=0.75)
+    f.waypoint((0.0, 0.0))
+    f.waypoint((2.0, 0.0))                        # progress reaches the end of the path
+    assert f.remaining == pytest.approx(0.0)
+    wp = f.waypoint((2.0, 0.5), time=1.0)         # pushed aside there (a person): still the goal
+    assert wp == pytest.approx([2.0, 0.0])

@@ -5,7 +5,10 @@ drive from the dock to every place on the map for each world seed, frozen map, d
 (``navigate`` with its CLI defaults). Prints a table (place x floor: arrivals / runs, SPL against
 the shortest drivable path from the floor plan, median time) and writes ``arrivals.json`` and ``arrivals.md`` into ``--out``.
 
-Run: ``python -m dmarm_gym.experiments.navigation --out out/nav`` (``--quick``: 3 seeds).
+Run: ``python -m dmarm_gym.experiments.navigation --out out/nav`` (``--quick``: 3 seeds;
+``--floors office office_b office_loop office_wings`` for every bundled floor, ``--jobs 4``: one
+process per floor, ``--reuse-maps``: keep the maps already in ``--out``). Rows are appended to
+``arrivals.jsonl`` as they come.
 """
 
 from __future__ import annotations
@@ -15,7 +18,7 @@ import json
 import statistics
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -23,8 +26,10 @@ __all__ = ["arrival_rows", "arrival_table", "main"]
 
 
 def arrival_rows(map_path: str | Path, floor: str, seeds: Sequence[int], places: Sequence[str] | None = None,
-                 max_time: float = 240.0, progress: bool = True) -> list[dict[str, Any]]:
-    """One row per (place, seed): ``navigate`` from the dock of ``floor`` on the frozen map."""
+                 max_time: float = 240.0, progress: bool = True,
+                 on_row: Callable[[dict[str, Any]], None] | None = None) -> list[dict[str, Any]]:
+    """One row per (place, seed): ``navigate`` from the dock of ``floor`` on the frozen map
+    (``on_row`` is called with each row as it is measured)."""
     from dmarm_gym.agents.navigate import map_places, navigate
     from dmarm_gym.memory import DMARM
     from dmarm_gym.navigation.metrics import FloorDistances
@@ -43,6 +48,8 @@ def arrival_rows(map_path: str | Path, floor: str, seeds: Sequence[int], places:
                          "spl": (float(r["arrived"] and r["in_place"]) * shortest / max(shortest, r["distance"])
                                  if shortest > 0 else None),
                          "collisions": int(sum(r["collisions"].values()))})
+            if on_row is not None:
+                on_row(rows[-1])
             if progress:
                 print(f"  {floor:>9} {place:>12} seed {seed:>3}: {r['reason']:>11} {r['time']:6.1f} s",
                       file=sys.stderr, flush=True)
@@ -76,27 +83,51 @@ def arrival_table(rows: list[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Build the README's maps, run the arrivals, print and write the table."""
+def _floor_rows(floor: str, out: str, traverses: int, seeds: Sequence[int], reuse: bool) -> list[dict[str, Any]]:
+    """Build (or reuse) the README's map of ``floor`` in ``out`` and measure its rows."""
     from dmarm_gym.experiments.mapping import build_map
 
+    folder = Path(out) / f"map-{floor}"
+    map_path = folder / "map.npz"
+    if not (reuse and map_path.is_file()):
+        map_path = build_map(floor, traverses, seed=0, out=folder, progress=False)["paths"]["map"]
+    log = Path(out) / "arrivals.jsonl"
+
+    def append(row: dict[str, Any]) -> None:
+        with log.open("a", encoding="utf-8") as fh:
+            fh.write(json.dumps(row) + "\n")
+
+    return arrival_rows(map_path, floor, seeds, on_row=append)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Build the README's maps, run the arrivals, print and write the table."""
     p = argparse.ArgumentParser(prog="python -m dmarm_gym.experiments.navigation", description=__doc__.split("\n\n")[0])
     p.add_argument("--out", default="out/nav", help="output folder (default: out/nav)")
     p.add_argument("--floors", nargs="+", default=["office", "office_b"], help="floors (default: office office_b)")
     p.add_argument("--seeds", type=int, default=20, help="world seeds 0..N-1 per place (default: 20)")
     p.add_argument("--traverses", type=int, default=5, help="traverses of the mapping run (default: 5)")
     p.add_argument("--quick", action="store_true", help="3 seeds, for a smoke run")
+    p.add_argument("--jobs", type=int, default=1, help="floors measured in parallel processes (default: 1)")
+    p.add_argument("--reuse-maps", action="store_true", help="use the maps already in --out (map-FLOOR/map.npz)")
     args = p.parse_args(argv)
-    if args.seeds < 1 or args.traverses < 1:
-        p.error("--seeds and --traverses must be >= 1")
+    if args.seeds < 1 or args.traverses < 1 or args.jobs < 1:
+        p.error("--seeds, --traverses and --jobs must be >= 1")
     seeds = range(3 if args.quick else args.seeds)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     rows: list[dict[str, Any]] = []
     t0 = time.perf_counter()
-    for floor in args.floors:
-        built = build_map(floor, args.traverses, seed=0, out=out / f"map-{floor}", progress=False)
-        rows += arrival_rows(built["paths"]["map"], floor, seeds)
+    jobs = [(floor, str(out), args.traverses, list(seeds), args.reuse_maps) for floor in args.floors]
+    if args.jobs > 1 and len(jobs) > 1:
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(min(args.jobs, len(jobs))) as pool:
+            for part in pool.map(_floor_rows, *zip(*jobs, strict=True)):
+                rows += part
+    else:
+        for job in jobs:
+            rows += _floor_rows(*job)
     table = arrival_table(rows)
     print(table)
     (out / "arrivals.json").write_text(json.dumps({"argv": list(sys.argv[1:] if argv is None else argv),

@@ -114,6 +114,7 @@ class PathFollower:
             return 0.0, math.hypot(pts[0, 0] - x, pts[0, 1] - y)
         lo = max(int(np.searchsorted(cum, self.progress, side="right")) - 1, 0)
         hi = min(int(np.searchsorted(cum, self.progress + self.window, side="right")), len(pts) - 1)
+        lo = min(lo, hi - 1)                 # progress at the end of the path: its last segment
         a = pts[lo:hi]
         v = pts[lo + 1:hi + 1] - a
         len2 = np.einsum("ij,ij->i", v, v)

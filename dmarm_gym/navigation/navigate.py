@@ -72,7 +72,7 @@ def navigate_to(
     power: float = 2.0,
     localise: str = "pose",
     on_step: Callable[[dict[str, Any]], None] | None = None,
-    link_radius: float | None = 0.3,
+    link_radius: float | None = 0.6,
 ) -> dict[str, Any]:
     """Drive from the robot's current pose to the place ``place`` on the memory's map.
 
