@@ -73,6 +73,7 @@ def navigate_to(
     localise: str = "pose",
     on_step: Callable[[dict[str, Any]], None] | None = None,
     link_radius: float | None = 0.6,
+    depth_share: float = 0.75,
 ) -> dict[str, Any]:
     """Drive from the robot's current pose to the place ``place`` on the memory's map.
 
@@ -119,8 +120,11 @@ def navigate_to(
     if localise not in ("pose", "memory"):
         raise ValueError(f"localise must be 'pose' or 'memory', got {localise!r}")
     graph = memory.to_networkx()
-    planner = TopoPlanner(graph, max_edge=max_edge, power=power, link_radius=link_radius)
-    fallback = TopoPlanner(graph, power=power, link_radius=link_radius) if max_edge is not None else planner
+    # plan on short edges first; a map gap (a door the nodes do not span) is bridged by edges up
+    # to twice as long, and only then by any edge (a long topology edge may cross a wall)
+    bounds = [max_edge] if max_edge is None else [max_edge, 2.0 * max_edge, None]
+    planners = [TopoPlanner(graph, max_edge=m, power=power, link_radius=link_radius) for m in bounds]
+    planner = planners[0]
     planner.nodes_of(place)  # raises ValueError listing the known places
     evidence = label_evidence(memory) if goal == "inside" else {}
     mode_of: dict[str, int] = {} if modes is None else {str(k): int(Mode(int(v))) for k, v in modes.items()}
@@ -144,9 +148,8 @@ def navigate_to(
         r = memory.step(world.features(), pose=world.pose, learn=learn) if use_memory else None
         if learn and float(world.time) - last_graph >= replan_interval:
             graph = memory.to_networkx()
-            planner.update(graph)
-            if fallback is not planner:
-                fallback.update(graph)
+            for pl in planners:
+                pl.update(graph)
             last_graph = float(world.time)
             follower = None                       # new map: plan again on it
         here = r.em_bmu if r is not None and localise == "memory" and r.em_bmu in planner.graph \
@@ -155,9 +158,9 @@ def navigate_to(
             reason = "unreachable"
             break
         if follower is None:
-            for pl in (planner, fallback):
+            for pl in planners:
                 target = (pl.place_centre(place) if goal == "centre" else
-                          pl.place_goal(place, start=here, evidence=evidence) if goal == "inside" else None)
+                          pl.place_goal(place, start=here, evidence=evidence, depth_share=depth_share) if goal == "inside" else None)
                 if target is None:
                     path = pl.plan_to_place(here, place)
                     target = None if path is None else path[-1]

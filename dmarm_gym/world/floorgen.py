@@ -610,7 +610,7 @@ HANDMADE: dict[str, dict[str, Any]] = {
              "visit": [[18.6, 3.6], [18.6, 1.6], [21.3, 3.4], [19.5, 3.6]]},
             {"name": "copy room", "rect": [22, 2, 26, 5], "texture": 13, "tint": [215, 215, 215],
              "furniture": [{"name": "copier", "kind": "machine", "rect": [2.0, 0.5, 1.2, 0.6], "texture": 14}],
-             "visit": [[23.0, 3.8], [25.2, 3.8], [24.0, 3.9]]},
+             "visit": [[22.7, 3.9], [22.7, 2.6], [25.3, 2.6], [25.3, 3.9]]},
         ],
         "doors": [
             {"places": ["hall", "main corridor"], "width": None},
