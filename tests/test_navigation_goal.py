@@ -145,3 +145,39 @@ def test_follower_at_the_end_of_its_path_steers_to_the_goal() -> None:
     assert f.remaining == pytest.approx(0.0)
     wp = f.waypoint((2.0, 0.5), time=1.0)         # pushed aside there (a person): still the goal
     assert wp == pytest.approx([2.0, 0.0])
+
+
+def test_dmarm_map_builds_location_coherent_maps_unless_told_otherwise() -> None:
+    import argparse
+
+    from dmarm_gym.experiments.mapping import MAP_LOCATION_MISMATCH, _location_mismatch
+
+    assert _location_mismatch(argparse.Namespace(location_mismatch=None)) == MAP_LOCATION_MISMATCH
+    assert _location_mismatch(argparse.Namespace()) == MAP_LOCATION_MISMATCH       # dmarm demo
+    assert _location_mismatch(argparse.Namespace(location_mismatch=0.0)) is None    # the paper's layer
+    assert _location_mismatch(argparse.Namespace(location_mismatch=1.25)) == 1.25
+    for bad in (-0.5, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="--location-mismatch"):
+            _location_mismatch(argparse.Namespace(location_mismatch=bad))
+
+
+def test_build_map_gives_the_memory_its_location_mismatch(tmp_path, monkeypatch) -> None:
+    from dmarm_gym.experiments import mapping, runner
+
+    seen = []
+
+    class Stop(Exception):
+        pass
+
+    def explore(*args, **kwargs):
+        seen.append(kwargs.get("memory_config"))
+        raise Stop
+
+    monkeypatch.setattr(runner, "explore", explore)
+    for lm in (mapping.MAP_LOCATION_MISMATCH, None, 2.0):
+        with pytest.raises(Stop):
+            mapping.build_map("office", 1, out=tmp_path / "m", progress=False, location_mismatch=lm)
+    with pytest.raises(Stop):
+        mapping.build_map("office", 1, out=tmp_path / "m", progress=False)
+    assert seen == [{"location_mismatch": v} for v in (mapping.MAP_LOCATION_MISMATCH, None, 2.0,
+                                                       mapping.MAP_LOCATION_MISMATCH)]
