@@ -2,9 +2,9 @@
 
 Loads the map (``dmarm map`` / ``DMARM.save``), puts the robot on the floor's dock, localises
 it on the map (the node nearest its pose, or the episodic BMU with ``--localise memory``),
-plans the shortest path on the topological map to the place's central node (or its nearest
-labelled node with ``--goal nearest``) with ``dmarm_gym.navigation`` and follows it with the
-fuzzy behaviours. Prints whether it arrived (exit code 0) or not (exit code 1) and the true
+plans the shortest path on the topological map to a node well inside the place (``--goal
+centre``: its central node, ``--goal nearest``: its nearest labelled node) with
+``dmarm_gym.navigation`` and follows it with the fuzzy behaviours. Prints whether it arrived (exit code 0) or not (exit code 1) and the true
 region at the end. Unknown place names list the known ones.
 """
 

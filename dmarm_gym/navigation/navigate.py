@@ -1,8 +1,8 @@
 """Drive the simulated robot to a named place using DM-ARM's topological map.
 
-Backs ``dmarm navigate --to "rest area"``: localise with the memory (episodic BMU), plan on
-``memory.to_networkx()`` to the nearest node labelled with the place, and follow the path's
-stored locations with the fuzzy behaviours until the robot is near the goal node.
+Backs ``dmarm navigate --to "rest area"``: localise on the map (the node nearest the pose, or
+the episodic BMU), plan on ``memory.to_networkx()`` to a node well inside the place, and follow
+the path's stored locations with the fuzzy behaviours until the robot is near the goal node.
 """
 
 from __future__ import annotations
@@ -80,10 +80,12 @@ def navigate_to(
     Every control step the robot is localised on the map (the node nearest its pose, the role
     SLAM plays in the paper, or the memory's episodic BMU, which aliases look-alike places such
     as corridor stretches), the planner gives the
-    shortest path to the goal node of ``place`` (its most central node, or the nearest node
-    labelled ``place``), with edge costs ``length ** power`` over edges no longer than
-    ``max_edge`` (all edges if that leaves no path), and the behaviours steer towards the first stored location on the path farther
-    than ``lookahead``. The mode is chosen from the
+    shortest path to the goal node of ``place`` (``goal``: ``"inside"``, see
+    :meth:`TopoPlanner.place_goal`; its most central node; or the nearest node labelled
+    ``place``), with edge costs ``length ** power`` over edges no longer than ``max_edge`` plus
+    links between nodes closer than ``link_radius`` (then edges up to ``2 * max_edge``, then
+    all edges, if that leaves no path), and the behaviours steer towards the first stored
+    location on the path farther than ``lookahead``. The mode is chosen from the
     current node's label (``modes``; places it does not name: fast speed in corridor-like
     places, see :func:`dmarm_gym.control.route.is_corridor`, obstacle avoidance elsewhere).
 
@@ -96,10 +98,14 @@ def navigate_to(
     :param learn: let the memory learn while driving (default: frozen map).
     :param modes: place name -> :class:`dmarm_gym.control.Mode` (int).
     :param replan_interval: seconds between graph rebuilds when ``learn`` is True.
-    :param goal: ``"centre"`` (the place's medoid node) or ``"nearest"`` (nearest labelled node).
+    :param goal: ``"inside"`` (the cheapest node told ``place`` whose depth is at least
+        ``depth_share`` of the deepest's), ``"centre"`` (the place's medoid node) or
+        ``"nearest"`` (nearest labelled node).
     :param max_edge: longest edge (m) a path may use first; None: any.
     :param power: plan with edge costs ``length ** power`` (2: prefer chains of short edges).
     :param localise: ``"pose"`` (node nearest the true pose) or ``"memory"`` (episodic BMU).
+    :param link_radius: join nodes stored closer than this (m; None: the map's edges only).
+    :param depth_share: with ``goal="inside"``, see :meth:`TopoPlanner.place_goal`.
     :param on_step: called after every control step with ``mode``, ``place`` and
         ``confidence`` (the map's belief), ``goal``, ``goal_node``, ``graph`` and ``distance``.
     :return: dict with ``arrived`` (bool), ``time`` (s spent), ``path_nodes`` (first plan),
