@@ -6,9 +6,9 @@ drive from the dock to every place on the map for each world seed, frozen map, d
 the shortest drivable path from the floor plan, median time) and writes ``arrivals.json`` and ``arrivals.md`` into ``--out``.
 
 Run: ``python -m dmarm_gym.experiments.navigation --out out/nav`` (``--quick``: 3 seeds;
-``--floors office office_b office_loop office_wings`` for every bundled floor, ``--jobs 4``: one
-process per floor, ``--reuse-maps``: keep the maps already in ``--out``). Rows are appended to
-``arrivals.jsonl`` as they come.
+``--floors office office_b office_loop office_wings`` for every bundled floor, ``--jobs N``:
+parallel processes, ``--reuse-maps``: keep the maps already in ``--out``, ``--resume``: also keep
+the rows already measured). Rows are appended to ``arrivals.jsonl`` as they come.
 """
 
 from __future__ import annotations
@@ -83,51 +83,79 @@ def arrival_table(rows: list[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
-def _floor_rows(floor: str, out: str, traverses: int, seeds: Sequence[int], reuse: bool) -> list[dict[str, Any]]:
-    """Build (or reuse) the README's map of ``floor`` in ``out`` and measure its rows."""
+def _floor_map(floor: str, out: str, traverses: int, reuse: bool) -> str:
+    """Build (or, with ``reuse``, keep) the README's map of ``floor`` in ``out/map-FLOOR``."""
     from dmarm_gym.experiments.mapping import build_map
 
     folder = Path(out) / f"map-{floor}"
     map_path = folder / "map.npz"
     if not (reuse and map_path.is_file()):
         map_path = build_map(floor, traverses, seed=0, out=folder, progress=False)["paths"]["map"]
+    return str(map_path)
+
+
+def _place_rows(map_path: str, floor: str, place: str, seeds: Sequence[int], out: str) -> list[dict[str, Any]]:
+    """The rows of one place, each appended to ``out/arrivals.jsonl`` as it is measured."""
     log = Path(out) / "arrivals.jsonl"
 
     def append(row: dict[str, Any]) -> None:
         with log.open("a", encoding="utf-8") as fh:
             fh.write(json.dumps(row) + "\n")
 
-    return arrival_rows(map_path, floor, seeds, on_row=append)
+    return arrival_rows(map_path, floor, seeds, places=[place], on_row=append) if seeds else []
+
+
+def _pool_map(jobs: int, fn: Callable[..., Any], tasks: list[tuple[Any, ...]]) -> list[Any]:
+    if jobs > 1 and len(tasks) > 1:
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(min(jobs, len(tasks))) as pool:
+            return list(pool.map(fn, *zip(*tasks, strict=True)))
+    return [fn(*t) for t in tasks]
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Build the README's maps, run the arrivals, print and write the table."""
+    from dmarm_gym.agents.navigate import map_places
+    from dmarm_gym.memory import DMARM
+
     p = argparse.ArgumentParser(prog="python -m dmarm_gym.experiments.navigation", description=__doc__.split("\n\n")[0])
     p.add_argument("--out", default="out/nav", help="output folder (default: out/nav)")
     p.add_argument("--floors", nargs="+", default=["office", "office_b"], help="floors (default: office office_b)")
     p.add_argument("--seeds", type=int, default=20, help="world seeds 0..N-1 per place (default: 20)")
     p.add_argument("--traverses", type=int, default=5, help="traverses of the mapping run (default: 5)")
     p.add_argument("--quick", action="store_true", help="3 seeds, for a smoke run")
-    p.add_argument("--jobs", type=int, default=1, help="floors measured in parallel processes (default: 1)")
+    p.add_argument("--jobs", type=int, default=1,
+                   help="parallel processes: one map per floor, then one place at a time each (default: 1)")
     p.add_argument("--reuse-maps", action="store_true", help="use the maps already in --out (map-FLOOR/map.npz)")
+    p.add_argument("--resume", action="store_true",
+                   help="keep the rows already in --out/arrivals.jsonl and measure only the missing ones")
     args = p.parse_args(argv)
     if args.seeds < 1 or args.traverses < 1 or args.jobs < 1:
         p.error("--seeds, --traverses and --jobs must be >= 1")
-    seeds = range(3 if args.quick else args.seeds)
+    seeds = list(range(3 if args.quick else args.seeds))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    rows: list[dict[str, Any]] = []
+    log = out / "arrivals.jsonl"
+    done: list[dict[str, Any]] = []
+    if args.resume and log.is_file():
+        done = [json.loads(line) for line in log.read_text(encoding="utf-8").splitlines() if line.strip()]
+    elif log.exists():
+        log.unlink()
     t0 = time.perf_counter()
-    jobs = [(floor, str(out), args.traverses, list(seeds), args.reuse_maps) for floor in args.floors]
-    if args.jobs > 1 and len(jobs) > 1:
-        from concurrent.futures import ProcessPoolExecutor
-
-        with ProcessPoolExecutor(min(args.jobs, len(jobs))) as pool:
-            for part in pool.map(_floor_rows, *zip(*jobs, strict=True)):
-                rows += part
-    else:
-        for job in jobs:
-            rows += _floor_rows(*job)
+    maps = _pool_map(args.jobs, _floor_map, [(f, str(out), args.traverses, args.reuse_maps or args.resume)
+                                             for f in args.floors])
+    have = {(r["floor"], r["place"], r["seed"]) for r in done}
+    # seeds in chunks of 5, every place's first chunk before any second: a cut-off run still
+    # covers every place (and --resume completes it)
+    places = [(m, f, place) for f, m in zip(args.floors, maps, strict=True) for place in map_places(DMARM.load(m))]
+    chunks = [seeds[i:i + 5] for i in range(0, len(seeds), 5)]
+    tasks = [(m, f, place, [s for s in chunk if (f, place, s) not in have], str(out))
+             for chunk in chunks for m, f, place in places]
+    rows = done + [r for part in _pool_map(args.jobs, _place_rows, tasks) for r in part]
+    order = {f: i for i, f in enumerate(args.floors)}
+    rows = sorted((r for r in rows if r["floor"] in order and r["seed"] in seeds),
+                  key=lambda r: (order[r["floor"]], r["place"], r["seed"]))
     table = arrival_table(rows)
     print(table)
     (out / "arrivals.json").write_text(json.dumps({"argv": list(sys.argv[1:] if argv is None else argv),
