@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import math
 from pathlib import Path
 from typing import Any
 
@@ -16,6 +17,11 @@ from dmarm_gym.cliargs import (
     non_negative_int,
     positive_int,
 )
+
+#: metres: ``dmarm map`` builds location-coherent episodic nodes (``config["location_mismatch"]``,
+#: docs/model.md): a node stores where it won, not a mean of look-alike places, so paths on the
+#: map stay in free space (``dmarm navigate``); None is the paper's episodic layer
+MAP_LOCATION_MISMATCH: float = 0.5
 
 #: file names written into the output folder
 MAP_FILE = "map.npz"
@@ -115,13 +121,14 @@ class LiveView:
 def build_map(floor: str = "office", traverses: int = 3, seed: int = 0, variant: str = "soarin",
               out: str | Path = "out/map", label_rate: float | None = None, replay: bool = True,
               max_steps: int | None = None, progress: bool = True, title: str | None = None,
-              live: Any = None, memory_config: dict[str, Any] | None = None,
+              live: Any = None, location_mismatch: float | None = MAP_LOCATION_MISMATCH,
               rules: bool = True) -> dict[str, Any]:
     """Explore, save the map, the picture and the table into ``out``.
 
-    With ``rules`` and a floor that has place rules (:func:`dmarm_gym.envs.rules.default_rules`),
-    one more tour with the map frozen follows, on which the user speaks them
-    (:func:`dmarm_gym.experiments.place_rules.learn_rules`); they are saved with the map.
+    :param location_mismatch: the memory's ``config["location_mismatch"]`` (metres; None: off).
+    :param rules: on a floor that has place rules (:func:`dmarm_gym.envs.rules.default_rules`),
+        one more tour with the map frozen follows, on which the user speaks them
+        (:func:`dmarm_gym.experiments.place_rules.learn_rules`); they are saved with the map.
 
     :return: dict with ``result`` (:class:`~dmarm_gym.experiments.runner.ExploreResult`) and the
         written ``paths`` (map, picture, table, summary).
@@ -136,7 +143,7 @@ def build_map(floor: str = "office", traverses: int = 3, seed: int = 0, variant:
     res = runner.explore(floor, traverses, seed=seed, variant=variant, replay=replay,
                          label_rate=runner.DEFAULT_LABEL_RATE if label_rate is None else label_rate,
                          progress=progress, max_steps=max_steps, record=False, live=live,
-                         memory_config=memory_config)
+                         memory_config={"location_mismatch": location_mismatch})
     from dmarm_gym.envs.rules import default_rules
 
     if rules and default_rules(fl):
@@ -156,10 +163,24 @@ def build_map(floor: str = "office", traverses: int = 3, seed: int = 0, variant:
     )
     write_rows(paths["table"], [m.row() for m in res.metrics])
     summary = {"floor": fl.name, "traverses": traverses, "seed": seed, "variant": variant,
-               "replay": replay, "stream_digest": res.digest, "neurons": res.memory.n_neurons,
+               "replay": replay, "location_mismatch": location_mismatch, "stream_digest": res.digest, "neurons": res.memory.n_neurons,
                "traverse_metrics": [m.row() for m in res.metrics]}
     paths["summary"].write_text(json.dumps(summary, indent=1, default=float), encoding="utf-8")
     return {"result": res, "paths": paths}
+
+
+def _location_mismatch(args: argparse.Namespace) -> float | None:
+    """``--location-mismatch`` (registered with the log options): None -> the simulated-floor
+    default, 0 -> off.
+
+    :raises ValueError: a negative or non-finite value.
+    """
+    lm = getattr(args, "location_mismatch", None)
+    if lm is None:
+        return MAP_LOCATION_MISMATCH
+    if not (math.isfinite(lm) and lm >= 0):
+        raise ValueError(f"--location-mismatch must be >= 0 metres, got {lm!r}")
+    return float(lm) or None
 
 
 def run(args: argparse.Namespace) -> int:
@@ -169,13 +190,10 @@ def run(args: argparse.Namespace) -> int:
 
         return run_map(args)
     live = LiveView(args.live_every) if args.live else None
-    lm = getattr(args, "location_mismatch", None)
-    if lm is not None and not (lm >= 0 and lm == lm and lm != float("inf")):
-        raise ValueError(f"--location-mismatch must be a finite number >= 0 metres, got {lm!r}")
     try:
         out = build_map(args.floor, args.traverses, args.seed, args.variant, args.out, args.label_rate,
                         replay=not args.no_replay, max_steps=args.max_steps, progress=not args.quiet,
-                        live=live, memory_config={"location_mismatch": lm} if lm else None)
+                        live=live, location_mismatch=_location_mismatch(args))
     finally:
         if live is not None:
             live.close()

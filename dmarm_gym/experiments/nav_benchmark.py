@@ -97,7 +97,7 @@ def build_floor_map(out: Path, floor: str, traverses: int, progress: bool = Fals
     path = folder / MAP_FILE
     if not path.exists():
         build_map(floor, traverses, seed=0, out=folder, progress=progress,
-                  memory_config={"location_mismatch": NAV_LOCATION_MISMATCH})
+                  location_mismatch=NAV_LOCATION_MISMATCH)
     mem = DMARM.load(path)
     if not mem.meta.get("place_rules"):      # a map from before rules were spoken: add them
         learn_rules(mem, floor, seed=0)
