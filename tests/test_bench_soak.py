@@ -12,7 +12,7 @@ from dmarm_gym.bench.__main__ import main
 
 def test_soak_smoke_rows_summary_and_jsonl(tmp_path) -> None:
     path = tmp_path / "soak.jsonl"
-    res = soak.run(steps=300, chunks=3, jsonl=str(path))
+    res = soak.run(steps=300, chunks=3, jsonl=str(path), trim=True)
     rows = res["rows"]
     assert [r["env_steps"] for r in rows] == [20, 40, 60]
     for r in rows:
@@ -20,13 +20,17 @@ def test_soak_smoke_rows_summary_and_jsonl(tmp_path) -> None:
         assert r["neurons"]["working"] > 0 and r["ms_per_env_step"] > 0 and r["rss_mb"] > 0
         assert r["longest_step_ms"] >= r["ms_per_env_step"]
         assert r["nan"] == 0
+        assert r["replay_cpu_s_max"] >= 0.0 and r["rss_trimmed_mb"] > 0
+        if soak.malloc_stats() is not None:  # glibc
+            assert r["malloc_in_use_mb"] > 0 and r["malloc_free_mb"] >= 0
     assert rows[-1]["neurons"]["episodic"] >= rows[0]["neurons"]["episodic"]
     s = res["summary"]
     assert {"step_ratio", "replay_max_1s", "rss_growth_50mb", "no_nan"} <= set(s["checks"])
     lines = [json.loads(x) for x in path.read_text().splitlines()]
     assert [x["kind"] for x in lines] == ["chunk"] * 3 + ["summary"]
     assert lines[-1]["neurons_end"] == rows[-1]["neurons"]
-    assert "control st" in soak.table(res)
+    assert "control st" in soak.table(res) and "rep CPU" in soak.table(res)
+    assert s["replays_over_1s_wall"] <= s["replays"]
 
 
 def test_soak_cli_rejects_bad_arguments(capsys) -> None:
@@ -35,5 +39,8 @@ def test_soak_cli_rejects_bad_arguments(capsys) -> None:
     assert e.value.code == 2
     with pytest.raises(SystemExit) as e:
         main(["memory", "--steps", "10"])
+    assert e.value.code == 2
+    with pytest.raises(SystemExit) as e:
+        main(["memory", "--trim"])
     assert e.value.code == 2
     assert "soak" in capsys.readouterr().err

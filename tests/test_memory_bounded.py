@@ -32,9 +32,12 @@ def _check(mem: DMARM, caps: dict[str, int | None]) -> None:
 @settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(ops=st.lists(st.tuples(st.integers(0, 5), st.integers(0, 10**6)), min_size=1, max_size=80),
        cap=st.one_of(st.none(), st.integers(3, 8)), idle=st.one_of(st.none(), st.integers(1, 40)),
-       budget=st.one_of(st.none(), st.integers(1, 4)))
-def test_structures_stay_consistent_through_evictions_and_idle_removal(ops, cap, idle, budget) -> None:
-    layer = {"a_T": 0.95, "max_age": 4, "max_neurons": cap, "max_idle": idle}
+       budget=st.one_of(st.none(), st.integers(1, 4)), probation=st.one_of(st.none(), st.integers(1, 40)),
+       eviction=st.sampled_from(["lru", "irregular-first"]))
+def test_structures_stay_consistent_through_evictions_and_idle_removal(ops, cap, idle, budget,
+                                                                      probation, eviction) -> None:
+    layer = {"a_T": 0.95, "max_age": 4, "max_neurons": cap, "max_idle": idle, "probation_idle": probation,
+             "eviction": eviction}
     cfg = {"working": dict(layer), "episodic": dict(layer), "semantic": dict(layer), "replay_budget": budget}
     mem = DMARM(3, labels=LABELS, config=cfg, seed=0)
     caps = dict.fromkeys(("working", "episodic", "semantic"), cap)
@@ -97,6 +100,30 @@ def test_cap_evicts_the_least_recently_fired_neuron_and_never_the_bmu_or_second(
     assert winner in layer._row and layer.consistency_errors() == []
 
 
+def test_irregular_first_eviction_spares_regular_neurons() -> None:
+    P = _points(12)
+    for rule in ("lru", "irregular-first"):
+        layer = SOARIN(2, LayerParams(K=0, a_T=0.999, max_age=1000, max_neurons=6, eviction=rule))
+        for x in P[:6]:
+            layer.step(x)
+        first = layer.id_of(layer.match(P[0]).b)
+        for _ in range(30):  # the first neuron becomes regular ...
+            layer.step(P[0])
+        for x in P[1:6]:  # ... and is then the least recently fired one
+            layer.step(x)
+        r = dict(zip(layer.ids.tolist(), layer.regularity.tolist(), strict=True))
+        assert r[first] < layer.params.r_T
+        m = layer.match(P[11])
+        protect = {layer.id_of(m.b), layer.id_of(m.s)}
+        assert first not in protect
+        _, inserted, removed = layer.adapt(m)
+        assert inserted and layer.n <= 6 and layer.consistency_errors() == []
+        if rule == "lru":
+            assert removed[0] == first
+        else:
+            assert first in layer._row and r[removed[0]] >= layer.params.r_T
+
+
 def test_cap_keeps_a_long_stream_bounded() -> None:
     layer = _layer(cap=20)
     rng = np.random.default_rng(0)
@@ -124,6 +151,40 @@ def test_idle_neurons_are_removed_and_recently_fired_ones_kept() -> None:
     # only the second BMU of the latest step may be older (the step just connected it)
     assert stale <= {layer.id_of(layer.match(P[-1]).s)}
     assert layer.consistency_errors() == []
+
+
+def test_probation_removes_idle_irregular_neurons_and_keeps_idle_regular_ones() -> None:
+    layer = SOARIN(2, LayerParams(K=0, a_T=0.999, max_age=1000, probation_idle=100))
+    P = _points(8)
+    for x in P:
+        layer.step(x)
+    for _ in range(30):  # P[2] and its neighbours become regular (r < r_T); the rest fire once
+        layer.step(P[2])
+    r = dict(zip(layer.ids.tolist(), layer.regularity.tolist(), strict=True))
+    regular = {k for k, v in r.items() if v < layer.params.r_T}
+    irregular = set(r) - regular
+    assert regular and irregular
+    for _ in range(300):  # now only the two ends fire: everything else idles
+        layer.step(P[0])
+        layer.step(P[-1])
+    alive = set(layer.ids.tolist())
+    # irregular neurons idle for the probation time went; regular ones (idle as long) stayed
+    gone_irregular = {k for k in irregular if k not in alive}
+    assert gone_irregular
+    assert regular <= alive
+    assert all(layer._r[layer.row_of(k)] < layer.params.r_T or layer.clock - layer.extra("last_win")[
+        layer.row_of(k)] <= 100 + IDLE_CHECK or k in {layer.id_of(layer.match(P[-1]).s)} for k in alive)
+    assert layer.consistency_errors() == []
+    # without the rule, the same stream removes nothing
+    plain = _layer()
+    for x in P:
+        plain.step(x)
+    for _ in range(30):
+        plain.step(P[2])
+    for _ in range(300):
+        plain.step(P[0])
+        plain.step(P[-1])
+    assert plain.n >= 8
 
 
 def test_unbounded_defaults_keep_every_neuron() -> None:
@@ -193,6 +254,12 @@ def test_bad_bound_parameters_raise_naming_them() -> None:
         LayerParams(max_idle=0)
     with pytest.raises(ValueError, match="max_neurons"):
         LayerParams(max_neurons=True)
+    with pytest.raises(ValueError, match="probation_idle"):
+        LayerParams(probation_idle=0)
+    with pytest.raises(ValueError, match="probation_idle"):
+        LayerParams(probation_idle=2.5)
+    with pytest.raises(ValueError, match="eviction"):
+        LayerParams(eviction="random")
     with pytest.raises(ValueError, match="replay_budget"):
         DMARM(4, config={"replay_budget": 0})
 

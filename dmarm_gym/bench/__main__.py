@@ -25,9 +25,11 @@ def main(argv: list[str] | None = None) -> int:
     soak.add_argument("--frozen", action="store_true", help="soak a frozen map (learn=False)")
     soak.add_argument("--jsonl", default=None, help="append one JSON line per soak chunk to this file")
     soak.add_argument("--seed", type=int, default=0, help="seed of the soak's first reset")
+    soak.add_argument("--trim", action="store_true",
+                      help="soak: call malloc_trim(0) after each chunk and record the RSS after it")
     args = parser.parse_args(argv)
-    if args.suite not in LONG_SUITES and (args.steps is not None or args.frozen or args.jsonl):
-        parser.error("--steps, --frozen and --jsonl only apply to the soak suite")
+    if args.suite not in LONG_SUITES and (args.steps is not None or args.frozen or args.jsonl or args.trim):
+        parser.error("--steps, --frozen, --jsonl and --trim only apply to the soak suite")
     if args.steps is not None and args.steps < 1:
         parser.error(f"--steps must be >= 1, got {args.steps}")
     if args.chunks < 1:
@@ -39,7 +41,7 @@ def main(argv: list[str] | None = None) -> int:
         module = importlib.import_module(f"dmarm_gym.bench.{name}")
         if name in LONG_SUITES:
             results[name] = module.run(quick=args.quick, steps=args.steps, chunks=args.chunks,
-                                       frozen=args.frozen, jsonl=args.jsonl, seed=args.seed,
+                                       frozen=args.frozen, jsonl=args.jsonl, seed=args.seed, trim=args.trim,
                                        progress=None if args.json else sys.stderr)
         else:
             results[name] = module.run(quick=args.quick)

@@ -24,6 +24,7 @@ localization over the last 5 traverses no worse than over traverses 6-10.
 
 from __future__ import annotations
 
+import ctypes
 import json
 import math
 import os
@@ -57,6 +58,38 @@ def rss_mb() -> float:
         import resource
 
         return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e3
+
+
+class _Mallinfo2(ctypes.Structure):
+    _fields_ = [(name, ctypes.c_size_t) for name in ("arena", "ordblks", "smblks", "hblks", "hblkhd", "usmblks",
+                                                     "fsmblks", "uordblks", "fordblks", "keepcost")]
+
+
+def _libc() -> Any:
+    try:
+        libc = ctypes.CDLL("libc.so.6")
+        libc.mallinfo2.restype = _Mallinfo2
+        libc.malloc_trim.argtypes = [ctypes.c_size_t]
+        return libc
+    except (OSError, AttributeError):  # not glibc >= 2.33
+        return None
+
+
+_LIBC = _libc()
+
+
+def malloc_stats() -> dict[str, float] | None:
+    """The C allocator's view (glibc ``mallinfo2``): MB in use (heap + mmapped chunks) and MB
+    free but still held by the heap (fragmentation or not yet returned). ``None`` off glibc."""
+    if _LIBC is None:
+        return None
+    m = _LIBC.mallinfo2()
+    return {"malloc_in_use_mb": (m.uordblks + m.hblkhd) / 1e6, "malloc_free_mb": m.fordblks / 1e6}
+
+
+def malloc_trim() -> bool:
+    """Ask glibc to return free heap memory to the system (``malloc_trim(0)``); False off glibc."""
+    return bool(_LIBC is not None and _LIBC.malloc_trim(0) >= 0)
 
 
 def nan_count(memory: Any) -> int:
@@ -97,7 +130,7 @@ def _make_env(frozen: bool, memory_config: dict | None, seed: int, decision_inte
 
 def run(quick: bool = False, steps: int | None = None, chunks: int = 20, frozen: bool = False,
         jsonl: str | None = None, seed: int = 0, memory_config: dict | None = None,
-        decision_interval: int = 5, progress: IO[str] | None = None) -> dict[str, Any]:
+        decision_interval: int = 5, progress: IO[str] | None = None, trim: bool = False) -> dict[str, Any]:
     """Drive the env for ``steps`` control steps and measure it chunk by chunk.
 
     :param quick: a short smoke run (``QUICK_STEPS``) unless ``steps`` is given.
@@ -109,6 +142,9 @@ def run(quick: bool = False, steps: int | None = None, chunks: int = 20, frozen:
     :param memory_config: ``config`` of the fresh DM-ARM memory (None: the defaults).
     :param decision_interval: control steps per env step.
     :param progress: stream to print one line per chunk to (None: silent).
+    :param trim: at the end of each chunk call glibc's ``malloc_trim(0)`` and also record the
+        RSS after it (``rss_trimmed_mb``): separates memory the allocator holds free from memory
+        in use (``malloc_in_use_mb`` / ``malloc_free_mb`` are recorded on glibc either way).
     :return: settings, one row per chunk and the target checks (``summary``).
     """
     steps = int(steps if steps is not None else (QUICK_STEPS if quick else DEFAULT_STEPS))
@@ -123,7 +159,7 @@ def run(quick: bool = False, steps: int | None = None, chunks: int = 20, frozen:
     out_f = open(jsonl, "a") if jsonl else None  # noqa: SIM115 - closed in finally
     try:
         return _soak(env, n_env, bounds, frozen, seed, decision_interval, out_f, progress,
-                     memory_config, quick)
+                     memory_config, quick, trim)
     finally:
         env.close()
         if out_f is not None:
@@ -134,7 +170,7 @@ def run(quick: bool = False, steps: int | None = None, chunks: int = 20, frozen:
 
 def _soak(env: Any, n_env: int, bounds: np.ndarray, frozen: bool, seed: int, interval: int,
           out_f: IO[str] | None, progress: IO[str] | None, memory_config: dict | None,
-          quick: bool) -> dict[str, Any]:
+          quick: bool, trim: bool = False) -> dict[str, Any]:
     from dmarm_gym import __version__ as version
 
     memory = env.memory
@@ -209,13 +245,16 @@ def _soak(env: Any, n_env: int, bounds: np.ndarray, frozen: bool, seed: int, int
             "longest_step_ms": float(seg.max()) if seg.size else 0.0,
             "replays": len(rt), "replay_s_total": float(sum(rt)), "replay_s_max": float(max(rt, default=0.0)),
             "replay_cpu_s_max": float(max(rc, default=0.0)),
-            "rss_mb": rss_mb(), "nan": nan_count(memory) + nan_obs,
+            "rss_mb": rss_mb(), **(malloc_stats() or {}), "nan": nan_count(memory) + nan_obs,
             "place_accuracy": acc[0] / acc[1] if acc[1] else None,
             "localization": acc[2] / acc[3] if acc[3] else None,
             "loc_recognised": acc[4] / acc[5] if acc[5] else None,
             "wall_s": time.perf_counter() - t_start,
             "loadavg": os.getloadavg()[0] if hasattr(os, "getloadavg") else None,
         }
+        if trim:  # what RSS would be if the allocator returned its free memory now
+            malloc_trim()
+            row["rss_trimmed_mb"] = rss_mb()
         rows.append(row)
         if out_f is not None:
             out_f.write(json.dumps({"kind": "chunk", **row}) + "\n")
@@ -226,6 +265,7 @@ def _soak(env: Any, n_env: int, bounds: np.ndarray, frozen: bool, seed: int, int
     res = {
         "settings": {"control_steps": n_env * interval, "env_steps": n_env, "decision_interval": interval,
                      "frozen": frozen, "seed": seed, "memory_config": memory_config, "quick": quick,
+                     "trim": trim,
                      "version": version, "commit": commit},
         "rows": rows, "summary": summary,
         "wall_s": time.perf_counter() - t_start, "cpu_s": time.process_time() - c_start,
@@ -270,6 +310,9 @@ def _summary(rows: list[dict[str, Any]], step_ms: np.ndarray, replay_times: list
         "ms_last_10": _window_mean(step_ms, 0.9, 1.0),
         "replay_s_max": float(max(replay_times, default=0.0)),
         "replay_cpu_s_max": float(max(replay_cpu, default=0.0)),
+        "replay_s_median": float(np.median(replay_times)) if replay_times else 0.0,
+        "replay_cpu_s_median": float(np.median(replay_cpu)) if replay_cpu else 0.0,
+        "replays_over_1s_wall": sum(t > TARGET_REPLAY_S for t in replay_times),
         "replays": len(replay_times),
         "rss_after_warmup_mb": first["rss_mb"],
         "rss_end_mb": end["rss_mb"],
@@ -319,11 +362,13 @@ def _row_line(r: dict[str, Any]) -> str:
     loc = "-" if r["localization"] is None else f"{r['localization']:.3f}"
     return (f"{r['control_steps']:>10,d} {r['traverses']:>5d} {n['working']:>6d} {n['episodic']:>6d} "
             f"{n['semantic']:>5d} {r['ms_per_env_step']:>8.2f} {r['longest_step_ms']:>9.1f} "
-            f"{r['replays']:>3d} {r['replay_s_max']:>7.3f} {r['rss_mb']:>7.1f} {r['nan']:>4d} {acc:>6s} {loc:>6s}")
+            f"{r['replays']:>3d} {r['replay_s_max']:>7.3f} {r['replay_cpu_s_max']:>7.3f} {r['rss_mb']:>7.1f} "
+            f"{r['nan']:>4d} {acc:>6s} {loc:>6s}")
 
 
 HEADER = (f"{'control st':>10s} {'trav':>5s} {'WML':>6s} {'EML':>6s} {'SML':>5s} {'ms/step':>8s} "
-          f"{'longest ms':>9s} {'rep':>3s} {'rep max s':>7s} {'RSS MB':>7s} {'NaN':>4s} {'acc':>6s} {'loc':>6s}")
+          f"{'longest ms':>9s} {'rep':>3s} {'rep wall':>7s} {'rep CPU':>7s} {'RSS MB':>7s} {'NaN':>4s} {'acc':>6s} "
+          f"{'loc':>6s}")
 
 
 def table(results: dict[str, Any]) -> str:
@@ -337,8 +382,9 @@ def table(results: dict[str, Any]) -> str:
     lines.append(f"mean env step ms: 10-20 % {s['ms_10_20']:.2f}, last 10 % {s['ms_last_10']:.2f} "
                  f"(ratio {s['step_ratio']:.2f}; CPU ratio "
                  f"{'-' if s['cpu_step_ratio'] is None else format(s['cpu_step_ratio'], '.2f')}); longest replay {s['replay_s_max']:.3f} s wall, "
-                 f"{s.get('replay_cpu_s_max', 0.0):.3f} s CPU over "
-                 f"{s['replays']} docks; RSS {s['rss_after_warmup_mb']:.1f} -> {s['rss_end_mb']:.1f} MB "
+                 f"{s.get('replay_cpu_s_max', 0.0):.3f} s CPU (median {s.get('replay_s_median', 0.0):.3f} / "
+                 f"{s.get('replay_cpu_s_median', 0.0):.3f} s) over {s['replays']} docks, "
+                 f"{s.get('replays_over_1s_wall', 0)} over 1 s wall; RSS {s['rss_after_warmup_mb']:.1f} -> {s['rss_end_mb']:.1f} MB "
                  f"(+{s['rss_growth_mb']:.1f}); NaN {s['nan']}; episodic growth over the second half "
                  f"{100 * s['episodic_growth_second_half']:.1f} %")
     if "acc_last5" in s:

@@ -34,6 +34,7 @@ THRESHOLD_RULES = ("fixed", "literal", "r1", "r2")
 DISTANCES = ("gamma", "cosine", "cosine-printed", "gwr")
 CONTEXT_RULES = ("printed", "gamma")
 EDGE_RULES = ("bmu", "gwr")
+EVICTION_RULES = ("lru", "irregular-first")
 
 
 # Gamma-distance layers at least this large use the float32 screen when ``exact=False``.
@@ -103,11 +104,20 @@ class LayerParams:
     :param habituate_first: the BMU's counter decays (eq. 10) before its own update, which then
         uses the new value (gwr-tb); ``False``: the update uses the value before this step.
     :param max_neurons: capacity cap (``None``: unbounded). An insertion into a full layer
-        first evicts the least recently fired neuron (ties: lowest row), never the BMU or the
+        first evicts a neuron (``eviction``; ties: lowest row), never the BMU or the
         second BMU; neighbours left without edges go with it.
     :param max_idle: removal by inactivity (``None``: off). A neuron that has not fired (won,
         or been inserted) during the last ``max_idle`` learning steps of its layer is removed
         with its edges, links and extras; the check runs every ``IDLE_CHECK`` steps.
+    :param probation_idle: removal of neurons that never became regular (``None``: off). A
+        neuron whose regularity is still at least ``r_T`` (it was not habituated: it fired a
+        few times only) and that has not fired during the last ``probation_idle`` learning
+        steps is removed like an idle one (one-off inputs, e.g. a person passing, go early;
+        neurons that became regular wait for ``max_idle`` or the cap). Checked every
+        ``IDLE_CHECK`` steps.
+    :param eviction: which neuron a full layer evicts: ``"lru"`` the least recently fired;
+        ``"irregular-first"`` the least recently fired of those still irregular (``r >= r_T``),
+        and the least recently fired regular one only when every other neuron is regular.
     """
 
     K: int = 2
@@ -135,6 +145,8 @@ class LayerParams:
     habituate_first: bool = False
     max_neurons: int | None = None
     max_idle: int | None = None
+    probation_idle: int | None = None
+    eviction: str = "lru"
 
     def __post_init__(self) -> None:
         if isinstance(self.K, bool) or not isinstance(self.K, (int, np.integer)) or self.K < 0:
@@ -159,6 +171,11 @@ class LayerParams:
         if self.max_idle is not None and (isinstance(self.max_idle, bool) or not isinstance(
                 self.max_idle, (int, np.integer)) or self.max_idle < 1):
             raise ValueError(f"max_idle must be None or an integer >= 1, got {self.max_idle!r}")
+        pi = self.probation_idle
+        if pi is not None and (isinstance(pi, bool) or not isinstance(pi, (int, np.integer)) or pi < 1):
+            raise ValueError(f"probation_idle must be None or an integer >= 1, got {pi!r}")
+        if self.eviction not in EVICTION_RULES:
+            raise ValueError(f"eviction must be one of {EVICTION_RULES}, got {self.eviction!r}")
         if self.distance not in DISTANCES:
             raise ValueError(f"distance must be one of {DISTANCES}, got {self.distance!r}")
         if self.threshold_rule not in THRESHOLD_RULES:
@@ -671,7 +688,7 @@ class SOARIN:
             self._extras["last_win"][0][self._row[winner]] = self.clock
             if not gwr_edges:  # "gwr" layers advance their clock at the start of every call
                 self.clock += 1
-            if p.max_idle is not None and self.clock % IDLE_CHECK == 0:
+            if (p.max_idle is not None or p.probation_idle is not None) and self.clock % IDLE_CHECK == 0:
                 removed += self.prune_idle(protect=(winner, b_id, s_id))
         if gwr_edges and p.epoch_steps and self.clock % p.epoch_steps == 0:
             removed.extend(self.end_epoch())
@@ -726,8 +743,10 @@ class SOARIN:
         return removed
 
     def _evict(self, count: int, protect: tuple[int, ...]) -> list[int]:
-        """Capacity eviction: remove the ``count`` least recently fired neurons (not ``protect``)."""
+        """Capacity eviction: remove ``count`` neurons (not ``protect``) in ``params.eviction`` order."""
         last = self._extras["last_win"][0][: self.n].copy()
+        if self.params.eviction == "irregular-first":  # regular neurons rank after every irregular one
+            last[self._r[: self.n] < self.params.r_T] += self.clock + 1.0
         for nid in protect:
             if nid in self._row:
                 last[self._row[nid]] = math.inf
@@ -739,16 +758,21 @@ class SOARIN:
 
     def prune_idle(self, max_idle: int | None = None, protect: tuple[int, ...] = ()) -> list[int]:
         """Removal by inactivity: neurons whose last firing is more than ``max_idle`` learning
-        steps ago (default ``params.max_idle``) go with their edges, links and extras; neighbours
-        left without edges follow. Keeps at least two neurons and the ``protect`` ids.
+        steps ago (default ``params.max_idle``), and neurons still irregular (``r >= r_T``) idle
+        for more than ``params.probation_idle``, go with their edges, links and extras;
+        neighbours left without edges follow. Keeps at least two neurons and the ``protect`` ids.
 
         :return: ids removed.
         """
         limit = self.params.max_idle if max_idle is None else max_idle
-        if limit is None or self.n <= 2:
+        probation = self.params.probation_idle
+        if (limit is None and probation is None) or self.n <= 2:
             return []
         last = self._extras["last_win"][0][: self.n]
-        rows = np.flatnonzero(last < self.clock - limit)
+        idle = np.zeros(self.n, dtype=bool) if limit is None else last < self.clock - limit
+        if probation is not None:  # never became regular and idle for the probation time
+            idle |= (self._r[: self.n] >= self.params.r_T) & (last < self.clock - probation)
+        rows = np.flatnonzero(idle)
         if rows.size == 0:
             return []
         keep = set(protect)
