@@ -16,7 +16,9 @@ within 0.5 m of the true pose; ``loc_recognised`` only over steps without an epi
 ``learn=False`` (the map cannot grow, so RSS must stay flat). ``--jsonl PATH`` appends one JSON
 line per chunk as it completes (partial results survive a cut-off) and a final summary line.
 
-The summary checks the targets of issue 11: neurons bounded and levelling off, mean env step
+The summary checks the targets of issue 11: neurons bounded and levelling off (episodic growth
+over the second half of the run, and over the last five traverses: the count at the end of each
+traverse, so it does not depend on where a chunk ends), mean env step
 over the last 10 % within 1.5x of the mean over 10-20 %, no docked replay over 1 s, RSS growth
 after warm-up (the first 10 % of the run) under 50 MB, no NaN, and place accuracy and
 localization over the last 5 traverses no worse than over traverses 6-10.
@@ -192,6 +194,7 @@ def _soak(env: Any, n_env: int, bounds: np.ndarray, frozen: bool, seed: int, int
     obs, info = env.reset(seed=seed)
     traverses = 0
     episode_acc: list[tuple[int, int, int, int]] = []  # per finished traverse: acc hits, n, loc hits, n
+    episode_em: list[int] = []  # episodic neurons at the end of each traverse (after its docked replay)
     ep = [0, 0, 0, 0]
     rows: list[dict[str, Any]] = []
     nan_obs = 0
@@ -232,6 +235,7 @@ def _soak(env: Any, n_env: int, bounds: np.ndarray, frozen: bool, seed: int, int
             if term or trunc:
                 traverses += 1
                 episode_acc.append(tuple(ep))
+                episode_em.append(memory.n_neurons["episodic"])
                 ep = [0, 0, 0, 0]
                 obs, info = env.reset()
         cpu_chunk = time.process_time() - cpu0
@@ -261,7 +265,7 @@ def _soak(env: Any, n_env: int, bounds: np.ndarray, frozen: bool, seed: int, int
             out_f.flush()
         if progress is not None:
             print(_row_line(row), file=progress, flush=True)
-    summary = _summary(rows, step_ms, replay_times, episode_acc, frozen, replay_cpu)
+    summary = _summary(rows, step_ms, replay_times, episode_acc, frozen, replay_cpu, episode_em)
     res = {
         "settings": {"control_steps": n_env * interval, "env_steps": n_env, "decision_interval": interval,
                      "frozen": frozen, "seed": seed, "memory_config": memory_config, "quick": quick,
@@ -297,7 +301,7 @@ def _window_mean(step_ms: np.ndarray, a: float, b: float) -> float:
 
 def _summary(rows: list[dict[str, Any]], step_ms: np.ndarray, replay_times: list[float],
              episode_acc: list[tuple[int, int, int, int]], frozen: bool,
-             replay_cpu: list[float]) -> dict[str, Any]:
+             replay_cpu: list[float], episode_em: list[int] | None = None) -> dict[str, Any]:
     first = next((r for r in rows if r["control_steps"] >= 0.1 * rows[-1]["control_steps"]), rows[0])
     half = rows[max(0, len(rows) // 2 - 1)]
     end = rows[-1]
@@ -347,8 +351,14 @@ def _summary(rows: list[dict[str, Any]], step_ms: np.ndarray, replay_times: list
         "rss_growth_50mb": s["rss_growth_mb"] < TARGET_RSS_MB,
         "no_nan": s["nan"] == 0,
     }
+    em = episode_em or []
+    if len(em) >= 10:  # issue 11: the last five traverses add < 5 % of the episodic layer
+        s["episodic_last5_growth"] = (em[-1] - em[-6]) / em[-1] if em[-1] else 0.0
+        s["episodic_last_traverses"] = em[-10:]
     if not frozen:
         checks["episodic_levels_off"] = s["episodic_growth_second_half"] < 0.05
+        if "episodic_last5_growth" in s:
+            checks["episodic_last5_under_5pc"] = s["episodic_last5_growth"] < 0.05
     if "acc_last5" in s and s["acc_last5"] is not None and s["acc_tr6_10"] is not None:
         checks["place_acc_kept"] = s["acc_last5"] >= s["acc_tr6_10"]
         checks["loc_kept"] = (s["loc_last5"] or 0.0) >= (s["loc_tr6_10"] or 0.0)
@@ -386,7 +396,9 @@ def table(results: dict[str, Any]) -> str:
                  f"{s.get('replay_cpu_s_median', 0.0):.3f} s) over {s['replays']} docks, "
                  f"{s.get('replays_over_1s_wall', 0)} over 1 s wall; RSS {s['rss_after_warmup_mb']:.1f} -> {s['rss_end_mb']:.1f} MB "
                  f"(+{s['rss_growth_mb']:.1f}); NaN {s['nan']}; episodic growth over the second half "
-                 f"{100 * s['episodic_growth_second_half']:.1f} %")
+                 f"{100 * s['episodic_growth_second_half']:.1f} %"
+                 + (f", over the last five traverses {100 * s['episodic_last5_growth']:.1f} %"
+                    if "episodic_last5_growth" in s else ""))
     if "acc_last5" in s:
         lines.append(f"place acc traverses 6-10 {s['acc_tr6_10']:.3f}, last 5 {s['acc_last5']:.3f}; "
                      f"localization 6-10 {s['loc_tr6_10']:.3f}, last 5 {s['loc_last5']:.3f}")
