@@ -56,7 +56,7 @@ def build(n_episodic: int, dim: int = DIM, seed: int = 0) -> tuple[DMARM, np.nda
     """A DM-ARM with ``n_episodic`` WML and EML neurons and ``n/10`` SML neurons (K = 2)."""
     rng = np.random.default_rng(seed)
     # unbounded layers: the sizes are built directly, beyond SOARIN's default capacity caps
-    free = {"max_neurons": None, "max_idle": None}
+    free = {"max_neurons": None, "max_idle": None, "probation_idle": None}
     mem = DMARM(dim, labels=PLACES, seed=seed, config={k: dict(free) for k in ("working", "episodic", "semantic")})
     traj = _trajectory(n_episodic, dim, rng)
     _fill(mem.wm, traj)
@@ -256,12 +256,14 @@ WORLD_READINGS: dict[str, tuple[str, dict | None]] = {
     "gamma-gwr, EML a_T .995": ("gamma-gwr", {"episodic": {"a_T": matched_a_T(0.995, DIM)}}),
     "soarin, EML max_age 5": ("soarin", {"episodic": {"max_age": 5}}),
     # bounded growth (docs/model.md, "Bounded growth"; measured with --traverses 15)
-    "soarin, unbounded": ("soarin", {**{k: {"max_neurons": None, "max_idle": None}
+    "soarin, unbounded": ("soarin", {**{k: {"max_neurons": None, "max_idle": None, "probation_idle": None}
                                         for k in ("working", "episodic", "semantic")},
                                      "replay_budget": None}),
     "soarin, no caps": ("soarin", {k: {"max_neurons": None} for k in ("working", "episodic", "semantic")}),
+    "soarin, no probation (previous default)": ("soarin", {"episodic": {"probation_idle": None}}),
     "soarin, WML/EML max_idle 5000, no caps": ("soarin", {
-        "working": {"max_idle": 5000, "max_neurons": None}, "episodic": {"max_idle": 5000, "max_neurons": None},
+        "working": {"max_idle": 5000, "max_neurons": None},
+        "episodic": {"max_idle": 5000, "max_neurons": None, "probation_idle": None},
         "semantic": {"max_idle": None, "max_neurons": None}, "replay_budget": None}),
 }
 

@@ -63,10 +63,11 @@ GWR_EPOCH_STEPS = 1000
 GWR_MAX_AGE = 5000
 
 
-#: SOARIN's default bounds per layer: capacity cap and removal by inactivity (learning steps)
+#: SOARIN's default bounds per layer: capacity cap and removal by inactivity (learning steps);
+#: episodic neurons that never became regular go after 2,500 idle steps (about one office traverse)
 SOARIN_BOUNDS: dict[str, dict[str, int]] = {
     "working": {"max_neurons": 6000, "max_idle": 10_000},
-    "episodic": {"max_neurons": 1000, "max_idle": 10_000},
+    "episodic": {"max_neurons": 1000, "max_idle": 10_000, "probation_idle": 2500},
     "semantic": {"max_neurons": 750, "max_idle": 20_000},
 }
 #: SOARIN's default replay budget (sequences per docked replay)
