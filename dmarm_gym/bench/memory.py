@@ -259,7 +259,8 @@ WORLD_READINGS: dict[str, tuple[str, dict | None]] = {
     "soarin, unbounded": ("soarin", {**{k: {"max_neurons": None, "max_idle": None, "probation_idle": None}
                                         for k in ("working", "episodic", "semantic")},
                                      "replay_budget": None}),
-    "soarin, no caps": ("soarin", {k: {"max_neurons": None} for k in ("working", "episodic", "semantic")}),
+    "soarin, no caps": ("soarin", {"working": {"max_neurons": None}, "semantic": {"max_neurons": None},
+                                   "episodic": {"max_neurons": None, "probation_idle": None}}),
     "soarin, no probation (previous default)": ("soarin", {"episodic": {"probation_idle": None}}),
     "soarin, WML/EML max_idle 5000, no caps": ("soarin", {
         "working": {"max_idle": 5000, "max_neurons": None},

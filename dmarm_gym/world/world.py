@@ -84,6 +84,25 @@ def _number(cfg: dict, path: str, lo: float, hi: float, integer: bool = False) -
         raise ValueError(f"config {path} must be in [{lo}, {hi}], got {val!r}")
 
 
+
+def _detach_space(space: pymunk.Space) -> None:
+    """Let a replaced space be freed as soon as nothing else refers to it.
+
+    pymunk's collision handlers refer back to their space and are kept alive by their own cffi
+    handle, a reference cycle that only a full ``gc`` collection breaks, and Python runs those
+    rarely once the heap is large: every reset left the previous space's chipmunk buffers
+    (~0.4 MB after a traverse) allocated until then, which was the frozen-map RSS creep of
+    issue 11. Cutting the handlers' back-references lets reference counting free the space (the
+    small bodies and shapes still wait for the collector). The old space must not be stepped
+    afterwards (its contact callbacks are gone); the world never does.
+    """
+    handlers = getattr(space, "_handlers", None)
+    if isinstance(handlers, dict):
+        for h in handlers.values():
+            if hasattr(h, "_space"):
+                h._space = None
+        handlers.clear()
+
 class World:
     """The office floor with a Roomba-sized robot, moving people and a 2-D laser.
 
@@ -194,6 +213,8 @@ class World:
         self._seg_kind = kind
         self.laser.set_segments(a, b, tex, one_sided=kind == 1)
 
+        if getattr(self, "space", None) is not None:
+            _detach_space(self.space)
         space = pymunk.Space()
         space.gravity = (0.0, 0.0)
         space.collision_slop = 0.002  # metres; the pymunk default (0.1) is for pixel units
