@@ -38,6 +38,8 @@ __all__ = ["DMARMEnv", "DMARMOfficeBEnv", "DMARMOfficeEnv"]
 _TWO_PI = 2.0 * math.pi
 #: path locations searched for the pure-pursuit carrot (the path starts near the robot)
 _PLAN_WINDOW = 48
+#: plans kept by ``_plan`` (keyed by graph version, start node and route target; cleared when full)
+_PLAN_CACHE_SIZE = 4096
 
 
 def _wrap(angle: float) -> float:
@@ -159,6 +161,7 @@ class DMARMEnv(gym.Env):
             setattr(self, name, value)
         if old_world is not None and old_world is not self.world:
             old_world.close()
+        self._plan_cache: dict[tuple, Polyline | None] = {}   # the config (plan_goal_radius) may differ
         if new_memory:
             self.planner = TopoPlanner(self.memory.to_networkx())
             self._graph_time = -math.inf
@@ -574,16 +577,23 @@ class DMARMEnv(gym.Env):
         key = (self._graph_version, start, self.route.index)
         if key != self._plan_key:
             self._plan_key = key
-            self._plan_path = None
-            target = self.route.target
-            goal = planner.nearest_node(target)
-            goal_pos = None if goal is None else planner.position(goal)
-            # plan only if the map has learned the place the route goes to
-            if goal_pos is not None and math.hypot(*(goal_pos - target)) <= self.config["plan_goal_radius"]:
-                path = planner.plan_to_position(start, target)
-                points = None if path is None else planner.path_positions(path)[:_PLAN_WINDOW]
-                if points is not None and points.shape[0]:
-                    self._plan_path = Polyline(points)
+            cache = self._plan_cache     # paths by key (shared by the robots of a vector env)
+            if key in cache:
+                self._plan_path = cache[key]
+            else:
+                self._plan_path = None
+                target = self.route.target
+                goal = planner.nearest_node(target)
+                goal_pos = None if goal is None else planner.position(goal)
+                # plan only if the map has learned the place the route goes to
+                if goal_pos is not None and math.hypot(*(goal_pos - target)) <= self.config["plan_goal_radius"]:
+                    path = planner.plan_to_position(start, target)
+                    points = None if path is None else planner.path_positions(path)[:_PLAN_WINDOW]
+                    if points is not None and points.shape[0]:
+                        self._plan_path = Polyline(points)
+                if len(cache) >= _PLAN_CACHE_SIZE:
+                    cache.clear()
+                cache[key] = self._plan_path
         line = self._plan_path
         if line is None:
             return

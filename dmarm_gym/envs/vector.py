@@ -100,6 +100,8 @@ class DMARMVectorEnv(VectorEnv):
                 env.config = first.config   # the same config (memory_path included)
                 env.memory = view
                 env.planner = first.planner   # the frozen map's graph, never rebuilt
+                if hasattr(first, "_plan_cache"):
+                    env._plan_cache = first._plan_cache   # plans on that graph, shared too
         else:
             self.envs = [first] + [self.env_class(config=config, render_mode=render_mode)
                                    for _ in range(int(num_envs) - 1)]
