@@ -263,3 +263,28 @@ def test_batched_world_step_gives_the_single_worlds_features_with_the_people_fil
             np.testing.assert_array_equal(a.features(), b.features())
             filtered += int(np.any(a._feat_ranges != a._ranges))
     assert filtered > 0       # the filter replaced some person beams: the case is exercised
+
+
+def test_advance_world_with_direct_pymunk_calls_equals_world_advance() -> None:
+    """``advance_world`` (pymunk's C calls made directly) leaves every world as ``_advance``
+    does, contacts included; a space with queued work takes the wrapper's ``step``."""
+    from dmarm_gym.world import World
+    from dmarm_gym.world.batched import advance_world
+
+    rng = np.random.default_rng(3)
+    direct = [World("office", seed=s) for s in (0, 1)]
+    ref = [World("office", seed=s) for s in (0, 1)]
+    contacts = 0
+    for t in range(200):
+        cmds = [(float(rng.uniform(-0.1, 0.6)), float(rng.uniform(-1.5, 1.5))) for _ in direct]
+        if t == 100:   # queued work: the direct step must hand over to Space.step
+            for w in (*direct, *ref):
+                w.space.add_post_step_callback(lambda space, key: None, "probe")
+        for a, b, (v, om) in zip(direct, ref, cmds, strict=True):
+            advance_world(a, v, om)
+            b._advance(v, om)
+            assert a.pose == b.pose and a.velocity == b.velocity and a.odometry == b.odometry
+            assert a.time == b.time and a._contacts == b._contacts
+            np.testing.assert_array_equal(a.people_positions, b.people_positions)
+            contacts += sum(a._contacts.values())
+    assert contacts > 0         # the collision callbacks ran under the direct steps

@@ -104,6 +104,78 @@ class _SinglesCase:
         return time.process_time() - c0, time.perf_counter() - w0, self.steps * self.n
 
 
+def _sm_inputs(venv: Any) -> Any:
+    """Semantic-layer inputs for every robot: rows of the episodic weights (as the step feeds it)."""
+    em = venv.envs[0].memory.em
+    rows = [min(max(int(env._last.em_bmu), 0), em.n - 1) for env in venv.envs]
+    return em._S[rows, : em.dim] / em._scale_block[0]
+
+
+def floors(cfg: dict[str, Any], n: int = 16, repeats: int = 200) -> dict[str, float]:
+    """Per-robot cost (us, CPU time) of the parts of a control step that the vector env cannot
+    make cheaper without changing its results, timed alone on an ``n``-robot vector env (a
+    separate one: timing them advances its worlds and random streams):
+
+    - ``pymunk``: one world's ``space.step`` x ``substeps`` (pymunk's C solver; one space per
+      world, and fewer substeps would change the trajectories);
+    - ``laser``: :func:`dmarm_gym.world.batched.cast_worlds` over the ``n`` worlds (already one
+      compiled call), per robot;
+    - ``screen``: the float32 matrix products of the working and episodic layers' batched BMU
+      screen (``S32 @ Q.T`` for all robots; the exact re-ranking and everything else excluded);
+    - ``semantic``: the semantic layer's cosine search per robot (the single env's kernel; its
+      BLAS products are not batched, as their rounding depends on the number of columns).
+
+    ``sum`` is their total: with one core per robot step the target of 20,000 steps/s at 16
+    robots on 2 cores allows 100 us per robot step (50 us on one core).
+    """
+    import numpy as np
+
+    from dmarm_gym.envs.vector import DMARMOfficeVectorEnv
+    from dmarm_gym.memory.batched import _match_all_cosine
+    from dmarm_gym.world.batched import cast_worlds
+
+    venv = DMARMOfficeVectorEnv(n, config=cfg)
+    venv.reset(seed=0)
+    for _ in range(5):
+        venv.step(_modes(venv))
+    worlds = [env.world for env in venv.envs]
+    pc = time.process_time
+    w = worlds[0]
+    sub = int(w.config["substeps"])
+    h = float(w.config["dt"]) / sub
+    cast_worlds(worlds, venv._laser_batch)    # warm: compiled code and caches
+    _match_all_cosine([env.memory.sm for env in venv.envs], _sm_inputs(venv), False)
+    t = pc()
+    for _ in range(repeats):
+        for _k in range(sub):
+            w.space.step(h)
+    out = {"pymunk": (pc() - t) / repeats}
+    t = pc()
+    for _ in range(repeats):
+        cast_worlds(worlds, venv._laser_batch)
+    out["laser"] = (pc() - t) / repeats / n
+    mem = venv.envs[0].memory
+    t_screen = 0.0
+    for layer in (mem.wm, mem.em):
+        S32 = layer._S32[: layer.n]
+        Qt = np.ascontiguousarray(np.random.default_rng(0).random((n, S32.shape[1])).astype(np.float32).T)
+        t = pc()
+        for _ in range(repeats):
+            np.dot(S32, Qt)
+        t_screen += (pc() - t) / repeats / n
+    out["screen"] = t_screen
+    views = [env.memory for env in venv.envs]
+    X_sm = _sm_inputs(venv)
+    t = pc()
+    for _ in range(repeats):
+        _match_all_cosine([v.sm for v in views], X_sm, False)
+    out["semantic"] = (pc() - t) / repeats / n
+    venv.close()
+    us = {k: v * 1e6 for k, v in out.items()}
+    us["sum"] = sum(us.values())
+    return us
+
+
 _MEMORY_SCRIPT = """
 import gc, json, os, sys
 from dmarm_gym.envs.vector import DMARMOfficeVectorEnv
@@ -170,6 +242,7 @@ def run(quick: bool = False, ns: tuple[int, ...] | None = None) -> dict[str, Any
                 b = best[name]
                 b[0], b[1], b[2] = min(b[0], cpu), min(b[1], wall), steps
         mem = _memory_per_robot(cfg, 4 if quick else 16)
+        floor_us = floors(cfg, 4 if quick else 16, repeats=20 if quick else 200)
     rows = []
     for name, case in cases:
         cpu, wall, steps = best[name]
@@ -181,6 +254,7 @@ def run(quick: bool = False, ns: tuple[int, ...] | None = None) -> dict[str, Any
     at16 = next((r for r in rows if r["name"] == "vector 16"), None)
     return {
         "single": single, "rows": rows[1:], "map_neurons": neurons, "memory": mem,
+        "floor_us_per_robot_step": floor_us, "floor_robots": 4 if quick else 16,
         "target_16_steps_per_s": TARGET_16,
         "meets_target_16": None if at16 is None else bool(at16["steps_per_s"] >= TARGET_16),
         "loadavg": list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
@@ -206,6 +280,11 @@ def table(results: dict[str, Any]) -> str:
             lines.append(f"memory per robot, {m['robots']} robots, {kind} map: RSS {got['rss_per_robot_bytes'] / 1e6:.2f} MB; "
                          f"maps {got['map_bytes_total'] / 1e6:.2f} MB in all ({got['map_bytes_per_robot'] / 1e6:.2f} MB "
                          f"per robot)")
+    f = results.get("floor_us_per_robot_step")
+    if f:
+        lines.append(f"per-robot floor ({results['floor_robots']} robots, us per control step, CPU): "
+                     + ", ".join(f"{k} {v:.1f}" for k, v in f.items())
+                     + f" -> at most {1e6 / f['sum']:.0f} steps/s per core from these alone")
     if results["meets_target_16"] is not None:
         verdict = "met" if results["meets_target_16"] else "NOT met"
         lines.append(f"target: >= {results['target_16_steps_per_s']:.0f} control steps/s at 16 robots ({verdict})")

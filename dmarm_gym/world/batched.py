@@ -2,10 +2,12 @@
 
 :func:`step_worlds` equals ``[w.step(v, omega) for w, (v, omega) in zip(worlds, commands)]``
 bit for bit. pymunk keeps one space per world (it cannot be batched: its C solver is driven
-per space), so each world runs its people, motors and physics (``World._advance``); the scans
-are then cast for all worlds together (:func:`cast_worlds`): the numpy parts (beam directions,
-bearings of segment ends and people) on stacked arrays, the pair loops in one compiled call
-(:mod:`dmarm_gym.world._laser_batch_kernel`), the noise from each world's own generator.
+per space), so each world runs its people, motors and physics (:func:`advance_world`: the
+arithmetic of ``World._advance`` with pymunk's C functions called directly, skipping its
+Python wrappers); the scans are then cast for all worlds together (:func:`cast_worlds`): the
+numpy parts (beam directions, bearings of segment ends and people) on stacked arrays, the pair
+loops in one compiled call (:mod:`dmarm_gym.world._laser_batch_kernel`), the noise from each
+world's own generator.
 """
 
 from __future__ import annotations
@@ -16,9 +18,85 @@ from collections.abc import Sequence
 import numpy as np
 
 from dmarm_gym.world import _laser_batch_kernel as _bk
+from dmarm_gym.world.geometry import wrap_angle
 from dmarm_gym.world.world import StepInfo, World
 
-__all__ = ["LaserBatch", "cast_worlds", "step_worlds"]
+try:   # pymunk's cffi library: the C calls behind Body.velocity / Space.step (same results)
+    from pymunk._chipmunk_cffi import lib as _cp
+except ImportError:  # pragma: no cover - another pymunk layout: the wrappers are used
+    _cp = None
+
+__all__ = ["LaserBatch", "advance_world", "cast_worlds", "step_worlds"]
+
+
+def _space_step(space: object, h: float) -> None:
+    """``space.step(h)``: ``cpSpaceStep`` directly when the wrapper has nothing else to do (no
+    bodies to check, nothing queued to add or remove, no post-step callbacks), else the wrapper."""
+    sp = space
+    if (_cp is None or sp._bodies_to_check or sp._add_later or sp._remove_later   # type: ignore[attr-defined]
+            or sp._post_step_callbacks or sp.threaded):                            # type: ignore[attr-defined]
+        sp.step(h)                                                                 # type: ignore[attr-defined]
+        return
+    try:
+        sp._locked = True                                                          # type: ignore[attr-defined]
+        _cp.cpSpaceStep(sp._space, h)                                              # type: ignore[attr-defined]
+        sp._removed_shapes.clear()                                                 # type: ignore[attr-defined]
+    finally:
+        sp._locked = False                                                         # type: ignore[attr-defined]
+    if sp._add_later or sp._remove_later or sp._post_step_callbacks:               # type: ignore[attr-defined]
+        raise RuntimeError("a pymunk callback queued changes during a direct space step (a bug: "
+                           "use World._advance)")
+
+
+def advance_world(w: World, v: float, omega: float) -> None:
+    """``w._advance(v, omega)`` with pymunk's C calls made directly (the same values in the same
+    order: bit-identical; ``tests/test_vector_env.py``). Worlds of a subclass that overrides
+    ``_advance`` are advanced by their own method."""
+    if _cp is None or type(w)._advance is not World._advance:
+        w._advance(v, omega)
+        return
+    v, omega = w.clip_command(v, omega)
+    cfg = w.config
+    dt = cfg["dt"]
+    n_sub = int(cfg["substeps"])
+    h = dt / n_sub
+    contacts = w._contacts
+    for k in contacts:
+        contacts[k] = 0
+    set_vel = _cp.cpBodySetVelocity
+    people = w.people
+    if people.n:
+        pc = cfg["people"]
+        vel = people.velocities(w._people_pos, dt, w._pose[:2], cfg["robot"]["radius"], pc["yield_gap"])
+        for ctrl, ab in zip(w._person_ctrls, vel.tolist(), strict=True):
+            set_vel(ctrl._body, ab)
+    th = w._pose[2] + 0.5 * omega * dt
+    half = 0.5 * omega * dt
+    chord = v * (math.sin(half) / half if half != 0.0 else 1.0)
+    body = w._body
+    set_vel(w._robot_ctrl._body, (chord * math.cos(th), chord * math.sin(th)))
+    _cp.cpBodySetAngularVelocity(body._body, omega)
+    space = w.space
+    for _ in range(n_sub):
+        _space_step(space, h)
+    if people.n:
+        get_pos = _cp.cpBodyGetPosition
+        pts = []
+        for pb in w._person_bodies:
+            p = get_pos(pb._body)
+            pts.append((p.x, p.y))
+        w._people_pos = np.array(pts)
+    w.time += dt
+    x0, y0, th0 = w._pose
+    p = _cp.cpBodyGetPosition(body._body)
+    px, py = p.x, p.y
+    th1 = wrap_angle(_cp.cpBodyGetAngle(body._body))
+    w._pose = (float(px), float(py), th1)
+    dth = wrap_angle(th1 - th0)
+    mid = th0 + 0.5 * dth
+    ds = (px - x0) * math.cos(mid) + (py - y0) * math.sin(mid)
+    w._velocity = (ds / dt, dth / dt)
+    w._integrate_odometry(ds, dth)
 
 
 class LaserBatch:
@@ -126,6 +204,6 @@ def step_worlds(worlds: Sequence[World], commands: Sequence[tuple[float, float]]
     if len(worlds) != len(commands):
         raise ValueError(f"{len(worlds)} worlds but {len(commands)} commands")
     for w, (v, omega) in zip(worlds, commands, strict=True):
-        w._advance(v, omega)
+        advance_world(w, v, omega)
     cast_worlds(worlds, batch)
     return [w._step_info() for w in worlds]
