@@ -14,6 +14,9 @@ float32 products only choose which rows are re-ranked, never the result
 (``tests/test_vector_env.py`` checks the equality). The semantic layer (cosine distance, whose
 per-row distances feed the label belief) is searched per robot with the single-robot kernel.
 
+The views' Gamma-distance layers keep the rows their readouts gather (``distances`` on the
+labelled episodic rows, every step) between calls (:class:`_FrozenDistances`).
+
 Views must stay frozen: learning through one would change the shared arrays under the others,
 so :func:`frozen_step_batch` takes no ``learn`` flag and :class:`SharedMapError` is raised for
 a view that was changed in place.
@@ -49,18 +52,47 @@ def shared_views(memory: DMARM, n: int) -> list[DMARM]:
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
         raise ValueError(f"n must be an int >= 1, got {n!r}")
     views = []
+    caches: dict[str, dict] = {"wm": {}, "em": {}, "sm": {}}
     for _ in range(int(n)):
         v = copy.copy(memory)
         for name in ("wm", "em", "sm"):
             layer = copy.copy(getattr(memory, name))
             layer.context = np.zeros_like(layer.context)
             layer.prev_id = -1
+            if not layer._gwr and layer.params.distance == "gamma":
+                layer.distances = _FrozenDistances(layer, caches[name])   # type: ignore[method-assign]
             setattr(v, name, layer)
         v._belief_cache = None
         v._ep_cache = None
         v.rng = np.random.default_rng(0)   # replay only; views never replay
         views.append(v)
     return views
+
+
+class _FrozenDistances:
+    """``layer.distances(q, rows)`` of a frozen Gamma-distance layer with the gathered rows
+    ``S[rows]`` kept between calls (shared by the views of one map): the readouts ask for the
+    same rows (the labelled ones) at every step, and gathering them costs more than the sums.
+    The sums are those of ``SOARIN.distances`` on the same contiguous array (bit-identical)."""
+
+    def __init__(self, layer: SOARIN, cache: dict) -> None:
+        self.layer = layer
+        self.cache = cache
+
+    def __call__(self, q: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        layer = self.layer
+        rows = np.asarray(rows, dtype=np.int64)
+        T = np.empty(rows.size)
+        if rows.size == 0:
+            return T
+        key = (layer.version, layer.n, rows.size)
+        got = self.cache.get("rows")
+        if got is None or got[0] != key or not (got[1] is rows or np.array_equal(got[1], rows)):
+            got = (key, rows, np.ascontiguousarray(layer._S[rows]))
+            self.cache["rows"] = got
+        d = got[2] - q[None, :]
+        T[:] = np.einsum("ij,ij->i", d, d)
+        return T
 
 
 @njit(cache=True, nogil=True)
