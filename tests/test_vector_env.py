@@ -288,3 +288,53 @@ def test_advance_world_with_direct_pymunk_calls_equals_world_advance() -> None:
             np.testing.assert_array_equal(a.people_positions, b.people_positions)
             contacts += sum(a._contacts.values())
     assert contacts > 0         # the collision callbacks ran under the direct steps
+
+
+class _HookEnv(DMARMOfficeEnv):
+    """Per-step work in the ``_before_control_step`` hook: the vector env batches it."""
+
+    def _before_control_step(self) -> None:
+        self._pose_before = self.world.pose[:2]
+
+    def _after_memory_step(self, stats, r) -> bool:
+        import math
+
+        x0, y0 = self._pose_before
+        x, y, _ = self.world.pose
+        self.travelled = getattr(self, "travelled", 0.0) + math.hypot(x - x0, y - y0)
+        return super()._after_memory_step(stats, r)
+
+
+class _OverrideEnv(_HookEnv):
+    """The same work in an override of ``_control_step``: the vector env steps it robot by robot."""
+
+    def _before_control_step(self) -> None:
+        pass
+
+    def _control_step(self, mode, stats) -> bool:
+        self._pose_before = self.world.pose[:2]
+        return super()._control_step(mode, stats)
+
+
+@pytest.mark.parametrize("cls", [_HookEnv, _OverrideEnv])
+def test_a_subclass_with_its_own_step_pieces_matches_its_single_envs(cls) -> None:
+    from dmarm_gym.envs.vector import DMARMVectorEnv
+
+    vcls = type("V", (DMARMVectorEnv,), {"env_class": cls})
+    cfg = {"learn": False, "decision_interval": 2, "observation": "flat"}
+    venv = vcls(2, config=cfg)
+    assert venv._batched() is (cls is _HookEnv)
+    actions = np.random.default_rng(0).integers(0, 3, (12, 2))
+    obs, _ = venv.reset(seed=[4, 9])
+    singles = [cls(config=cfg) for _ in range(2)]
+    single_obs = [env.reset(seed=s)[0] for env, s in zip(singles, (4, 9), strict=True)]
+    for a in actions:
+        obs, rew, _, _, _ = venv.step(a)
+        for i, env in enumerate(singles):
+            o, r, te, tr, _ = env.step(int(a[i]))
+            if te or tr:
+                o, _ = env.reset()
+            np.testing.assert_array_equal(obs[i], o)
+            assert rew[i] == r
+    for i, env in enumerate(singles):
+        assert venv.envs[i].travelled == env.travelled > 0.0

@@ -323,6 +323,7 @@ class DMARMEnv(gym.Env):
 
         :return: True if the episode ended (terminated or truncated).
         """
+        self._before_control_step()
         world = self.world
         v, omega = self._control_command(mode)
         speed_before = world.velocity[0]
@@ -330,6 +331,9 @@ class DMARMEnv(gym.Env):
         label = self._after_world_step(stats, sinfo, speed_before)
         r = self.memory.step(world.features(), label=label, pose=world.pose, learn=self.config["learn"])
         return self._after_memory_step(stats, r)
+
+    def _before_control_step(self) -> None:
+        """Hook at the start of every control step (the vector env calls it too): nothing here."""
 
     def _control_command(self, mode: int) -> tuple[float, float]:
         """The behaviour's (v, omega) for the current scan and goal."""

@@ -3,9 +3,12 @@
 ``gym.make_vec("DMARMOffice-v0", num_envs=N, vectorization_mode="vector_entry_point",
 config={...})`` returns a :class:`DMARMVectorEnv`. It holds one :class:`~dmarm_gym.envs.office.DMARMEnv`
 per robot and runs their control steps phase by phase (``DMARMEnv._begin_simulate``,
-``_control_command``, ``_after_world_step``, ``_after_memory_step``, ``_intermediate_frame``,
-``_end_simulate``, ``_step_result``: the pieces of ``DMARMEnv.step``), so every
-observation, reward and info comes from the single env's own code. Between the phases the world
+``_before_control_step``, ``_control_command``, ``_after_world_step``, ``_after_memory_step``,
+``_intermediate_frame``, ``_end_simulate``, ``_step_result``: the pieces of ``DMARMEnv.step``),
+so every observation, reward and info comes from the single env's own code. A subclass of
+``DMARMEnv`` that changes these pieces gets its own behaviour here too (set ``env_class``); one
+that overrides ``_control_step`` itself is stepped robot by robot with it (same results, no
+batching), so per-step work belongs in ``_before_control_step`` and the pieces. Between the phases the world
 steps (:func:`dmarm_gym.world.batched.step_worlds`: physics per robot, the laser of all robots in
 one compiled call) and the memory steps: with a frozen map (``learn=False``) all robots share it
 (:func:`dmarm_gym.memory.batched.shared_views`: one copy of the weights, own contexts) and the
@@ -97,11 +100,7 @@ class DMARMVectorEnv(VectorEnv):
             others = [self.env_class(config=light, render_mode=render_mode) for _ in range(int(num_envs) - 1)]
             self.envs: list[DMARMEnv] = [first, *others]
             for env, view in zip(self.envs, shared_views(first.memory, int(num_envs)), strict=True):
-                env.config = first.config   # the same config (memory_path included)
-                env.memory = view
-                env.planner = first.planner   # the frozen map's graph, never rebuilt
-                if hasattr(first, "_plan_cache"):
-                    env._plan_cache = first._plan_cache   # plans on that graph, shared too
+                self._share(env, first, view)
         else:
             self.envs = [first] + [self.env_class(config=config, render_mode=render_mode)
                                    for _ in range(int(num_envs) - 1)]
@@ -204,10 +203,29 @@ class DMARMVectorEnv(VectorEnv):
         for env in self.envs:
             env.close()
 
+    def _share(self, env: DMARMEnv, first: DMARMEnv, view: Any) -> None:
+        """Give ``env`` the shared frozen map: its ``view`` (:func:`~dmarm_gym.memory.batched.shared_views`)
+        and ``first``'s config, planner and plans. A vector env of a subclass whose envs keep more
+        map-derived state (other planners) extends this."""
+        env.config = first.config   # the same config (memory_path included)
+        env.memory = view
+        env.planner = first.planner   # the frozen map's graph, never rebuilt
+        if hasattr(first, "_plan_cache"):
+            env._plan_cache = first._plan_cache   # plans on that graph, shared too
+
     # ------------------------------------------------------------------ stepping
+    def _batched(self) -> bool:
+        """True if the robots' env class runs ``DMARMEnv._control_step`` (the phases this vector
+        env batches); a class that overrides it is stepped robot by robot with its own method."""
+        return type(self.envs[0])._control_step is DMARMEnv._control_step
+
     def _control_step(self, active: list[int], modes: list[int], accs: list[Any]) -> list[int]:
         """One control step of the robots in ``active``; return those whose env step goes on."""
         envs = self.envs
+        if not self._batched():
+            return [i for i in active if not envs[i]._control_step(modes[i], accs[i])]
+        for i in active:
+            envs[i]._before_control_step()
         cmds = [envs[i]._control_command(modes[i]) for i in active]
         worlds = [envs[i].world for i in active]
         speeds = [w.velocity[0] for w in worlds]
