@@ -338,3 +338,22 @@ def test_a_subclass_with_its_own_step_pieces_matches_its_single_envs(cls) -> Non
             assert rew[i] == r
     for i, env in enumerate(singles):
         assert venv.envs[i].travelled == env.travelled > 0.0
+
+
+def test_bench_train_null_env_has_the_office_spaces_and_truncates() -> None:
+    from dmarm_gym.bench.train import NULL_EPISODE, _null_vec_env
+
+    venv = _null_vec_env("DMARMOffice-v0", 2)
+    office = gym.make("DMARMOffice-v0")
+    try:
+        assert venv.observation_space == office.observation_space
+        assert venv.action_space == office.action_space
+        obs = venv.reset()
+        assert office.observation_space.contains({k: v[0] for k, v in obs.items()})
+        for t in range(NULL_EPISODE):
+            _, rewards, dones, infos = venv.step(np.zeros(2, dtype=np.int64))
+            assert (rewards == 0).all() and dones.all() == (t == NULL_EPISODE - 1)
+        assert infos[0]["TimeLimit.truncated"] and infos[0]["episode"]["l"] == NULL_EPISODE
+    finally:
+        venv.close()
+        office.close()

@@ -595,8 +595,8 @@ class DMARMEnv(gym.Env):
                     points = None if path is None else planner.path_positions(path)[:_PLAN_WINDOW]
                     if points is not None and points.shape[0]:
                         self._plan_path = Polyline(points)
-                if len(cache) >= _PLAN_CACHE_SIZE:
-                    cache.clear()
+                if len(cache) >= _PLAN_CACHE_SIZE or (cache and next(iter(cache))[0] != key[0]):
+                    cache.clear()          # full, or plans of an older graph
                 cache[key] = self._plan_path
         line = self._plan_path
         if line is None:
