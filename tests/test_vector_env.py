@@ -328,6 +328,8 @@ def test_a_subclass_with_its_own_step_pieces_matches_its_single_envs(cls) -> Non
     obs, _ = venv.reset(seed=[4, 9])
     singles = [cls(config=cfg) for _ in range(2)]
     single_obs = [env.reset(seed=s)[0] for env, s in zip(singles, (4, 9), strict=True)]
+    for i in range(2):
+        np.testing.assert_array_equal(obs[i], single_obs[i])
     for a in actions:
         obs, rew, _, _, _ = venv.step(a)
         for i, env in enumerate(singles):
