@@ -263,3 +263,99 @@ def test_batched_world_step_gives_the_single_worlds_features_with_the_people_fil
             np.testing.assert_array_equal(a.features(), b.features())
             filtered += int(np.any(a._feat_ranges != a._ranges))
     assert filtered > 0       # the filter replaced some person beams: the case is exercised
+
+
+def test_advance_world_with_direct_pymunk_calls_equals_world_advance() -> None:
+    """``advance_world`` (pymunk's C calls made directly) leaves every world as ``_advance``
+    does, contacts included; a space with queued work takes the wrapper's ``step``."""
+    from dmarm_gym.world import World
+    from dmarm_gym.world.batched import advance_world
+
+    rng = np.random.default_rng(3)
+    direct = [World("office", seed=s) for s in (0, 1)]
+    ref = [World("office", seed=s) for s in (0, 1)]
+    contacts = 0
+    for t in range(200):
+        cmds = [(float(rng.uniform(-0.1, 0.6)), float(rng.uniform(-1.5, 1.5))) for _ in direct]
+        if t == 100:   # queued work: the direct step must hand over to Space.step
+            for w in (*direct, *ref):
+                w.space.add_post_step_callback(lambda space, key: None, "probe")
+        for a, b, (v, om) in zip(direct, ref, cmds, strict=True):
+            advance_world(a, v, om)
+            b._advance(v, om)
+            assert a.pose == b.pose and a.velocity == b.velocity and a.odometry == b.odometry
+            assert a.time == b.time and a._contacts == b._contacts
+            np.testing.assert_array_equal(a.people_positions, b.people_positions)
+            contacts += sum(a._contacts.values())
+    assert contacts > 0         # the collision callbacks ran under the direct steps
+
+
+class _HookEnv(DMARMOfficeEnv):
+    """Per-step work in the ``_before_control_step`` hook: the vector env batches it."""
+
+    def _before_control_step(self) -> None:
+        self._pose_before = self.world.pose[:2]
+
+    def _after_memory_step(self, stats, r) -> bool:
+        import math
+
+        x0, y0 = self._pose_before
+        x, y, _ = self.world.pose
+        self.travelled = getattr(self, "travelled", 0.0) + math.hypot(x - x0, y - y0)
+        return super()._after_memory_step(stats, r)
+
+
+class _OverrideEnv(_HookEnv):
+    """The same work in an override of ``_control_step``: the vector env steps it robot by robot."""
+
+    def _before_control_step(self) -> None:
+        pass
+
+    def _control_step(self, mode, stats) -> bool:
+        self._pose_before = self.world.pose[:2]
+        return super()._control_step(mode, stats)
+
+
+@pytest.mark.parametrize("cls", [_HookEnv, _OverrideEnv])
+def test_a_subclass_with_its_own_step_pieces_matches_its_single_envs(cls) -> None:
+    from dmarm_gym.envs.vector import DMARMVectorEnv
+
+    vcls = type("V", (DMARMVectorEnv,), {"env_class": cls})
+    cfg = {"learn": False, "decision_interval": 2, "observation": "flat"}
+    venv = vcls(2, config=cfg)
+    assert venv._batched() is (cls is _HookEnv)
+    actions = np.random.default_rng(0).integers(0, 3, (12, 2))
+    obs, _ = venv.reset(seed=[4, 9])
+    singles = [cls(config=cfg) for _ in range(2)]
+    single_obs = [env.reset(seed=s)[0] for env, s in zip(singles, (4, 9), strict=True)]
+    for i in range(2):
+        np.testing.assert_array_equal(obs[i], single_obs[i])
+    for a in actions:
+        obs, rew, _, _, _ = venv.step(a)
+        for i, env in enumerate(singles):
+            o, r, te, tr, _ = env.step(int(a[i]))
+            if te or tr:
+                o, _ = env.reset()
+            np.testing.assert_array_equal(obs[i], o)
+            assert rew[i] == r
+    for i, env in enumerate(singles):
+        assert venv.envs[i].travelled == env.travelled > 0.0
+
+
+def test_bench_train_null_env_has_the_office_spaces_and_truncates() -> None:
+    from dmarm_gym.bench.train import NULL_EPISODE, _null_vec_env
+
+    venv = _null_vec_env("DMARMOffice-v0", 2)
+    office = gym.make("DMARMOffice-v0")
+    try:
+        assert venv.observation_space == office.observation_space
+        assert venv.action_space == office.action_space
+        obs = venv.reset()
+        assert office.observation_space.contains({k: v[0] for k, v in obs.items()})
+        for t in range(NULL_EPISODE):
+            _, rewards, dones, infos = venv.step(np.zeros(2, dtype=np.int64))
+            assert (rewards == 0).all() and dones.all() == (t == NULL_EPISODE - 1)
+        assert infos[0]["TimeLimit.truncated"] and infos[0]["episode"]["l"] == NULL_EPISODE
+    finally:
+        venv.close()
+        office.close()

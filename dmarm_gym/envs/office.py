@@ -38,6 +38,8 @@ __all__ = ["DMARMEnv", "DMARMOfficeBEnv", "DMARMOfficeEnv"]
 _TWO_PI = 2.0 * math.pi
 #: path locations searched for the pure-pursuit carrot (the path starts near the robot)
 _PLAN_WINDOW = 48
+#: plans kept by ``_plan`` (keyed by graph version, start node and route target; cleared when full)
+_PLAN_CACHE_SIZE = 4096
 
 
 def _wrap(angle: float) -> float:
@@ -159,6 +161,7 @@ class DMARMEnv(gym.Env):
             setattr(self, name, value)
         if old_world is not None and old_world is not self.world:
             old_world.close()
+        self._plan_cache: dict[tuple, Polyline | None] = {}   # the config (plan_goal_radius) may differ
         if new_memory:
             self.planner = TopoPlanner(self.memory.to_networkx())
             self._graph_time = -math.inf
@@ -320,6 +323,7 @@ class DMARMEnv(gym.Env):
 
         :return: True if the episode ended (terminated or truncated).
         """
+        self._before_control_step()
         world = self.world
         v, omega = self._control_command(mode)
         speed_before = world.velocity[0]
@@ -327,6 +331,9 @@ class DMARMEnv(gym.Env):
         label = self._after_world_step(stats, sinfo, speed_before)
         r = self.memory.step(world.features(), label=label, pose=world.pose, learn=self.config["learn"])
         return self._after_memory_step(stats, r)
+
+    def _before_control_step(self) -> None:
+        """Hook at the start of every control step (the vector env calls it too): nothing here."""
 
     def _control_command(self, mode: int) -> tuple[float, float]:
         """The behaviour's (v, omega) for the current scan and goal."""
@@ -574,16 +581,23 @@ class DMARMEnv(gym.Env):
         key = (self._graph_version, start, self.route.index)
         if key != self._plan_key:
             self._plan_key = key
-            self._plan_path = None
-            target = self.route.target
-            goal = planner.nearest_node(target)
-            goal_pos = None if goal is None else planner.position(goal)
-            # plan only if the map has learned the place the route goes to
-            if goal_pos is not None and math.hypot(*(goal_pos - target)) <= self.config["plan_goal_radius"]:
-                path = planner.plan_to_position(start, target)
-                points = None if path is None else planner.path_positions(path)[:_PLAN_WINDOW]
-                if points is not None and points.shape[0]:
-                    self._plan_path = Polyline(points)
+            cache = self._plan_cache     # paths by key (shared by the robots of a vector env)
+            if key in cache:
+                self._plan_path = cache[key]
+            else:
+                self._plan_path = None
+                target = self.route.target
+                goal = planner.nearest_node(target)
+                goal_pos = None if goal is None else planner.position(goal)
+                # plan only if the map has learned the place the route goes to
+                if goal_pos is not None and math.hypot(*(goal_pos - target)) <= self.config["plan_goal_radius"]:
+                    path = planner.plan_to_position(start, target)
+                    points = None if path is None else planner.path_positions(path)[:_PLAN_WINDOW]
+                    if points is not None and points.shape[0]:
+                        self._plan_path = Polyline(points)
+                if len(cache) >= _PLAN_CACHE_SIZE or (cache and next(iter(cache))[0] != key[0]):
+                    cache.clear()          # full, or plans of an older graph
+                cache[key] = self._plan_path
         line = self._plan_path
         if line is None:
             return
