@@ -113,3 +113,102 @@ def test_neighbourhood_readout_reads_the_semantic_bmu_and_its_neighbours_only() 
 def test_unknown_readout_is_rejected() -> None:
     with pytest.raises(ValueError, match="readout"):
         DMARM(4, config={"readout": "magic"})
+
+
+def _trained(readout: str, seed: int = 1, **cfg) -> DMARM:
+    mem = DMARM(4, labels=("a", "b"), config={"readout": readout, **cfg}, seed=0)
+    rng = np.random.default_rng(seed)
+    for _ in range(2):
+        mem.reset_context()
+        for x, room in _rooms(rng, 30):
+            mem.step(x, label=room)
+    mem.reset_context()
+    return mem
+
+
+def _frozen_belief(mem: DMARM, x: np.ndarray, readout: str | None = None) -> np.ndarray:
+    """The belief of one frozen step with ``readout``, state (contexts) restored afterwards."""
+    saved = [(layer.context.copy(), layer.prev_id) for layer in (mem.wm, mem.em, mem.sm)]
+    old = mem.config["readout"]
+    if readout is not None:
+        mem.config["readout"] = readout
+    try:
+        return mem.step(x, learn=False).label_belief
+    finally:
+        mem.config["readout"] = old
+        for layer, (c, pid) in zip((mem.wm, mem.em, mem.sm), saved, strict=True):
+            layer.context, layer.prev_id = c, pid
+
+
+def test_working_readout_reads_the_working_bmu_then_its_nearest_labelled_neuron() -> None:
+    mem = _trained("working")
+    wv = mem.wm.extra("votes")[:, :2]
+    assert wv.sum() > 0  # labelled steps write the working winner's counts too
+    x = PATS["a"]
+    b = mem.wm.match(x, exact=False).b
+    wv[:] = 0.0
+    wv[b] = [3.0, 1.0]
+    mem._label_version += 1
+    np.testing.assert_allclose(_frozen_belief(mem, x), [0.75, 0.25])
+    # the BMU unlabelled: the labelled working neuron nearest to the query answers, however far
+    q = mem.wm.match(x, exact=False).q
+    T = mem.wm.distances(q, np.arange(mem.wm.n))
+    order = [int(r) for r in np.argsort(T) if r != b]
+    near, far = order[0], order[-1]
+    wv[:] = 0.0
+    wv[near], wv[far] = [0.0, 2.0], [5.0, 0.0]
+    mem._label_version += 1
+    np.testing.assert_allclose(_frozen_belief(mem, x), [0.0, 1.0])
+
+
+def test_working_episodic_falls_back_to_episodic_nearest_when_the_working_bmu_is_unlabelled() -> None:
+    mem = _trained("working-episodic")
+    x = PATS["b"]
+    b = mem.wm.match(x, exact=False).b
+    wv = mem.wm.extra("votes")
+    wv[b, :2] = [0.0, 4.0]
+    mem._label_version += 1
+    np.testing.assert_allclose(_frozen_belief(mem, x), [0.0, 1.0])
+    wv[:] = 0.0
+    mem._label_version += 1
+    ep = _frozen_belief(mem, x, "episodic-nearest")
+    assert ep.sum() == pytest.approx(1.0)
+    np.testing.assert_allclose(_frozen_belief(mem, x), ep)
+
+
+def test_episodic_knn_weighs_the_k_nearest_labelled_episodic_neurons() -> None:
+    mem = _trained("episodic-knn", belief_k=2)
+    x = PATS["a"]
+    q = mem.em.match(mem.wm.weight(mem.wm.match(x, exact=False).b), exact=False).q
+    T = mem.em.distances(q, np.arange(mem.em.n))
+    r1, r2, r3 = (int(r) for r in np.argsort(T)[:3])
+    ev = mem.em.extra("votes")
+    ev[:] = 0.0
+    ev[r1, :2], ev[r2, :2], ev[r3, :2] = [1.0, 1.0], [0.0, 3.0], [9.0, 0.0]  # r3: not among the 2
+    mem._label_version += 1
+    s = -np.log(mem.em.params.a_T)
+    w = np.exp(-(np.array([T[r1], T[r2]]) - T[r1]) / s)
+    expect = w[0] * np.array([0.5, 0.5]) + w[1] * np.array([0.0, 1.0])
+    np.testing.assert_allclose(_frozen_belief(mem, x), expect / expect.sum(), rtol=1e-9)
+
+
+def test_episodic_neighbourhood_sums_the_raw_counts_of_the_bmu_and_its_neighbours() -> None:
+    mem = _trained("episodic-neighbourhood")
+    x = PATS["a"]
+    e = mem.em.row_of(mem.step(x, learn=False).em_bmu)
+    mem.reset_context()  # the contexts _trained left (a frozen step from there picks the same BMU)
+    ev = mem.em.extra("votes")
+    ev[:] = 0.0
+    nb = [mem.em.row_of(k) for k in mem.em.adj[mem.em.id_of(e)]]
+    assert nb  # the BMU has topological neighbours after two passes
+    ev[e, :2] = [1.0, 0.0]
+    ev[nb[0], :2] = [0.0, 3.0]
+    mem._label_version += 1
+    np.testing.assert_allclose(_frozen_belief(mem, x), [0.25, 0.75])
+
+
+def test_layers_readout_is_the_mean_of_the_three_layer_beliefs() -> None:
+    mem = _trained("layers")
+    for x in PATS.values():
+        parts = [_frozen_belief(mem, x, m) for m in ("working", "episodic-nearest", "nearest")]
+        np.testing.assert_allclose(_frozen_belief(mem, x), np.mean(parts, axis=0))

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -44,7 +45,8 @@ A_T = {"iris": (0.85,), "digits": (0.85, 0.35), "route": (0.85,)}
 LR = (0.2, 0.001)
 #: label readouts of the full memory measured besides its default (``DMARM`` config keys)
 READOUT_OPTIONS = (("nearest", 1), ("nearest", 3), ("votes", 3), ("neighbourhood", 1), ("episodic", 1),
-                   ("episodic-nearest", 1))
+                   ("episodic-nearest", 1), ("episodic-knn", 3), ("episodic-knn", 5),
+                   ("episodic-neighbourhood", 1), ("working", 1), ("working-episodic", 1), ("layers", 1))
 
 
 def load(name: str, seed: int = 0) -> tuple[np.ndarray, list[str], np.ndarray, list[str]]:
@@ -69,6 +71,9 @@ def load(name: str, seed: int = 0) -> tuple[np.ndarray, list[str], np.ndarray, l
     if name == "digits":
         d = load_digits()
         X, y = d.data / 16.0, [str(v) for v in d.target]
+        if seed:  # seed 0: file order (the table's rows); others: a seeded shuffle before the split
+            p = np.random.default_rng(seed).permutation(len(X))
+            X, y = X[p], [y[i] for i in p]
         return X[:1000], y[:1000], X[1000:], y[1000:]
     raise ValueError(f"unknown data set {name!r}; known: iris, digits, route")
 
@@ -97,11 +102,16 @@ def layer_params(model: str, a_gwr: float, dim: int) -> LayerParams:
     return LayerParams(a_T=a, a_reset=a ** 3, threshold_rule="r1", use_regularity=True, **common)
 
 
-def run_layer(model: str, a_gwr: float, data: tuple, epochs: int, labels: list[str | None]) -> dict[str, Any]:
-    """Train one layer with the associative label rule; peak/final neurons, QE, label accuracy."""
+def run_layer(model: str, a_gwr: float, data: tuple, epochs: int, labels: list[str | None],
+              params: LayerParams | None = None) -> dict[str, Any]:
+    """Train one layer with the associative label rule; peak/final neurons, QE, label accuracy.
+
+    :param params: the layer's parameters (default: :func:`layer_params` of ``model``, ``a_gwr``).
+        Test samples whose truth is ``None`` are fed (contexts) but not scored.
+    """
     Xtr, _, Xte, yte = data
-    classes = sorted(set(yte) | {v for v in labels if v is not None})
-    layer = SOARIN(Xtr.shape[1], layer_params(model, a_gwr, Xtr.shape[1]))
+    classes = sorted({v for v in yte if v is not None} | {v for v in labels if v is not None})
+    layer = SOARIN(Xtr.shape[1], params or layer_params(model, a_gwr, Xtr.shape[1]))
     counts: dict[int, np.ndarray] = {}
     peak, atqe = 0, []
     qe = 0.0
@@ -129,6 +139,8 @@ def run_layer(model: str, a_gwr: float, data: tuple, epochs: int, labels: list[s
     for x, y in zip(Xte, yte, strict=True):
         m = layer.match(x)
         b = layer.observe(m)
+        if y is None:
+            continue
         v = counts.get(b)
         if v is not None and v.sum() > 0:
             hit = classes[int(np.argmax(v))] == y
@@ -137,7 +149,7 @@ def run_layer(model: str, a_gwr: float, data: tuple, epochs: int, labels: list[s
         elif labelled and m.T is not None:
             j = labelled[int(np.argmin(m.T[[layer.row_of(i) for i in labelled]]))]
             right += classes[int(np.argmax(counts[j]))] == y
-    n = len(yte)
+    n = sum(y is not None for y in yte)
     return {"neurons": peak, "final": layer.n, "qe": qe, "atqe": atqe,
             "label_acc": right / n, "label_acc_bmu": right_bmu / n}
 
@@ -159,12 +171,13 @@ def dmarm_config(variant: str, a_gwr: float, dim: int) -> dict[str, Any]:
     return out
 
 
-def run_dmarm(variant: str, a_gwr: float, data: tuple, epochs: int, labels: list[str | None]) -> dict[str, Any]:
+def run_dmarm(variant: str, a_gwr: float, data: tuple, epochs: int, labels: list[str | None],
+              seed: int = 0) -> dict[str, Any]:
     """Train the full memory; episodic neurons, QE and the semantic readout's accuracy."""
     Xtr, _, Xte, yte = data
     classes = tuple(sorted(set(yte) | {v for v in labels if v is not None}))
     mem = DMARM(Xtr.shape[1], labels=classes, config=dmarm_config(variant, a_gwr, Xtr.shape[1]),
-                variant=variant, seed=0)
+                variant=variant, seed=seed)
     peak, qe = 0, 0.0
     for _ in range(epochs):
         qe = 0.0
@@ -175,16 +188,29 @@ def run_dmarm(variant: str, a_gwr: float, data: tuple, epochs: int, labels: list
         mem.end_epoch()
         qe /= len(Xtr)
     mem.reset_context()
-    acc = float(np.mean([p == y for p, y in zip(mem.predict(Xte), yte, strict=True)]))
-    readouts = {}
-    default = (mem.config["readout"], mem.config["belief_k"])
-    for mode, k in READOUT_OPTIONS:  # the other readouts of the same trained memory
-        mem.config["readout"], mem.config["belief_k"] = mode, k
-        pred = mem.predict(Xte)
-        readouts[f"{mode} k{k}"] = float(np.mean([p == y for p, y in zip(pred, yte, strict=True)]))
-    mem.config["readout"], mem.config["belief_k"] = default
+    acc, readouts = readout_scores(mem, Xte, yte)
     return {"neurons": peak, "final": mem.em.n, "semantic": mem.sm.n, "qe": qe, "atqe": None,
             "label_acc": acc, "label_acc_bmu": None, "readouts": readouts}
+
+
+def readout_scores(mem: DMARM, X: np.ndarray, y: list[str | None]) -> tuple[float, dict[str, float]]:
+    """Held-out accuracy of ``mem``'s configured readout and of every ``READOUT_OPTIONS`` entry
+    (the same trained memory, frozen, contexts from the current state; ``None`` truths skipped)."""
+    keep = np.array([v is not None for v in y])
+
+    def acc() -> float:
+        pred = mem.predict(X)
+        return float(np.mean([p == t for p, t, k in zip(pred, y, keep, strict=True) if k]))
+
+    default = (mem.config["readout"], mem.config["belief_k"])
+    out = {"default": acc()}
+    try:
+        for mode, k in READOUT_OPTIONS:  # the other readouts of the same trained memory
+            mem.config["readout"], mem.config["belief_k"] = mode, k
+            out[f"{mode} k{k}"] = acc()
+    finally:
+        mem.config["readout"], mem.config["belief_k"] = default
+    return out.pop("default"), out
 
 
 MODELS = {"gamma-gwr": run_layer, "soarin": run_layer, "dmarm-gamma-gwr": run_dmarm, "dmarm-soarin": run_dmarm}
@@ -226,3 +252,93 @@ def table(results: dict[str, Any]) -> str:
                  "label acc: held-out, BMU's label counts or the nearest labelled neuron (dmarm-*: semantic "
                  "readout); acc BMU: unlabelled BMU counts as wrong.")
     return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------- readout study (issue 13)
+#: data sets of the readout study: (name, reference a_T, epochs)
+STUDY_SETS = (("iris", 0.85, 1), ("iris", 0.85, 5), ("digits", 0.35, 1), ("digits", 0.85, 1),
+              ("route", 0.85, 1), ("office", None, 1))
+
+
+def office_stream(seed: int, cache: str | None = None, traverses: int = 10) -> Any:
+    """The recorded office stream of ``runner.record`` (``cache``: an ``.npz`` written by
+    ``bench.memory --world --cache`` is read if present, else the stream is recorded)."""
+    import json
+    import os
+
+    from dmarm_gym.experiments import runner
+
+    if cache and os.path.exists(cache):
+        with np.load(cache, allow_pickle=False) as z:
+            info = json.loads(str(z["info"]))
+            return runner.Stream("office", seed, z["features"], z["poses"],
+                                 [r or None for r in z["regions"].tolist()],
+                                 [lab or None for lab in z["labels"].tolist()], z["traverse"], info)
+    return runner.record("office", traverses, seed=seed)
+
+
+def run_office(seed: int, cache: str | None = None) -> list[dict[str, Any]]:
+    """Office stream: learn traverses 1..n-1 (labels as spoken, poses, a replay after each),
+    predict the last traverse frozen; rows for both single layers and both DM-ARM variants.
+    The single layers have the settings of DM-ARM's episodic layer of that variant."""
+    stream = office_stream(seed, cache)
+    n = stream.n_traverses
+    train = stream.traverse < n - 1
+    test = ~train
+    Xtr, Xte = stream.features[train], stream.features[test]
+    ltr = [v for v, k in zip(stream.labels, train, strict=True) if k]
+    yte = [v for v, k in zip(stream.regions, test, strict=True) if k]
+    places = tuple(sorted({r for r in stream.regions if r}))
+    rows = []
+    for variant in ("gamma-gwr", "soarin"):
+        t0 = time.perf_counter()
+        params = LayerParams.from_dict(DMARM.default_config(variant, Xtr.shape[1])["episodic"])
+        r = run_layer(variant, 0.0, (Xtr, None, Xte, yte), 1, ltr, params=params)
+        rows.append({"model": variant, **r, "seconds": round(time.perf_counter() - t0, 1)})
+    for variant in ("gamma-gwr", "soarin"):
+        t0 = time.perf_counter()
+        mem = DMARM(Xtr.shape[1], labels=places, variant=variant, seed=seed)
+        for t in range(n - 1):
+            mem.reset_context()
+            for i in np.flatnonzero(stream.traverse == t):
+                mem.step(stream.features[i], label=stream.labels[i], pose=stream.poses[i])
+            mem.replay()
+        mem.reset_context()
+        acc, readouts = readout_scores(mem, Xte, yte)
+        rows.append({"model": f"dmarm-{variant}", "neurons": mem.em.n, "final": mem.em.n,
+                     "label_acc": acc, "readouts": readouts, "seconds": round(time.perf_counter() - t0, 1)})
+    return rows
+
+
+def readout_study(seeds: Sequence[int], sets: Sequence[str] | None = None, jsonl: str | None = None,
+                  cache: str | None = None) -> list[dict[str, Any]]:
+    """Label accuracy of every readout of both DM-ARM variants beside the single layers'
+    associative rule, per data set and seed (``jsonl``: append each row as it is measured;
+    ``cache``: office stream cache pattern with ``{seed}``)."""
+    import json
+
+    out = []
+    for seed in seeds:
+        for name, a, epochs in STUDY_SETS:
+            if sets is not None and name not in sets:
+                continue
+            if name == "office":
+                rows = run_office(seed, cache.format(seed=seed) if cache else None)
+            else:
+                data = load(name, seed)
+                labels = few_labels(data[1], LABELS_PER_CLASS, seed)
+                rows = []
+                for model in MODELS:
+                    t0 = time.perf_counter()
+                    if model.startswith("dmarm"):
+                        r = run_dmarm(model.removeprefix("dmarm-"), a, data, epochs, labels, seed=seed)
+                    else:
+                        r = run_layer(model, a, data, epochs, labels)
+                    rows.append({"model": model, **r, "seconds": round(time.perf_counter() - t0, 1)})
+            for r in rows:
+                row = {"data": name, "a_T": a, "epochs": epochs, "seed": seed, **r}
+                out.append(row)
+                if jsonl:
+                    with open(jsonl, "a") as f:
+                        f.write(json.dumps(row) + "\n")
+    return out

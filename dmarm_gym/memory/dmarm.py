@@ -21,7 +21,8 @@ LAYERS = ("working", "episodic", "semantic")
 VARIANTS = ("soarin", "gamma-gwr")
 LABEL_INSERTION = ("and", "mismatch", "always")
 #: label readouts of the semantic layer (docs/model.md, "Semantic labels")
-READOUTS = ("nearest", "neighbourhood", "votes", "episodic", "episodic-nearest")
+READOUTS = ("nearest", "neighbourhood", "votes", "episodic", "episodic-nearest", "episodic-knn",
+            "episodic-neighbourhood", "working", "working-episodic", "layers")
 
 
 @dataclass
@@ -96,7 +97,8 @@ def _layer_defaults(variant: str, input_dim: int = 64) -> dict[str, dict[str, An
 
 
 #: per-neuron arrays added after format version 1 was fixed: files without them still load
-_OPTIONAL_EXTRAS = frozenset({"fired", "active_rests", "hdg", "last_win", ("episodic", "votes")})
+_OPTIONAL_EXTRAS = frozenset({"fired", "active_rests", "hdg", "last_win", ("episodic", "votes"),
+                              ("working", "votes")})
 
 
 #: squared-norm bound of the fast input check: ``x @ x <= this`` implies ``|x_i| <= MAX_ABS_INPUT``
@@ -191,12 +193,14 @@ class DMARM:
         self.em.register_extra("hdg", (2,), 0.0)         # mean heading (cos, sin); 0: unknown
         self.sm.register_extra("votes", (max(len(labels), 1),), 0.0)
         self.em.register_extra("votes", (max(len(labels), 1),), 0.0)  # readout="episodic"
+        self.wm.register_extra("votes", (max(len(labels), 1),), 0.0)  # readout="working"
         self.n_steps = 0
         self.last_em_distances: np.ndarray | None = None
         self.meta: dict[str, Any] = {}  # saved with the map, e.g. {"floor": "office"}
         self._label_version = 0
         self._belief_cache: tuple | None = None
         self._ep_cache: tuple | None = None
+        self._wm_cache: tuple | None = None
         self._belief_scale = max(-math.log(max(self.sm.params.a_T, 1e-300)), 1e-12)
 
     # ------------------------------------------------------------------ config
@@ -318,8 +322,66 @@ class DMARM:
             raise ValueError("pose must be finite (found NaN or inf)")
         return float(p[0]), float(p[1])
 
+    def _labelled_rows(self, layer: SOARIN, which: str) -> np.ndarray:
+        """Rows of ``layer`` with label counts (cached until its rows or any counts change)."""
+        key = (layer.version, self._label_version, layer.n)
+        cache = self._ep_cache if which == "episodic" else self._wm_cache
+        if cache is None or cache[0] != key:
+            cache = (key, np.flatnonzero(layer.extra("votes")[:, :len(self.labels)].sum(axis=1) > 0))
+            if which == "episodic":
+                self._ep_cache = cache
+            else:
+                self._wm_cache = cache
+        return cache[1]
+
+    def _own_or_nearest(self, layer: SOARIN, which: str, row: int, q: np.ndarray | None) -> np.ndarray | None:
+        """Normalised label counts of ``row`` of ``layer``; if it has none, those of the labelled
+        neuron nearest to the query ``q`` (the layer's distance); ``None`` if nothing is labelled."""
+        L = len(self.labels)
+        ev = layer.extra("votes")[:, :L]
+        if row >= 0:
+            v = ev[row]
+            tot = float(v.sum())
+            if tot > 0:
+                return v / tot
+        if q is None:
+            return None
+        lab = self._labelled_rows(layer, which)
+        if lab.size == 0:
+            return None
+        v = ev[lab[int(np.argmin(layer.distances(q, lab)))]]
+        return v / v.sum()
+
+    def _episodic_knn(self, q: np.ndarray | None) -> np.ndarray | None:
+        """``belief_k`` nearest labelled episodic neurons, normalised counts weighted
+        ``exp(-(T_j - T_min) / -ln(a_T))`` (EML threshold); ``None`` if nothing is labelled."""
+        if q is None:
+            return None
+        em = self.em
+        lab = self._labelled_rows(em, "episodic")
+        if lab.size == 0:
+            return None
+        T = em.distances(q, lab)
+        k = min(int(self.config["belief_k"]), lab.size)
+        near = np.argpartition(T, k - 1)[:k] if k < lab.size else np.arange(lab.size)
+        t = T[near]
+        scale = max(-math.log(max(em.params.a_T, 1e-300)), 1e-12)
+        w = np.exp(-(t - t.min()) / scale)
+        ev = em.extra("votes")[lab[near], :len(self.labels)]
+        out = w @ (ev / ev.sum(axis=1, keepdims=True))
+        return out / out.sum()
+
+    def _episodic_neighbourhood(self, e_row: int) -> np.ndarray | None:
+        """Summed raw label counts of the episodic BMU and its topological neighbours."""
+        em = self.em
+        nb = [e_row] + [em.row_of(k) for k in em.adj[em.id_of(e_row)]]
+        v = em.extra("votes")[nb, :len(self.labels)].sum(axis=0)
+        tot = float(v.sum())
+        return v / tot if tot > 0 else None
+
     def _belief(self, T: np.ndarray | None, b: int = -1, e_row: int = -1,
-                e_q: np.ndarray | None = None) -> np.ndarray:
+                e_q: np.ndarray | None = None, w_row: int = -1,
+                w_q: np.ndarray | None = None) -> np.ndarray:
         """Label belief from the labelled semantic neurons nearest to the input.
 
         Neurons that never received a label are skipped, so they cannot dominate; the
@@ -334,6 +396,35 @@ class DMARM:
         if T is None or L == 0:
             return np.zeros(L)
         mode = self.config["readout"]
+        if mode in ("episodic-knn", "episodic-neighbourhood", "working", "working-episodic", "layers") \
+                and e_row >= 0:
+            out = None
+            if mode == "episodic-knn":
+                out = self._episodic_knn(e_q)
+            elif mode == "episodic-neighbourhood":
+                out = self._episodic_neighbourhood(e_row)
+                if out is None:
+                    out = self._own_or_nearest(self.em, "episodic", e_row, e_q)
+            elif mode == "working":
+                out = self._own_or_nearest(self.wm, "working", w_row, w_q)
+            elif mode == "working-episodic":  # the working BMU's own counts, else episodic-nearest
+                out = self._own_or_nearest(self.wm, "working", w_row, None)
+                if out is None:
+                    out = self._own_or_nearest(self.em, "episodic", e_row, e_q)
+            else:  # "layers": mean of the working, episodic and semantic nearest-labelled beliefs
+                parts = [p for p in (self._own_or_nearest(self.wm, "working", w_row, w_q),
+                                     self._own_or_nearest(self.em, "episodic", e_row, e_q)) if p is not None]
+                saved = self.config["readout"]
+                self.config["readout"] = "nearest"
+                try:
+                    sv = self._belief(T, b)
+                finally:
+                    self.config["readout"] = saved
+                if sv.sum() > 0:
+                    parts.append(sv)
+                out = np.mean(parts, axis=0) if parts else None
+            if out is not None:
+                return out
         if mode in ("episodic", "episodic-nearest") and e_row >= 0:
             ev = self.em.extra("votes")[:, :L]
             v = ev[e_row]
@@ -508,7 +599,7 @@ class DMARM:
         location = loc[e_row].copy() if loc_n[e_row] > 0 else None
         # semantic memory
         ms = sm.match(x_sm)
-        belief = self._belief(ms.T, ms.b, e_row, me.q)
+        belief = self._belief(ms.T, ms.b, e_row, me.q, wm.row_of(w_id), mw.q)
         if learn:
             pred = self._bmu_label(ms.b)
             allow = li < 0 or pred != li
@@ -522,6 +613,7 @@ class DMARM:
                 self._label_version += 1
                 add_label_vote(sm.extra("votes")[sm.row_of(s_id)], li)
                 add_label_vote(em.extra("votes")[em.row_of(e_id)], li)  # same rule, episodic winner
+                add_label_vote(wm.extra("votes")[wm.row_of(w_id)], li)  # and working winner
         else:
             s_id, s_ins = sm.observe(ms), False
         if learn:
