@@ -46,7 +46,8 @@ LR = (0.2, 0.001)
 #: label readouts of the full memory measured besides its default (``DMARM`` config keys)
 READOUT_OPTIONS = (("nearest", 1), ("nearest", 3), ("votes", 3), ("neighbourhood", 1), ("episodic", 1),
                    ("episodic-nearest", 1), ("episodic-knn", 3), ("episodic-knn", 5),
-                   ("episodic-neighbourhood", 1), ("working", 1), ("working-episodic", 1), ("layers", 1))
+                   ("episodic-neighbourhood", 1), ("working", 1), ("working-episodic", 1), ("working-and-episodic", 1),
+                   ("layers", 1))
 
 
 def load(name: str, seed: int = 0) -> tuple[np.ndarray, list[str], np.ndarray, list[str]]:
@@ -188,14 +189,15 @@ def run_dmarm(variant: str, a_gwr: float, data: tuple, epochs: int, labels: list
         mem.end_epoch()
         qe /= len(Xtr)
     mem.reset_context()
-    acc, readouts = readout_scores(mem, Xte, yte)
+    acc, readouts, us = readout_scores(mem, Xte, yte)
     return {"neurons": peak, "final": mem.em.n, "semantic": mem.sm.n, "qe": qe, "atqe": None,
-            "label_acc": acc, "label_acc_bmu": None, "readouts": readouts}
+            "label_acc": acc, "label_acc_bmu": None, "readouts": readouts, "readout_us": us}
 
 
-def readout_scores(mem: DMARM, X: np.ndarray, y: list[str | None]) -> tuple[float, dict[str, float]]:
+def readout_scores(mem: DMARM, X: np.ndarray, y: list[str | None]) -> tuple[float, dict[str, float], dict[str, float]]:
     """Held-out accuracy of ``mem``'s configured readout and of every ``READOUT_OPTIONS`` entry
-    (the same trained memory, frozen, contexts from the current state; ``None`` truths skipped)."""
+    (the same trained memory, frozen, contexts from the current state; ``None`` truths skipped),
+    and each readout's wall time per frozen step in microseconds (a ratio within one run)."""
     keep = np.array([v is not None for v in y])
 
     def acc() -> float:
@@ -204,13 +206,16 @@ def readout_scores(mem: DMARM, X: np.ndarray, y: list[str | None]) -> tuple[floa
 
     default = (mem.config["readout"], mem.config["belief_k"])
     out = {"default": acc()}
+    us = {}
     try:
         for mode, k in READOUT_OPTIONS:  # the other readouts of the same trained memory
             mem.config["readout"], mem.config["belief_k"] = mode, k
+            t0 = time.perf_counter()
             out[f"{mode} k{k}"] = acc()
+            us[f"{mode} k{k}"] = round((time.perf_counter() - t0) / len(X) * 1e6, 1)
     finally:
         mem.config["readout"], mem.config["belief_k"] = default
-    return out.pop("default"), out
+    return out.pop("default"), out, us
 
 
 MODELS = {"gamma-gwr": run_layer, "soarin": run_layer, "dmarm-gamma-gwr": run_dmarm, "dmarm-soarin": run_dmarm}
@@ -304,9 +309,10 @@ def run_office(seed: int, cache: str | None = None) -> list[dict[str, Any]]:
                 mem.step(stream.features[i], label=stream.labels[i], pose=stream.poses[i])
             mem.replay()
         mem.reset_context()
-        acc, readouts = readout_scores(mem, Xte, yte)
+        acc, readouts, us = readout_scores(mem, Xte, yte)
         rows.append({"model": f"dmarm-{variant}", "neurons": mem.em.n, "final": mem.em.n,
-                     "label_acc": acc, "readouts": readouts, "seconds": round(time.perf_counter() - t0, 1)})
+                     "working": mem.wm.n, "semantic": mem.sm.n, "label_acc": acc, "readouts": readouts,
+                     "readout_us": us, "seconds": round(time.perf_counter() - t0, 1)})
     return rows
 
 
@@ -342,3 +348,167 @@ def readout_study(seeds: Sequence[int], sets: Sequence[str] | None = None, jsonl
                     with open(jsonl, "a") as f:
                         f.write(json.dumps(row) + "\n")
     return out
+
+
+def _t95(n: int) -> float:
+    """Two-sided 95% Student t quantile for ``n`` samples (n - 1 degrees of freedom)."""
+    table = {2: 12.706, 3: 4.303, 4: 3.182, 5: 2.776, 6: 2.571, 7: 2.447, 8: 2.365, 9: 2.306, 10: 2.262}
+    return table.get(n, 1.96 + 2.5 / max(n - 1, 1))
+
+
+def mean_ci(values: Sequence[float]) -> tuple[float, float]:
+    """Mean and half-width of the 95% t-interval over seeds (0 for a single value)."""
+    v = np.asarray(values, dtype=float)
+    if v.size < 2:
+        return float(v.mean()), 0.0
+    return float(v.mean()), float(_t95(v.size) * v.std(ddof=1) / math.sqrt(v.size))
+
+
+def study_summary(rows: Sequence[dict[str, Any]], baseline: str = "gamma-gwr") -> list[dict[str, Any]]:
+    """Per data set and readout of each DM-ARM variant: accuracy over seeds and the paired
+    difference to the single ``baseline`` layer (mean, 95% half-width, worst seed, seeds)."""
+    out = []
+    keys = sorted({(r["data"], r["a_T"] or 0.0, r["epochs"]) for r in rows},
+                  key=lambda k: [s for s, *_ in STUDY_SETS].index(k[0]) if k[0] in [s for s, *_ in STUDY_SETS] else 99)
+    for data, a, ep in keys:
+        sel = [r for r in rows if (r["data"], r["a_T"] or 0.0, r["epochs"]) == (data, a, ep)]
+        base = {r["seed"]: r["label_acc"] for r in sel if r["model"] == baseline}
+        for r0 in sel:
+            if r0["model"].startswith("dmarm"):
+                continue
+            accs = [r["label_acc"] for r in sel if r["model"] == r0["model"]]
+            if r0["seed"] == min(base):
+                out.append({"data": data, "a_T": a, "epochs": ep, "model": r0["model"], "readout": "-",
+                            "acc": mean_ci(accs), "diff": None, "worst": None, "seeds": len(accs)})
+        for model in ("dmarm-soarin", "dmarm-gamma-gwr"):
+            mr = [r for r in sel if r["model"] == model and r["seed"] in base]
+            if not mr:
+                continue
+            for name in mr[0]["readouts"]:
+                acc = [r["readouts"][name] for r in mr]
+                d = [r["readouts"][name] - base[r["seed"]] for r in mr]
+                out.append({"data": data, "a_T": a, "epochs": ep, "model": model, "readout": name,
+                            "acc": mean_ci(acc), "diff": mean_ci(d), "worst": min(d), "seeds": len(d)})
+    return out
+
+
+def study_table(summary: Sequence[dict[str, Any]], only: Sequence[str] | None = None) -> str:
+    """Readable table of :func:`study_summary` (``only``: readout names to show)."""
+    lines = [f"{'data':<7} {'a_T':>4} {'ep':>2} {'model':<16} {'readout':<26} {'acc (95% CI)':>16} "
+             f"{'vs single gamma-gwr':>20} {'worst':>7} {'n':>2}"]
+    for s in summary:
+        if only is not None and s["readout"] != "-" and s["readout"] not in only:
+            continue
+        m, h = s["acc"]
+        diff = f"{s['diff'][0]:+.3f} +- {s['diff'][1]:.3f}" if s["diff"] else "-"
+        worst = f"{s['worst']:+.3f}" if s["worst"] is not None else "-"
+        lines.append(f"{s['data']:<7} {s['a_T']:>4.2f} {s['epochs']:>2} {s['model']:<16} {s['readout']:<26} "
+                     f"{m:>8.3f} +- {h:.3f} {diff:>20} {worst:>7} {s['seeds']:>2}")
+    return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------- SOARIN against the curve
+#: Gamma-GWR operating points of the curve (``bench.memory.WORLD_READINGS`` / ``READINGS`` names)
+CURVE_WORLD = ("gamma-gwr", "gamma-gwr matched to a_T 0.9995", "gamma-gwr matched to a_T 0.9997",
+               "gamma-gwr matched to a_T 0.9999")
+CURVE_ROUTE = ("gamma-gwr", "gamma-gwr matched to a_T 0.9992", "gamma-gwr matched to a_T 0.9995",
+               "gamma-gwr matched to a_T 0.9997")
+
+
+def _interp(x: float, xs: Sequence[float], ys: Sequence[float]) -> float:
+    """Piecewise-linear ``y(x)`` through the points sorted by ``xs`` (linear extrapolation)."""
+    o = np.argsort(xs)
+    xs, ys = np.asarray(xs, dtype=float)[o], np.asarray(ys, dtype=float)[o]
+    i = int(np.clip(np.searchsorted(xs, x) - 1, 0, len(xs) - 2))
+    return float(ys[i] + (ys[i + 1] - ys[i]) * (x - xs[i]) / (xs[i + 1] - xs[i]))
+
+
+def curve_point(res: dict[str, Any], soarin: str, curve: Sequence[str], late: int = 5) -> dict[str, Any]:
+    """SOARIN's (episodic neurons at the last traverse, TQE summed over the last ``late``
+    traverses) against Gamma-GWR's neurons-vs-TQE curve through the ``curve`` readings.
+
+    :return: both points, Gamma-GWR's TQE at SOARIN's neurons (``tqe_gwr_at_n``, interpolated),
+        the neurons Gamma-GWR needs for SOARIN's TQE (``n_gwr_at_tqe``), and the default pair.
+    """
+    pts = [(res[c]["episodic"][-1], sum(res[c]["tqe"][-late:])) for c in curve]
+    n_s, q_s = res[soarin]["episodic"][-1], sum(res[soarin]["tqe"][-late:])
+    q_at = _interp(n_s, [p[0] for p in pts], [p[1] for p in pts])
+    n_at = _interp(q_s, [p[1] for p in pts], [p[0] for p in pts])
+    n_d, q_d = pts[0]
+    return {"soarin": (n_s, q_s), "curve": pts, "tqe_gwr_at_n": q_at, "n_gwr_at_tqe": n_at,
+            "tqe_vs_curve": q_s / q_at - 1.0, "neurons_vs_curve": n_s / n_at - 1.0,
+            "neurons_vs_default": n_s / n_d - 1.0, "tqe_last_vs_default":
+                res[soarin]["tqe"][-1] / res[curve[0]]["tqe"][-1] - 1.0,
+            "below_curve": bool(q_s <= q_at)}
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m dmarm_gym.bench.gwr --readouts --seeds 0 1 2 3 4 [--sets ...] [--jsonl F]``:
+    the readout study (``--from F``: summarise rows already in a JSON-lines file)."""
+    import argparse
+    import json
+
+    ap = argparse.ArgumentParser(prog="python -m dmarm_gym.bench.gwr")
+    ap.add_argument("--readouts", action="store_true", help="run the readout study over --seeds")
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
+    ap.add_argument("--sets", nargs="+", default=None, choices=sorted({s for s, *_ in STUDY_SETS}))
+    ap.add_argument("--jsonl", default=None, help="append each measured row to this file")
+    ap.add_argument("--cache", default=None, help="office stream cache, '{seed}' in the name")
+    ap.add_argument("--from", dest="src", default=None, help="summarise this JSON-lines file instead")
+    ap.add_argument("--only", nargs="+", default=None, help="readouts shown in the table")
+    ap.add_argument("--json", action="store_true", help="print the summary as JSON")
+    ap.add_argument("--curve", choices=("world", "route"), default=None,
+                    help="SOARIN's default against Gamma-GWR's neurons-vs-TQE curve over --seeds")
+    ap.add_argument("--logs", default=None,
+                    help="--curve: read bench.memory outputs (last line JSON), '{seed}' in the name")
+    args = ap.parse_args(argv)
+    if args.curve:
+        from dmarm_gym.bench import memory as bm
+
+        world = args.curve == "world"
+        curve, soarin = (CURVE_WORLD, "soarin (default)") if world else (CURVE_ROUTE, "eq9-R1 (default)")
+        pts = []
+        for seed in args.seeds:
+            if args.logs:
+                with open(args.logs.format(seed=seed)) as f:
+                    res = json.loads(f.read().strip().splitlines()[-1])
+            elif world:
+                res = bm.world_readings(10, seed, [*curve, soarin],
+                                        args.cache.format(seed=seed) if args.cache else None)
+            else:
+                res = bm.readings(10, seed=seed, names=[*curve, soarin])
+            pts.append({"seed": seed, **curve_point(res, soarin, curve)})
+        if args.json:
+            print(json.dumps(pts))
+            return 0
+        print(f"SOARIN default vs Gamma-GWR's curve ({args.curve} stream, 10 traverses; TQE summed "
+              f"over traverses 6-10; neurons: episodic, traverse 10)")
+        print(f"{'seed':>4} {'SOARIN n':>8} {'TQE':>8} {'GWR curve (n, TQE)':<44} {'GWR TQE at n':>12} "
+              f"{'GWR n at TQE':>12} {'below':>5}")
+        for p in pts:
+            c = " ".join(f"({n},{q:.0f})" for n, q in p["curve"])
+            print(f"{p['seed']:>4} {p['soarin'][0]:>8} {p['soarin'][1]:>8.0f} {c:<44} "
+                  f"{p['tqe_gwr_at_n']:>12.0f} {p['n_gwr_at_tqe']:>12.0f} {str(p['below_curve']):>5}")
+        for key, what in (("tqe_vs_curve", "SOARIN TQE vs GWR at equal neurons"),
+                          ("neurons_vs_curve", "SOARIN neurons vs GWR at equal TQE"),
+                          ("neurons_vs_default", "SOARIN neurons vs GWR default"),
+                          ("tqe_last_vs_default", "SOARIN TQE tr. 10 vs GWR default")):
+            m, h = mean_ci([100 * p[key] for p in pts])
+            print(f"{what:<38} {m:+6.1f}% +- {h:.1f} (95% t, {len(pts)} seeds; "
+                  f"range {min(100 * p[key] for p in pts):+.1f} .. {max(100 * p[key] for p in pts):+.1f})")
+        return 0
+    if args.src:
+        with open(args.src) as f:
+            rows = [json.loads(line) for line in f if line.strip()]
+    elif args.readouts:
+        rows = readout_study(args.seeds, args.sets, args.jsonl, args.cache)
+    else:
+        print(table(run()))
+        return 0
+    summ = study_summary(rows)
+    print(json.dumps(summ) if args.json else study_table(summ, args.only))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

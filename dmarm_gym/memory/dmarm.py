@@ -22,7 +22,7 @@ VARIANTS = ("soarin", "gamma-gwr")
 LABEL_INSERTION = ("and", "mismatch", "always")
 #: label readouts of the semantic layer (docs/model.md, "Semantic labels")
 READOUTS = ("nearest", "neighbourhood", "votes", "episodic", "episodic-nearest", "episodic-knn",
-            "episodic-neighbourhood", "working", "working-episodic", "layers")
+            "episodic-neighbourhood", "working", "working-episodic", "working-and-episodic", "layers")
 
 
 @dataclass
@@ -396,8 +396,8 @@ class DMARM:
         if T is None or L == 0:
             return np.zeros(L)
         mode = self.config["readout"]
-        if mode in ("episodic-knn", "episodic-neighbourhood", "working", "working-episodic", "layers") \
-                and e_row >= 0:
+        if mode in ("episodic-knn", "episodic-neighbourhood", "working", "working-episodic",
+                    "working-and-episodic", "layers") and e_row >= 0:
             out = None
             if mode == "episodic-knn":
                 out = self._episodic_knn(e_q)
@@ -411,6 +411,10 @@ class DMARM:
                 out = self._own_or_nearest(self.wm, "working", w_row, None)
                 if out is None:
                     out = self._own_or_nearest(self.em, "episodic", e_row, e_q)
+            elif mode == "working-and-episodic":  # mean of the working and episodic-nearest beliefs
+                parts = [p for p in (self._own_or_nearest(self.wm, "working", w_row, w_q),
+                                     self._own_or_nearest(self.em, "episodic", e_row, e_q)) if p is not None]
+                out = np.mean(parts, axis=0) if parts else None
             else:  # "layers": mean of the working, episodic and semantic nearest-labelled beliefs
                 parts = [p for p in (self._own_or_nearest(self.wm, "working", w_row, w_q),
                                      self._own_or_nearest(self.em, "episodic", e_row, e_q)) if p is not None]
