@@ -31,3 +31,32 @@ def test_iris_row_of_the_faithful_layer() -> None:
     assert 5 <= r["final"] <= r["neurons"] <= 100
     assert len(r["atqe"]) == 1 and r["qe"] > 0
     assert r["label_acc"] >= r["label_acc_bmu"] and r["label_acc"] > 0.6  # 3 classes: chance 1/3
+
+
+def test_curve_point_interpolates_gamma_gwr_at_soarins_neurons_and_tqe() -> None:
+    res = {"g": {"episodic": [50, 100], "tqe": [500, 600, 400]},   # (100, 1000) over the last 2
+           "g2": {"episodic": [90, 200], "tqe": [9, 500, 300]},    # (200, 800)
+           "s": {"episodic": [80, 150], "tqe": [0, 450, 400]}}     # (150, 850): 50 below the line
+    p = gwr.curve_point(res, "s", ("g", "g2"), late=2)
+    assert p["curve"] == [(100, 1000), (200, 800)] and p["soarin"] == (150, 850)
+    assert p["tqe_gwr_at_n"] == pytest.approx(900.0) and p["n_gwr_at_tqe"] == pytest.approx(175.0)
+    assert p["below_curve"] and p["tqe_vs_curve"] == pytest.approx(850 / 900 - 1)
+    assert p["neurons_vs_default"] == pytest.approx(0.5) and p["tqe_last_vs_default"] == 0.0
+    res["s"]["tqe"] = [0, 600, 400]                                # (150, 1000): above the line
+    assert not gwr.curve_point(res, "s", ("g", "g2"), late=2)["below_curve"]
+
+
+def test_mean_ci_is_the_t_interval_over_seeds() -> None:
+    assert gwr.mean_ci([0.5]) == (0.5, 0.0)
+    m, h = gwr.mean_ci([1.0, 2.0, 3.0])
+    assert m == 2.0 and h == pytest.approx(4.303 * 1.0 / math.sqrt(3))
+
+
+def test_study_summary_pairs_each_readout_with_the_single_layer_of_the_same_seed() -> None:
+    rows = [{"data": "iris", "a_T": 0.85, "epochs": 1, "seed": s, "model": "gamma-gwr", "label_acc": b}
+            for s, b in ((0, 0.8), (1, 0.6))]
+    rows += [{"data": "iris", "a_T": 0.85, "epochs": 1, "seed": s, "model": "dmarm-soarin", "label_acc": a,
+              "readouts": {"x k1": a}} for s, a in ((1, 0.7), (0, 0.8))]
+    s = next(r for r in gwr.study_summary(rows) if r["readout"] == "x k1")
+    assert s["seeds"] == 2 and s["acc"][0] == pytest.approx(0.75)
+    assert s["diff"][0] == pytest.approx(0.05) and s["worst"] == pytest.approx(0.0)

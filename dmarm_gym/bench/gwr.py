@@ -368,8 +368,9 @@ def study_summary(rows: Sequence[dict[str, Any]], baseline: str = "gamma-gwr") -
     """Per data set and readout of each DM-ARM variant: accuracy over seeds and the paired
     difference to the single ``baseline`` layer (mean, 95% half-width, worst seed, seeds)."""
     out = []
+    order = [(s, a or 0.0, e) for s, a, e in STUDY_SETS]
     keys = sorted({(r["data"], r["a_T"] or 0.0, r["epochs"]) for r in rows},
-                  key=lambda k: [s for s, *_ in STUDY_SETS].index(k[0]) if k[0] in [s for s, *_ in STUDY_SETS] else 99)
+                  key=lambda k: order.index(k) if k in order else len(order))
     for data, a, ep in keys:
         sel = [r for r in rows if (r["data"], r["a_T"] or 0.0, r["epochs"]) == (data, a, ep)]
         base = {r["seed"]: r["label_acc"] for r in sel if r["model"] == baseline}
@@ -442,6 +443,38 @@ def curve_point(res: dict[str, Any], soarin: str, curve: Sequence[str], late: in
             "below_curve": bool(q_s <= q_at)}
 
 
+def study_markdown(summary: Sequence[dict[str, Any]], model: str, only: Sequence[str] | None = None) -> str:
+    """Markdown pivot of :func:`study_summary` for one DM-ARM ``model``: a row per readout, a
+    column per data set; cells ``accuracy (difference to the single Gamma-GWR layer +- 95%)``."""
+    cols = []
+    for s in summary:
+        c = (s["data"], s["a_T"], s["epochs"])
+        if c not in cols:
+            cols.append(c)
+    name = {c: f"{c[0]}{' ' + format(c[1], '.2f') if c[1] else ''}{', ' + str(c[2]) + ' ep' if c[0] == 'iris' else ''}"
+            for c in cols}
+    n = {c: max(s["seeds"] for s in summary if (s["data"], s["a_T"], s["epochs"]) == c) for c in cols}
+    lines = ["| readout | " + " | ".join(f"{name[c]} (n={n[c]})" for c in cols) + " |",
+             "|---|" + "---|" * len(cols)]
+    for single in ("gamma-gwr", "soarin"):
+        cells = []
+        for c in cols:
+            s = next((s for s in summary if (s["data"], s["a_T"], s["epochs"]) == c and s["model"] == single), None)
+            cells.append(f"{s['acc'][0]:.3f}" if s else "-")
+        lines.append(f"| single {single} layer | " + " | ".join(cells) + " |")
+    readouts = [s["readout"] for s in summary if s["model"] == model]
+    for r in dict.fromkeys(readouts):
+        if only is not None and r not in only:
+            continue
+        cells = []
+        for c in cols:
+            s = next((s for s in summary if (s["data"], s["a_T"], s["epochs"]) == c and s["model"] == model
+                      and s["readout"] == r), None)
+            cells.append(f"{s['acc'][0]:.3f} ({s['diff'][0]:+.3f} +- {s['diff'][1]:.3f})" if s else "-")
+        lines.append(f"| {r} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     """``python -m dmarm_gym.bench.gwr --readouts --seeds 0 1 2 3 4 [--sets ...] [--jsonl F]``:
     the readout study (``--from F``: summarise rows already in a JSON-lines file)."""
@@ -457,6 +490,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--from", dest="src", default=None, help="summarise this JSON-lines file instead")
     ap.add_argument("--only", nargs="+", default=None, help="readouts shown in the table")
     ap.add_argument("--json", action="store_true", help="print the summary as JSON")
+    ap.add_argument("--markdown", default=None, metavar="MODEL",
+                    help="print a markdown pivot for this DM-ARM model (dmarm-soarin, dmarm-gamma-gwr)")
     ap.add_argument("--curve", choices=("world", "route"), default=None,
                     help="SOARIN's default against Gamma-GWR's neurons-vs-TQE curve over --seeds")
     ap.add_argument("--logs", default=None,
@@ -506,7 +541,10 @@ def main(argv: list[str] | None = None) -> int:
         print(table(run()))
         return 0
     summ = study_summary(rows)
-    print(json.dumps(summ) if args.json else study_table(summ, args.only))
+    if args.markdown:
+        print(study_markdown(summ, args.markdown, args.only))
+    else:
+        print(json.dumps(summ) if args.json else study_table(summ, args.only))
     return 0
 
 
