@@ -259,6 +259,39 @@ def table(results: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+# ---------------------------------------------------------------------- reference protocol
+#: rows of docs/model.md's "Checked against the reference" table: (data, a_T, epochs)
+REFERENCE_ROWS = (("iris", 0.85, 1), ("iris", 0.85, 5), ("route", 0.85, 1), ("route", 0.85, 5),
+                  ("digits", 0.85, 1), ("digits", 0.85, 5), ("digits", 0.35, 1), ("digits", 0.35, 5))
+
+
+def reference_protocol(name: str, a_gwr: float, epochs: int) -> dict[str, Any]:
+    """Our ``gamma-gwr`` layer as the reference's demo runs it: the whole data set (Iris min-max
+    scaled, digits /16, one 64-D route traverse) in file order, ``adapt(match(x))`` per sample,
+    ``end_epoch(remove_isolated=<last pass>)`` after each pass; peak / final neurons, ATQE per pass."""
+    if name == "route":
+        from dmarm_gym.memory.streams import route_arrays
+
+        X = route_arrays(1, 64, seed=0)[0]
+    else:
+        from sklearn.datasets import load_digits, load_iris
+
+        d = load_iris() if name == "iris" else load_digits()
+        X = (d.data - d.data.min(0)) / (d.data.max(0) - d.data.min(0)) if name == "iris" else d.data / 16.0
+    layer = SOARIN(X.shape[1], LayerParams.gamma_gwr(K=2, beta=0.7, a_T=a_gwr, gamma_b=LR[0], gamma_n=LR[1]))
+    peak, atqe = 0, []
+    for ep in range(epochs):
+        t = 0.0
+        for x in X:
+            m = layer.match(x)
+            t += m.T_b if m.b >= 0 else 0.0
+            layer.adapt(m)
+            peak = max(peak, layer.n)
+        layer.end_epoch(remove_isolated=ep == epochs - 1)
+        atqe.append(t / len(X))
+    return {"data": name, "a_T": a_gwr, "epochs": epochs, "peak": peak, "final": layer.n, "atqe": atqe}
+
+
 # ---------------------------------------------------------------------- readout study (issue 13)
 #: data sets of the readout study: (name, reference a_T, epochs)
 STUDY_SETS = (("iris", 0.85, 1), ("iris", 0.85, 5), ("digits", 0.35, 1), ("digits", 0.85, 1),
@@ -492,11 +525,20 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", action="store_true", help="print the summary as JSON")
     ap.add_argument("--markdown", default=None, metavar="MODEL",
                     help="print a markdown pivot for this DM-ARM model (dmarm-soarin, dmarm-gamma-gwr)")
+    ap.add_argument("--reference", action="store_true",
+                    help="our gamma-gwr layer under the reference demo's protocol (docs/model.md table)")
     ap.add_argument("--curve", choices=("world", "route"), default=None,
                     help="SOARIN's default against Gamma-GWR's neurons-vs-TQE curve over --seeds")
     ap.add_argument("--logs", default=None,
                     help="--curve: read bench.memory outputs (last line JSON), '{seed}' in the name")
     args = ap.parse_args(argv)
+    if args.reference:
+        for row in REFERENCE_ROWS:
+            r = reference_protocol(*row)
+            print(json.dumps(r) if args.json else
+                  f"{r['data']:<7} a_T {r['a_T']:.2f} epochs {r['epochs']}: peak {r['peak']:>5} final "
+                  f"{r['final']:>5} ATQE first {r['atqe'][0]:.4f} last {r['atqe'][-1]:.4f}", flush=True)
+        return 0
     if args.curve:
         from dmarm_gym.bench import memory as bm
 
