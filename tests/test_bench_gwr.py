@@ -42,6 +42,7 @@ def test_curve_point_interpolates_gamma_gwr_at_soarins_neurons_and_tqe() -> None
     assert p["tqe_gwr_at_n"] == pytest.approx(900.0) and p["n_gwr_at_tqe"] == pytest.approx(175.0)
     assert p["below_curve"] and p["tqe_vs_curve"] == pytest.approx(850 / 900 - 1)
     assert p["neurons_vs_default"] == pytest.approx(0.5) and p["tqe_last_vs_default"] == 0.0
+    assert not p["n_extrapolated"] and not p["tqe_extrapolated"]
     res["s"]["tqe"] = [0, 600, 400]                                # (150, 1000): above the line
     assert not gwr.curve_point(res, "s", ("g", "g2"), late=2)["below_curve"]
 

@@ -473,7 +473,10 @@ def curve_point(res: dict[str, Any], soarin: str, curve: Sequence[str], late: in
             "tqe_vs_curve": q_s / q_at - 1.0, "neurons_vs_curve": n_s / n_at - 1.0,
             "neurons_vs_default": n_s / n_d - 1.0, "tqe_last_vs_default":
                 res[soarin]["tqe"][-1] / res[curve[0]]["tqe"][-1] - 1.0,
-            "below_curve": bool(q_s <= q_at)}
+            "below_curve": bool(q_s <= q_at),
+            # outside the curve's span: the interpolant is a linear extrapolation
+            "n_extrapolated": not min(p[0] for p in pts) <= n_s <= max(p[0] for p in pts),
+            "tqe_extrapolated": not min(p[1] for p in pts) <= q_s <= max(p[1] for p in pts)}
 
 
 def study_markdown(summary: Sequence[dict[str, Any]], model: str, only: Sequence[str] | None = None) -> str:
@@ -565,7 +568,9 @@ def main(argv: list[str] | None = None) -> int:
         for p in pts:
             c = " ".join(f"({n},{q:.0f})" for n, q in p["curve"])
             print(f"{p['seed']:>4} {p['soarin'][0]:>8} {p['soarin'][1]:>8.0f} {c:<44} "
-                  f"{p['tqe_gwr_at_n']:>12.0f} {p['n_gwr_at_tqe']:>12.0f} {str(p['below_curve']):>5}")
+                  f"{p['tqe_gwr_at_n']:>11.0f}{'*' if p['n_extrapolated'] else ' '} "
+                  f"{p['n_gwr_at_tqe']:>11.0f}{'*' if p['tqe_extrapolated'] else ' '} {str(p['below_curve']):>5}")
+        print("*: outside the measured curve, linear extrapolation")
         for key, what in (("tqe_vs_curve", "SOARIN TQE vs GWR at equal neurons"),
                           ("neurons_vs_curve", "SOARIN neurons vs GWR at equal TQE"),
                           ("neurons_vs_default", "SOARIN neurons vs GWR default"),
