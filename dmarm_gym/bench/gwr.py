@@ -194,7 +194,8 @@ def run_dmarm(variant: str, a_gwr: float, data: tuple, epochs: int, labels: list
             "label_acc": acc, "label_acc_bmu": None, "readouts": readouts, "readout_us": us}
 
 
-def readout_scores(mem: DMARM, X: np.ndarray, y: list[str | None]) -> tuple[float, dict[str, float], dict[str, float]]:
+def readout_scores(mem: DMARM, X: np.ndarray, y: list[str | None],
+                   options: Sequence[tuple[str, int]] | None = None) -> tuple[float, dict[str, float], dict[str, float]]:
     """Held-out accuracy of ``mem``'s configured readout and of every ``READOUT_OPTIONS`` entry
     (the same trained memory, frozen, contexts from the current state; ``None`` truths skipped),
     and each readout's wall time per frozen step in microseconds (a ratio within one run)."""
@@ -208,7 +209,7 @@ def readout_scores(mem: DMARM, X: np.ndarray, y: list[str | None]) -> tuple[floa
     out = {"default": acc()}
     us = {}
     try:
-        for mode, k in READOUT_OPTIONS:  # the other readouts of the same trained memory
+        for mode, k in options or READOUT_OPTIONS:  # the other readouts of the same trained memory
             mem.config["readout"], mem.config["belief_k"] = mode, k
             t0 = time.perf_counter()
             out[f"{mode} k{k}"] = acc()
@@ -315,25 +316,34 @@ def office_stream(seed: int, cache: str | None = None, traverses: int = 10) -> A
     return runner.record("office", traverses, seed=seed)
 
 
-def run_office(seed: int, cache: str | None = None) -> list[dict[str, Any]]:
+def run_office(seed: int, cache: str | None = None, traverses: int | None = None,
+               variants: Sequence[str] = ("gamma-gwr", "soarin"), singles: Sequence[str] = ("gamma-gwr", "soarin"),
+               readouts: Sequence[tuple[str, int]] | None = None) -> list[dict[str, Any]]:
     """Office stream: learn traverses 1..n-1 (labels as spoken, poses, a replay after each),
-    predict the last traverse frozen; rows for both single layers and both DM-ARM variants.
-    The single layers have the settings of DM-ARM's episodic layer of that variant."""
+    predict traverse n frozen; rows for the single layers and DM-ARM of each variant.
+    The single layers have the settings of DM-ARM's episodic layer of that variant.
+
+    :param traverses: n (default: every recorded traverse); ``variants`` / ``singles``: the
+        DM-ARM variants and single layers run; ``readouts``: a subset of ``READOUT_OPTIONS`` to
+        score (default: all).
+    """
     stream = office_stream(seed, cache)
-    n = stream.n_traverses
+    n = stream.n_traverses if traverses is None else int(traverses)
+    if not 2 <= n <= stream.n_traverses:
+        raise ValueError(f"traverses must be in [2, {stream.n_traverses}], got {traverses!r}")
     train = stream.traverse < n - 1
-    test = ~train
+    test = stream.traverse == n - 1
     Xtr, Xte = stream.features[train], stream.features[test]
     ltr = [v for v, k in zip(stream.labels, train, strict=True) if k]
     yte = [v for v, k in zip(stream.regions, test, strict=True) if k]
     places = tuple(sorted({r for r in stream.regions if r}))
     rows = []
-    for variant in ("gamma-gwr", "soarin"):
+    for variant in singles:
         t0 = time.perf_counter()
         params = LayerParams.from_dict(DMARM.default_config(variant, Xtr.shape[1])["episodic"])
         r = run_layer(variant, 0.0, (Xtr, None, Xte, yte), 1, ltr, params=params)
         rows.append({"model": variant, **r, "seconds": round(time.perf_counter() - t0, 1)})
-    for variant in ("gamma-gwr", "soarin"):
+    for variant in variants:
         t0 = time.perf_counter()
         mem = DMARM(Xtr.shape[1], labels=places, variant=variant, seed=seed)
         for t in range(n - 1):
@@ -342,10 +352,10 @@ def run_office(seed: int, cache: str | None = None) -> list[dict[str, Any]]:
                 mem.step(stream.features[i], label=stream.labels[i], pose=stream.poses[i])
             mem.replay()
         mem.reset_context()
-        acc, readouts, us = readout_scores(mem, Xte, yte)
+        acc, scores, us = readout_scores(mem, Xte, yte, readouts)
         rows.append({"model": f"dmarm-{variant}", "neurons": mem.em.n, "final": mem.em.n,
-                     "working": mem.wm.n, "semantic": mem.sm.n, "label_acc": acc, "readouts": readouts,
-                     "readout_us": us, "seconds": round(time.perf_counter() - t0, 1)})
+                     "working": mem.wm.n, "semantic": mem.sm.n, "label_acc": acc, "readouts": scores,
+                     "readout_us": us, "traverses": n, "seconds": round(time.perf_counter() - t0, 1)})
     return rows
 
 
