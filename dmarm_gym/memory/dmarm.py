@@ -216,11 +216,11 @@ class DMARM:
         cfg: dict[str, Any] = _layer_defaults(variant, input_dim)
         cfg.update({
             "belief_k": 1,          # labelled semantic neurons read for the label belief
-            # how the belief is read: "nearest" labelled semantic neuron(s), the labelled
-            # "neighbourhood" of the semantic BMU, raw "votes" of the nearest, or "episodic":
-            # the episodic BMU's own label counts (semantic "nearest" when it has none), or
-            # "episodic-nearest": the nearest labelled episodic neuron's counts (the BMU first)
-            "readout": "episodic-nearest",
+            # how the belief is read (READOUTS; docs/model.md, "Label readout"): the default
+            # "working-and-episodic" averages the working and the episodic layer's answers (each
+            # the BMU's own label counts, else the nearest labelled neuron's); "nearest" is the
+            # paper's (the nearest labelled semantic neuron(s))
+            "readout": "working-and-episodic",
             "location_cap": 20,     # running-mean count cap of stored locations
             "replay_length": None,  # None: K_sm + K_em + 1 (eqs. 13-14)
             "capacity": 64,         # initial rows per layer (grows by doubling)
@@ -382,15 +382,20 @@ class DMARM:
     def _belief(self, T: np.ndarray | None, b: int = -1, e_row: int = -1,
                 e_q: np.ndarray | None = None, w_row: int = -1,
                 w_q: np.ndarray | None = None) -> np.ndarray:
-        """Label belief from the labelled semantic neurons nearest to the input.
+        """Label belief of ``config["readout"]`` (docs/model.md, "Label readout").
 
-        Neurons that never received a label are skipped, so they cannot dominate; the
-        ``belief_k`` nearest labelled ones (default 1: the nearest only) vote with their
-        normalised label rows, weighted by ``exp(-(T_j - T_min) / -ln(a_T))``. Other
-        ``readout`` values: ``"neighbourhood"`` (the semantic BMU ``b`` and its topological
-        neighbours), ``"votes"`` (raw rows: more label evidence weighs more), ``"episodic"``
-        (the episodic BMU ``e_row``'s own counts, if any), ``"episodic-nearest"`` (those, or else
-        the counts of the labelled episodic neuron nearest to the episodic query ``e_q``).
+        ``"nearest"`` (the paper's): the labelled semantic neurons nearest to the input (``T``:
+        semantic distances); neurons that never received a label are skipped, the
+        ``belief_k`` nearest labelled ones vote with their normalised label rows, weighted by
+        ``exp(-(T_j - T_min) / -ln(a_T))``. ``"neighbourhood"``: the semantic BMU ``b`` and its
+        topological neighbours; ``"votes"``: raw rows; ``"episodic"``: the episodic BMU
+        ``e_row``'s own counts; ``"episodic-nearest"``: those, or else the counts of the
+        labelled episodic neuron nearest to the episodic query ``e_q``; ``"episodic-knn"``,
+        ``"episodic-neighbourhood"``; ``"working"``: the working BMU ``w_row``'s counts, or
+        else the nearest labelled working neuron's (query ``w_q``); ``"working-episodic"``,
+        ``"working-and-episodic"`` (the default: the mean of ``working`` and
+        ``episodic-nearest``) and ``"layers"`` (also the semantic ``nearest``). Each falls back
+        to the semantic ``nearest`` while its layers hold no label.
         """
         L = len(self.labels)
         if T is None or L == 0:
@@ -817,7 +822,7 @@ class DMARM:
                 if lab.size:
                     j = lab[np.argmin(D[:, lab], axis=1)]
                     nv = votes[j] / tot[j, None]
-                    if self.config["readout"].startswith("episodic"):  # a node's own counts first
+                    if self.config["readout"] not in ("nearest", "votes", "neighbourhood"):  # own counts first
                         ev = em.extra("votes")[:, : len(self.labels)]
                         et = ev.sum(1)
                         own = et > 0
