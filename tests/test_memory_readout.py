@@ -212,3 +212,15 @@ def test_layers_readout_is_the_mean_of_the_three_layer_beliefs() -> None:
     for x in PATS.values():
         parts = [_frozen_belief(mem, x, m) for m in ("working", "episodic-nearest", "nearest")]
         np.testing.assert_allclose(_frozen_belief(mem, x), np.mean(parts, axis=0))
+
+
+def test_file_without_working_counts_loads_and_reads_labels_from_the_episodic_layer(tmp_path) -> None:
+    mem = _trained("working-and-episodic")
+    mem.save(tmp_path / "m.npz")
+    with np.load(tmp_path / "m.npz") as z:
+        arrays = {k: z[k] for k in z.files if k != "working__x_votes"}
+    np.savez(tmp_path / "old.npz", **arrays)  # written before the working layer kept counts
+    old = DMARM.load(tmp_path / "old.npz")
+    assert not old.wm.extra("votes").any() and old.em.extra("votes").any()
+    for x in PATS.values():  # the working part is missing: the episodic-nearest belief answers
+        np.testing.assert_allclose(_frozen_belief(old, x), _frozen_belief(old, x, "episodic-nearest"))
