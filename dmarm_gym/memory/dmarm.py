@@ -20,7 +20,7 @@ FORMAT_VERSION = 1
 LAYERS = ("working", "episodic", "semantic")
 VARIANTS = ("soarin", "gamma-gwr")
 LABEL_INSERTION = ("and", "mismatch", "always")
-#: label readouts of the semantic layer (docs/model.md, "Semantic labels")
+#: label readouts (docs/model.md, "Label readout"; the default is "working-and-episodic")
 READOUTS = ("nearest", "neighbourhood", "votes", "episodic", "episodic-nearest", "episodic-knn",
             "episodic-neighbourhood", "working", "working-episodic", "working-and-episodic", "layers")
 
