@@ -224,3 +224,16 @@ def test_file_without_working_counts_loads_and_reads_labels_from_the_episodic_la
     assert not old.wm.extra("votes").any() and old.em.extra("votes").any()
     for x in PATS.values():  # the working part is missing: the episodic-nearest belief answers
         np.testing.assert_allclose(_frozen_belief(old, x), _frozen_belief(old, x, "episodic-nearest"))
+
+
+def test_working_and_episodic_is_the_mean_of_the_working_and_episodic_nearest_beliefs() -> None:
+    mem = _trained("working-and-episodic")
+    x = PATS["a"]
+    b = mem.wm.match(x, exact=False).b
+    wv = mem.wm.extra("votes")
+    wv[b, :2] = [0.0, 2.0]  # the working layer says "b" for sure, the episodic layer "a"
+    mem._label_version += 1
+    w, e = _frozen_belief(mem, x, "working"), _frozen_belief(mem, x, "episodic-nearest")
+    np.testing.assert_allclose(w, [0.0, 1.0])
+    assert e[0] > e[1]
+    np.testing.assert_allclose(_frozen_belief(mem, x), (w + e) / 2)

@@ -417,9 +417,9 @@ class DMARM:
                 if out is None:
                     out = self._own_or_nearest(self.em, "episodic", e_row, e_q)
             elif mode == "working-and-episodic":  # mean of the working and episodic-nearest beliefs
-                parts = [p for p in (self._own_or_nearest(self.wm, "working", w_row, w_q),
-                                     self._own_or_nearest(self.em, "episodic", e_row, e_q)) if p is not None]
-                out = np.mean(parts, axis=0) if parts else None
+                pw = self._own_or_nearest(self.wm, "working", w_row, w_q)
+                pe = self._own_or_nearest(self.em, "episodic", e_row, e_q)
+                out = pe if pw is None else pw if pe is None else (pw + pe) * 0.5
             else:  # "layers": mean of the working, episodic and semantic nearest-labelled beliefs
                 parts = [p for p in (self._own_or_nearest(self.wm, "working", w_row, w_q),
                                      self._own_or_nearest(self.em, "episodic", e_row, e_q)) if p is not None]
