@@ -393,6 +393,36 @@ def readout_study(seeds: Sequence[int], sets: Sequence[str] | None = None, jsonl
     return out
 
 
+def readout_speed(seed: int = 0, cache: str | None = None, learned: int = 2, steps: int = 800,
+                  modes: Sequence[str] = ("nearest", "episodic-nearest", "working-and-episodic")) -> dict[str, Any]:
+    """Median wall time of a frozen step per readout: one DM-ARM SOARIN learns ``learned``
+    office traverses, a copy per readout then steps through the next traverse, the readouts
+    alternating step by step (so load changes hit them alike; quote ratios only)."""
+    stream = office_stream(seed, cache)
+    places = tuple(sorted({r for r in stream.regions if r}))
+    mem = DMARM(stream.features.shape[1], labels=places, seed=seed)
+    for t in range(learned):
+        mem.reset_context()
+        for i in np.flatnonzero(stream.traverse == t):
+            mem.step(stream.features[i], label=stream.labels[i], pose=stream.poses[i])
+        mem.replay()
+    mems = {}
+    for m in modes:
+        mems[m] = mem.copy()
+        mems[m].config["readout"] = m
+        mems[m].reset_context()
+    X = stream.features[stream.traverse == learned][:steps]
+    ns: dict[str, list[int]] = {m: [] for m in modes}
+    for x in X:
+        for m in modes:
+            t0 = time.perf_counter_ns()
+            mems[m].step(x, learn=False)
+            ns[m].append(time.perf_counter_ns() - t0)
+    return {"median_us": {m: float(np.median(v)) / 1e3 for m, v in ns.items()}, "neurons": mem.n_neurons,
+            "labelled": {k: int((layer.extra("votes").sum(1) > 0).sum()) for k, layer in
+                         (("working", mem.wm), ("episodic", mem.em), ("semantic", mem.sm))}, "steps": len(X)}
+
+
 def _t95(n: int) -> float:
     """Two-sided 95% Student t quantile for ``n`` samples (n - 1 degrees of freedom)."""
     table = {2: 12.706, 3: 4.303, 4: 3.182, 5: 2.776, 6: 2.571, 7: 2.447, 8: 2.365, 9: 2.306, 10: 2.262}
@@ -538,6 +568,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", action="store_true", help="print the summary as JSON")
     ap.add_argument("--markdown", default=None, metavar="MODEL",
                     help="print a markdown pivot for this DM-ARM model (dmarm-soarin, dmarm-gamma-gwr)")
+    ap.add_argument("--readout-speed", action="store_true",
+                    help="median frozen-step time per readout on one office map (--cache, --seeds: first)")
     ap.add_argument("--reference", action="store_true",
                     help="our gamma-gwr layer under the reference demo's protocol (docs/model.md table)")
     ap.add_argument("--curve", choices=("world", "route"), default=None,
@@ -545,6 +577,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--logs", default=None,
                     help="--curve: read bench.memory outputs (last line JSON), '{seed}' in the name")
     args = ap.parse_args(argv)
+    if args.readout_speed:
+        seed = args.seeds[0]
+        r = readout_speed(seed, args.cache.format(seed=seed) if args.cache else None)
+        print(json.dumps(r))
+        return 0
     if args.reference:
         for row in REFERENCE_ROWS:
             r = reference_protocol(*row)
