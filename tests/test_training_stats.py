@@ -4,6 +4,7 @@ and run_episode's bookkeeping on a scripted fake env (no simulator)."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -446,3 +447,251 @@ def test_the_eval_command_runs_writes_and_checks_its_baseline(tmp_path, capsys) 
     assert "fixed:avoid" not in err and "paired differences" not in out
     with pytest.raises(ValueError, match="--baseline 'fuzzy' is not one of the policies"):
         ev.run(parser.parse_args([*base, "--no-progress", "--baseline", "fuzzy"]))
+
+
+# ---------------------------------------------------------------- issue 17, fresh-sample survivors
+def test_summarise_refuses_no_episodes_and_mixed_policies() -> None:
+    with pytest.raises(ValueError, match="episodes must not be empty"):
+        summarise([])
+    with pytest.raises(ValueError, match=r"episodes mix policies: \['a', 'b'\]"):
+        summarise([_ep("b", 0), _ep("a", 1)])
+
+
+def test_summary_time_is_nan_when_no_episode_succeeded() -> None:
+    row = summarise([_ep("p", 0, False, 7.0), _ep("p", 1, False, 9.0)])
+    assert math.isnan(row["time_s"]) and math.isnan(row["time_s_std"])
+    assert row["episode_time_s"] == 8.0 and row["success_rate"] == 0.0
+
+
+def test_run_episode_without_success_keys_is_a_failure() -> None:
+    env = _ScriptedEnv([((0.0, 0.0), {"collisions": {}})])        # no is_success, docked, time
+    ep = run_episode(env, _Scripted([1]), seed=0)
+    assert ep.success is False and math.isnan(ep.time_s)
+    assert (ep.collisions_person, ep.fault_person) == (0, 0)
+
+
+def test_mean_interval_of_two_values_and_of_a_spread_below_one() -> None:
+    # two values 1, 3: mean 2, s = sqrt(2), half width t(0.975, 1) * s / sqrt(2) = t(0.975, 1)
+    two = ev.mean_interval([1.0, 3.0])
+    half = stats.t.ppf(0.975, 1)
+    assert two["n"] == 2 and two["mean"] == 2.0
+    assert (two["low"], two["high"]) == (pytest.approx(2.0 - half), pytest.approx(2.0 + half))
+    # 0.1, 0.2, 0.3: s = 0.1 < 1, still a non-zero width
+    small = ev.mean_interval([0.1, 0.2, 0.3], confidence=0.9)
+    half = stats.t.ppf(0.95, 2) * 0.1 / math.sqrt(3)
+    assert small["high"] - small["low"] == pytest.approx(2 * half)
+    # the success differences of _pair_data (0, -1, 0, 1, 0; s = sqrt(0.5)) get their interval too
+    s = paired_comparison(_pair_data(), "p", "b")["success"]
+    half = stats.t.ppf(0.975, 4) * math.sqrt(0.5) / math.sqrt(5)
+    assert (s["low"], s["high"]) == (pytest.approx(-half), pytest.approx(half))
+
+
+def test_format_comparison_column_layout() -> None:
+    from dmarm_gym.training.evaluate import EvalResult
+
+    eps = _pair_data()
+    res = EvalResult(rows=[{"policy": "p"}, {"policy": "b"}], episodes=eps, config={})
+    lines = format_comparison(res, "b").splitlines()
+    # header: "policy" left-justified in 16, each metric right-justified in 26
+    assert lines[1] == "policy" + " " * 10 + "".join(" " * (26 - len(k)) + k for k in ev.PAIRED_METRICS)
+    d = np.array([2.0, 0.0, 3.0, -1.0, 5.0])
+    lo, hi = stats.t.interval(0.95, df=4, loc=1.8, scale=stats.sem(d))
+    cell = f"   +1.80 [{lo:+.2f},{hi:+.2f}]"
+    assert lines[2].startswith("p" + " " * 15)
+    cells = [lines[2][16 + 26 * i: 16 + 26 * (i + 1)] for i in range(len(ev.PAIRED_METRICS))]
+    assert len(lines[2]) == 16 + 26 * len(ev.PAIRED_METRICS)
+    assert cells[ev.PAIRED_METRICS.index("collisions_person")] == cell.rjust(26)
+
+
+def test_source_digest_hashes_py_and_json_files_by_relative_path(tmp_path, monkeypatch) -> None:
+    import hashlib
+
+    root = tmp_path / "pkg"
+    (root / "training").mkdir(parents=True)
+    (root / "__pycache__").mkdir()
+    files = {"training/evaluate.py": b"x = 1\n", "a.py": b"a\n", "data.json": b"{}", "notes.txt": b"skip",
+             "__pycache__/c.py": b"skip"}
+    for rel, data in files.items():
+        (root / rel).write_bytes(data)
+    monkeypatch.setattr(ev, "__file__", str(root / "training" / "evaluate.py"))
+    h = hashlib.sha256()
+    for rel in ("a.py", "data.json", "training/evaluate.py"):        # sorted paths, .py/.json only
+        h.update(rel.encode())
+        h.update(files[rel])
+    assert ev.source_digest() == h.hexdigest()
+
+
+class _InlinePool:
+    """Stands in for ProcessPoolExecutor: runs the jobs here and records how it was made."""
+
+    made: list[tuple[int, Any]] = []
+
+    def __init__(self, n: int, mp_context: Any = None) -> None:
+        _InlinePool.made.append((n, mp_context))
+
+    def __enter__(self) -> _InlinePool:
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        return None
+
+    def map(self, fn, jobs):
+        return [fn(j) for j in jobs]
+
+
+@pytest.mark.parametrize(("workers", "specs", "pool"), [
+    (2, ["fixed:avoid", "fixed:fast", "fixed:wall"], 2),
+    (5, ["fixed:avoid", "fixed:fast"], 2),
+    (1, ["fixed:avoid", "fixed:fast"], None),          # one worker: in this process
+    (3, ["fixed:fast"], None),                          # one policy: in this process
+])
+def test_parallel_evaluation_gives_the_same_episodes(monkeypatch, workers: int, specs: list[str],
+                                                     pool: int | None) -> None:
+    import concurrent.futures
+
+    monkeypatch.setattr(concurrent.futures, "ProcessPoolExecutor", _InlinePool)
+    _InlinePool.made.clear()
+    res = ev.evaluate(specs, episodes=2, seed=3, env_id=COUNT_ID, workers=workers)
+    assert [(e.policy, e.seed) for e in res.episodes] == [(s, k) for s in specs for k in (3, 4)]
+    assert [r["policy"] for r in res.rows] == specs
+    person = {"fixed:avoid": 0, "fixed:wall": 3, "fixed:fast": 6}       # action summed over 3 steps
+    assert [e.collisions_person for e in res.episodes] == [person[s] for s in specs for _ in (3, 4)]
+    if pool is None:
+        assert _InlinePool.made == []
+    else:
+        assert [n for n, _ in _InlinePool.made] == [pool]
+        assert _InlinePool.made[0][1].get_start_method() == "spawn"
+
+
+def test_policy_objects_are_never_sent_to_worker_processes(monkeypatch) -> None:
+    import concurrent.futures
+
+    class Obj(_FakePolicy):
+        name = "obj"
+
+    monkeypatch.setattr(concurrent.futures, "ProcessPoolExecutor", _InlinePool)
+    _InlinePool.made.clear()
+    res = ev.evaluate([Obj(), "fixed:fast"], episodes=1, env_id=COUNT_ID, workers=2)
+    assert _InlinePool.made == [] and [r["policy"] for r in res.rows] == ["obj", "fixed:fast"]
+
+
+class _FilmEnv(_CountEnv):
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
+
+    def __init__(self, config: dict | None = None, render_mode: str | None = None) -> None:
+        super().__init__(config)
+        self.render_mode = render_mode
+
+
+FILM_ID = "H17Film-v0"
+if FILM_ID not in gym.registry:
+    gym.register(FILM_ID, entry_point=_FilmEnv)
+
+
+def test_record_videos_films_each_policy_with_its_overrides(tmp_path, monkeypatch) -> None:
+    import dmarm_gym.envs.video as video
+
+    filmed: list = []
+
+    def fake_record(env, act, seed, path, max_steps=100_000):
+        filmed.append((env.unwrapped.render_mode, dict(env.unwrapped.config), act(None), seed, Path(path)))
+        return [], {}
+
+    class Over(_FakePolicy):
+        name = "my pol/1"
+        env_overrides = {"laser_sectors": 2}
+
+        def reset(self, seed: int | None = None) -> None:
+            self.seen = seed
+
+        def mode_for(self, obs: Any) -> int:
+            return 1
+
+    monkeypatch.setattr(video, "record_episode", fake_record)
+    pol = Over()
+    out = ev.record_videos([pol, "fixed:fast"], 7, tmp_path, env_id=FILM_ID, env_config={"x": 1})
+    assert out == {"my pol/1": str(tmp_path / "my_pol_1.mp4"), "fixed:fast": str(tmp_path / "fixed_fast.mp4")}
+    assert pol.seen == 7
+    assert filmed == [("rgb_array", {"x": 1, "laser_sectors": 2}, 1, 7, tmp_path / "my_pol_1.mp4"),
+                      ("rgb_array", {"x": 1}, 2, 7, tmp_path / "fixed_fast.mp4")]
+    ev.record_videos(["fixed:wall"], 0, tmp_path, env_id=FILM_ID)      # no config, no overrides
+    assert filmed[-1][1] == {}
+
+
+def test_error_bars_by_hand() -> None:
+    v = [2.0, 0.5, float("nan"), -1.0, 3.0]
+    e = [1.0, 1.0, 3.0, 0.5, float("nan")]
+    # lower bar: min(spread, max(value, 0)); NaN value or spread: no bar
+    assert ev.error_bars(v, e, non_negative=True).tolist() == [[1.0, 0.5, 0.0, 0.0, 0.0],
+                                                                [1.0, 1.0, 0.0, 0.5, 0.0]]
+    assert ev.error_bars(v, e, non_negative=False).tolist() == [[1.0, 1.0, 0.0, 0.5, 0.0],
+                                                                 [1.0, 1.0, 0.0, 0.5, 0.0]]
+
+
+def test_plot_panels_titles_limits_and_tick_labels(tmp_path, monkeypatch) -> None:
+    import matplotlib.figure
+
+    figs: list = []
+    real = matplotlib.figure.Figure.savefig
+
+    def savefig(self, *a, **kw):
+        figs.append(self)
+        return real(self, *a, **kw)
+
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", savefig)
+    rows = [summarise([_ep("a", 0, True, 10.0, person=1, ret=-5.0)]),
+            summarise([_ep("b", 0, True, 12.0, person=0, ret=-2.0)])]
+    ev.plot_results(rows, tmp_path / "p.png")
+    axes = figs[0].axes
+    assert len(axes) == 8
+    titles = [ax.get_title() for ax in axes]
+    assert titles == ["success rate", "traverse time (s)", "contacts with people",
+                      "people contacts the robot drove into", "collisions with furniture",
+                      "path length (m)", "return", "share of time per mode"]
+    for ax, key in zip(axes, ("success_rate", "time_s", "collisions_person", "fault_person",
+                              "collisions_furniture", "path_length_m", "return"), strict=False):
+        if key in ev.NON_NEGATIVE:
+            assert ax.get_ylim()[0] == 0.0
+        assert [t.get_text() for t in ax.get_xticklabels()] == ["a", "b"]
+    assert axes[6].get_ylim()[0] < -5.0                  # negative returns are not cut off
+    assert [t.get_text() for t in axes[7].get_legend().get_texts()] == list(ev.MODE_NAMES)
+    assert [t.get_text() for t in axes[7].get_xticklabels()] == ["a", "b"]
+
+
+def test_eval_command_defaults_are_the_documented_ones() -> None:
+    import argparse
+
+    from dmarm_gym.training.envs import DEFAULT_ENV_ID
+
+    parser = argparse.ArgumentParser()
+    ev.add_arguments(parser)
+    a = parser.parse_args(["--policy", "fuzzy", "--map", "m.npz"])
+    assert (a.policy, a.map, a.episodes, a.seed, a.out, a.env, a.env_config, a.workers, a.baseline) == \
+        (["fuzzy"], "m.npz", 20, 0, "out/eval", DEFAULT_ENV_ID, None, 1, None)
+    assert (a.no_plot, a.video, a.no_progress) == (False, False, False)
+    with pytest.raises(SystemExit):
+        parser.parse_args(["--map", "m.npz"])                 # --policy is required
+    with pytest.raises(SystemExit):
+        parser.parse_args(["--policy", "fuzzy"])              # --map is required
+
+
+def test_the_eval_command_films_with_video(tmp_path, monkeypatch, capsys) -> None:
+    import argparse
+
+    calls: list = []
+
+    def fake_videos(policies, seed, out_dir, map_path=None, env_id=None, env_config=None):
+        calls.append((list(policies), seed, Path(out_dir), map_path, env_id, env_config))
+        return {"fixed:avoid": str(Path(out_dir) / "fixed_avoid.mp4")}
+
+    monkeypatch.setattr(ev, "record_videos", fake_videos)
+    parser = argparse.ArgumentParser()
+    ev.add_arguments(parser)
+    mapfile = tmp_path / "map.npz"
+    mapfile.write_text("unused by the counting env")
+    args = parser.parse_args(["--policy", "fixed:avoid", "--episodes", "1", "--map", str(mapfile), "--seed", "4",
+                              "--env", COUNT_ID, "--env-config", '{"a": 1}', "--out", str(tmp_path / "ev"),
+                              "--no-plot", "--no-progress", "--video"])
+    assert ev.run(args) == 0
+    assert calls == [(["fixed:avoid"], 4, tmp_path / "ev" / "video", str(mapfile), COUNT_ID, {"a": 1})]
+    assert capsys.readouterr().out.strip().endswith(str(tmp_path / "ev" / "video" / "fixed_avoid.mp4"))

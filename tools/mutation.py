@@ -68,6 +68,17 @@ MODULES: dict[str, tuple[str, ...]] = {
     # are end-to-end versions of test_training_stats.py's
     "training/evaluate.py": ("tests/test_training_stats.py",),
     "navigation/planner.py": ("tests/test_navigation_planner_core.py", "tests/test_navigation_planner.py"),
+    "navigation/follow.py": ("tests/test_navigation_follow.py",),
+    "navigation/metrics.py": ("tests/test_navigation_metrics.py",),
+    "memory/calibrate.py": ("tests/test_memory_localize.py",),
+    "world/scan_features.py": ("tests/test_scan_features.py",),
+    "envs/config.py": ("tests/test_env_config.py",),
+    "envs/step.py": ("tests/test_env_step.py", "tests/test_env_scripted.py"),
+    # the PPO comparison trains: left out (minutes per surviving mutant)
+    "envs/vector.py": tuple(f"tests/test_vector_env.py::{t}" for t in (
+        "test_frozen_shared_map_matches_single_envs", "test_learning_robots_have_own_maps_and_match_single_envs",
+        "test_make_vec_returns_the_native_env_with_same_step_autoreset", "test_shared_map_is_held_once",
+        "test_sb3_adapter_gives_dummy_vec_env_episodes")),
 }
 
 _ARITH = ("Add", "Sub", "Mul", "Div", "FloorDiv", "Mod", "Pow")
