@@ -71,7 +71,7 @@ MODULES: dict[str, tuple[str, ...]] = {
     "navigation/follow.py": ("tests/test_navigation_follow.py",),
     "navigation/metrics.py": ("tests/test_navigation_metrics.py",),
     "memory/calibrate.py": ("tests/test_memory_calibrate.py", "tests/test_memory_localize.py"),
-    "world/scan_features.py": ("tests/test_scan_features.py",),
+    "world/scan_features.py": ("tests/test_scan_features_core.py", "tests/test_scan_features.py"),
     "envs/config.py": ("tests/test_env_config.py",),
     "envs/step.py": ("tests/test_env_step.py", "tests/test_env_scripted.py"),
     # the PPO comparison trains: left out (minutes per surviving mutant)
