@@ -1,0 +1,84 @@
+"""SPL's checks and FloorDistances on a two-room floor whose distances follow by hand."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from dmarm_gym.navigation.metrics import FloorDistances, spl
+from dmarm_gym.world import Floor
+from dmarm_gym.world.floorgen import build_floor
+
+
+def _two_rooms(furniture: list | None = None) -> Floor:
+    # left [0, 6] x [0, 2] and right [6, 10] x [0, 2], joined by a door across the whole wall
+    layout = {"name": "two", "places": [{"name": "left", "rect": [0, 0, 6, 2], "furniture": furniture or []},
+                                        {"name": "right", "rect": [6, 0, 10, 2]}],
+              "doors": [{"places": ["left", "right"], "width": None}], "dock": {"pose": [1.0, 1.0, 0.0]},
+              "tour": ["right"]}
+    return Floor.from_dict(build_floor(layout), source="two")
+
+
+def test_spl_edge_values_and_checks() -> None:
+    assert spl([True], [2.0], [0.0]) == 1.0                  # a taken length of 0 is allowed: l / max(0, l)
+    assert spl([True, True], [2.0, 1.0], [4.0, 4.0]) == pytest.approx((0.5 + 0.25) / 2)
+    assert spl(np.array([1, 0]), [2.0, 2.0], [2.0, 2.0]) == 0.5     # success read as bool
+    for bad in ([-0.1], [math.nan], [math.inf]):
+        with pytest.raises(ValueError, match="taken path lengths must be finite and >= 0"):
+            spl([True], [1.0], bad)
+    for bad in ([-1.0], [math.nan], [math.inf]):
+        with pytest.raises(ValueError, match="shortest path lengths must be finite and > 0"):
+            spl([True], bad, [1.0])
+    with pytest.raises(ValueError, match="1-D of one length"):
+        spl([[True]], [[1.0]], [[1.0]])
+    with pytest.raises(ValueError, match="1-D of one length"):
+        spl([True], [1.0], [1.0, 2.0])
+
+
+def test_distances_on_an_empty_floor_by_hand() -> None:
+    fd = FloorDistances(_two_rooms(), cell=0.1, clearance=0.0)
+    # straight along the room: from the cell centre x = 2.05 to the first cell of the right room, 6.05
+    assert fd.distance((2.05, 0.45), "right") == pytest.approx(4.0)
+    assert fd.distance((2.05, 0.45), "left") == 0.0
+    # positions off the grid count as the nearest edge cell: (0.05, 0.05) and (9.95, 0.05)
+    assert fd.distance((-3.0, 0.05), "right") == pytest.approx(6.0)
+    assert fd.distance((20.0, 0.05), "left") == pytest.approx(4.0)
+    assert fd.distance((5.05, -7.0), "right") == pytest.approx(1.0)
+    assert fd.field("right") is fd.field("right")             # computed once per place
+    assert fd.field("right").shape == (100 * 20,)
+
+
+def test_furniture_and_clearance_take_cells_out() -> None:
+    box = [{"rect": [3.0, 0.5, 0.6, 1.0], "texture": 1}]       # x 2.7..3.3, y 0..1 in the left room
+    fd = FloorDistances(_two_rooms(box), cell=0.1, clearance=0.2)
+    d = fd.distance((2.05, 0.45), "right")
+    # round the box: longer than the straight 4 m, shorter than going up to y = 1.25 and back at right angles
+    assert 4.0 + 0.1 < d < 4.0 + 2 * 0.8
+    # a point inside the box is read as the nearest drivable cell: not the straight 3.05 m either
+    assert fd.distance((3.0, 0.5), "right") > 3.05 + 0.1
+    wide = FloorDistances(_two_rooms(), cell=0.1, clearance=0.5)
+    # 0.45 m from the wall: not drivable; the nearest drivable cell is (2.05, 0.55), straight on from there
+    assert wide.distance((2.05, 0.45), "right") == pytest.approx(4.0)
+    with pytest.raises(ValueError, match="place 'right' has no drivable cell at 0.1 m"):
+        FloorDistances(_two_rooms(), cell=0.1, clearance=0.99).field("right")
+
+
+@pytest.mark.parametrize(("kw", "match"), [
+    ({"cell": 0.019}, r"cell must be a number in \[0.02, 1\] m"), ({"cell": 1.01}, "cell"),
+    ({"cell": math.nan}, "cell"), ({"cell": "0.1"}, "cell"),
+    ({"clearance": -0.01}, r"clearance must be a number in \[0, 1\) m"), ({"clearance": 1.0}, "clearance"),
+    ({"clearance": math.inf}, "clearance"), ({"clearance": None}, "clearance"),
+])
+def test_grid_settings_are_checked(kw: dict, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        FloorDistances(_two_rooms(), **kw)
+
+
+def test_grid_settings_at_their_limits() -> None:
+    coarse = FloorDistances(_two_rooms(), cell=1.0, clearance=0.0)
+    assert coarse.distance((2.5, 0.5), "right") == pytest.approx(4.0)     # cell centres 2.5 -> 6.5
+    assert coarse.field("right").shape == (10 * 2,)
+    fine = FloorDistances(_two_rooms(), cell=0.5, clearance=0)
+    assert fine.distance((2.25, 0.25), "right") == pytest.approx(4.0)
