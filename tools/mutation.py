@@ -68,7 +68,7 @@ MODULES: dict[str, tuple[str, ...]] = {
     # are end-to-end versions of test_training_stats.py's
     "training/evaluate.py": ("tests/test_training_stats.py",),
     "navigation/planner.py": ("tests/test_navigation_planner_core.py", "tests/test_navigation_planner.py"),
-    "navigation/follow.py": ("tests/test_navigation_follow.py",),
+    "navigation/follow.py": ("tests/test_navigation_follow_core.py", "tests/test_navigation_follow.py"),
     "navigation/metrics.py": ("tests/test_navigation_metrics_core.py", "tests/test_navigation_metrics.py"),
     "memory/calibrate.py": ("tests/test_memory_calibrate.py", "tests/test_memory_localize.py"),
     "world/scan_features.py": ("tests/test_scan_features_core.py", "tests/test_scan_features.py"),
