@@ -72,8 +72,8 @@ MODULES: dict[str, tuple[str, ...]] = {
     "navigation/metrics.py": ("tests/test_navigation_metrics_core.py", "tests/test_navigation_metrics.py"),
     "memory/calibrate.py": ("tests/test_memory_calibrate.py", "tests/test_memory_localize.py"),
     "world/scan_features.py": ("tests/test_scan_features_core.py", "tests/test_scan_features.py"),
-    "envs/config.py": ("tests/test_env_config.py",),
-    "envs/step.py": ("tests/test_env_step.py", "tests/test_env_scripted.py"),
+    "envs/config.py": ("tests/test_env_config_core.py", "tests/test_env_config.py"),
+    "envs/step.py": ("tests/test_env_config_core.py", "tests/test_env_step.py", "tests/test_env_scripted.py"),
     # the PPO comparison trains: left out (minutes per surviving mutant)
     "envs/vector.py": tuple(f"tests/test_vector_env.py::{t}" for t in (
         "test_frozen_shared_map_matches_single_envs", "test_learning_robots_have_own_maps_and_match_single_envs",
