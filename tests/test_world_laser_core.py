@@ -171,3 +171,13 @@ def test_many_people_at_once_are_all_seen(reference: bool) -> None:
     for k in range(24):                                      # the beam straight at person k
         i = int(np.argmin(np.abs(np.angle(np.exp(1j * (beam_angles - ang[k]))))))
         assert r[i] == pytest.approx(1.8) and t[i] == tex[k]
+
+
+def test_a_noise_free_laser_draws_nothing_from_the_rng(reference: bool) -> None:
+    # the world passes its own generator: a laser without noise must leave its stream alone
+    laser = Laser(fov_deg=90.0, n_beams=5, max_range=2.5, noise_std=0.0)
+    _wall(laser, (2.0, -5.0), (2.0, 5.0))
+    rng = np.random.default_rng(4)
+    r, _ = laser.cast((0.0, 0.0, 0.0), rng=rng, reference=reference)
+    assert rng.random() == np.random.default_rng(4).random()
+    assert r[2] == 2.0
