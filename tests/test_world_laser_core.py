@@ -181,3 +181,13 @@ def test_a_noise_free_laser_draws_nothing_from_the_rng(reference: bool) -> None:
     r, _ = laser.cast((0.0, 0.0, 0.0), rng=rng, reference=reference)
     assert rng.random() == np.random.default_rng(4).random()
     assert r[2] == 2.0
+
+
+def test_a_circle_wider_than_a_metre_within_range_is_seen(reference: bool) -> None:
+    # radius 2 m, centre 4 m ahead: the surface is 2 m away (reach is max_range + radius, not a ratio)
+    laser = Laser(fov_deg=10.0, n_beams=2, max_range=5.0, noise_std=0.0)
+    r, tex = laser.cast((0.0, 0.0, 0.0), centres=np.array([[4.0, 0.0]]), radii=np.array([2.0]),
+                        circle_tex=np.array([7]), reference=reference)
+    c = 4.0 * math.cos(math.radians(5.0)) - math.sqrt(4.0 - (4.0 * math.sin(math.radians(5.0))) ** 2)
+    np.testing.assert_allclose(r, [c, c], rtol=1e-12)
+    np.testing.assert_array_equal(tex, [7, 7])
