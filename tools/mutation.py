@@ -51,8 +51,8 @@ EQUIVALENTS = ROOT / "tools" / "mutation_equivalents.tsv"
 #: core module (under dmarm_gym/) -> the test files that exercise it
 MODULES: dict[str, tuple[str, ...]] = {
     "memory/soarin.py": ("tests/test_memory_core.py", "tests/test_memory_soarin.py"),
-    "memory/dmarm.py": ("tests/test_memory_core.py", "tests/test_memory_dmarm.py",
-                        "tests/test_memory_io.py"),
+    "memory/dmarm.py": ("tests/test_memory_core.py", "tests/test_memory_dmarm_core.py", "tests/test_memory_dmarm.py",
+                        "tests/test_memory_io.py", "tests/test_memory_localize.py"),
     "memory/io.py": ("tests/test_memory_core.py", "tests/test_memory_io.py", "tests/test_memory_hostile.py"),
     "memory/localize.py": ("tests/test_memory_localize.py",),
     "world/laser.py": ("tests/test_world_laser_core.py", "tests/test_world_laser.py"),
