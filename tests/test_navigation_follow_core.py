@@ -108,3 +108,43 @@ def test_unreachable_goal_clears_the_path() -> None:
     f = PathFollower(p, goal=9)
     assert f.replan((0.0, 0.0)) is False
     assert f.path is None and f.points.shape == (0, 2) and f.remaining == math.inf and f.replans == 1
+
+
+def test_progress_reaches_the_last_segment() -> None:
+    f = PathFollower(_line(), goal=5)
+    f.replan((0.0, 0.0), start=0)                 # path robot -> 1 -> 2 -> 3 -> 4 -> 5
+    for t, x in enumerate((1.0, 2.0, 3.0, 4.0, 4.8)):
+        f.waypoint((x, 0.0), time=float(t))
+    assert f.progress == pytest.approx(4.8) and f.remaining == pytest.approx(0.2) and f.replans == 1
+
+
+def test_progress_along_a_path_that_goes_up() -> None:
+    g = nx.Graph()
+    for i in range(5):
+        g.add_node(i, pos=(2.0, 1.0 + i), label=None)           # x = 2, y = 1 .. 5
+    for i in range(4):
+        g.add_edge(i, i + 1, weight=1.0)
+    f = PathFollower(TopoPlanner(g), goal=4)
+    f.replan((2.0, 1.0), start=0)
+    f.waypoint((2.1, 2.0), time=0.0)
+    assert f.progress == pytest.approx(1.0)                     # projected onto x = 2
+    wp = f.waypoint((2.0, 3.5), time=1.0)
+    assert f.progress == pytest.approx(2.5) and wp == pytest.approx([2.0, 4.25])
+
+
+def test_the_goal_node_itself_is_a_one_point_path() -> None:
+    f = PathFollower(_line(), goal=0)
+    wp = f.waypoint((0.2, 0.1))                                 # nearest node: the goal
+    assert f.path == [0] and f.points.tolist() == [[0.2, 0.1], [0.0, 0.0]]
+    assert wp.tolist() == [0.0, 0.0] and f.remaining == pytest.approx(math.hypot(0.2, 0.1))
+
+
+def test_a_goal_without_a_stored_location_leaves_the_robot_as_the_path() -> None:
+    p = _line()
+    p.graph.add_node(9, label=None)                             # no "pos"
+    p.graph.add_edge(0, 9, weight=1.0)
+    f = PathFollower(p, goal=9)
+    assert f.replan((0.3, 5.0), start=9) is True                # at the goal node already
+    assert f.points.tolist() == [[0.3, 5.0]] and f.remaining == 0.0
+    # the one-point path: the robot is on it (distance 0), so no re-plan; the carrot is the robot
+    assert f.waypoint((0.3, 5.0)).tolist() == [0.3, 5.0] and f.replans == 1
