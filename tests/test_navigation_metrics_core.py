@@ -33,8 +33,10 @@ def test_spl_edge_values_and_checks() -> None:
             spl([True], bad, [1.0])
     with pytest.raises(ValueError, match="1-D of one length"):
         spl([[True]], [[1.0]], [[1.0]])
-    with pytest.raises(ValueError, match="1-D of one length"):
-        spl([True], [1.0], [1.0, 2.0])
+    for args in (([True], [1.0], [1.0, 2.0]), ([True, True], [1.0, 2.0], [1.0]),   # no broadcasting
+                 ([True], [1.0, 2.0], [1.0, 2.0]), ([True, True], [1.0], [1.0])):
+        with pytest.raises(ValueError, match="1-D of one length"):
+            spl(*args)
 
 
 def test_distances_on_an_empty_floor_by_hand() -> None:
