@@ -60,6 +60,9 @@ def test_furniture_and_clearance_take_cells_out() -> None:
     assert 4.0 + 0.1 < d < 4.0 + 2 * 0.8
     # a point inside the box is read as the nearest drivable cell: not the straight 3.05 m either
     assert fd.distance((3.0, 0.5), "right") > 3.05 + 0.1
+    # the very first grid cell (0.05, 0.05) is too close to the walls: read as the nearest drivable cell,
+    # not as an island of its own
+    assert 6.0 < fd.distance((0.05, 0.05), "right") < 6.5
     wide = FloorDistances(_two_rooms(), cell=0.1, clearance=0.5)
     # 0.45 m from the wall: not drivable; the nearest drivable cell is (2.05, 0.55), straight on from there
     assert wide.distance((2.05, 0.45), "right") == pytest.approx(4.0)
@@ -82,5 +85,6 @@ def test_grid_settings_at_their_limits() -> None:
     coarse = FloorDistances(_two_rooms(), cell=1.0, clearance=0.0)
     assert coarse.distance((2.5, 0.5), "right") == pytest.approx(4.0)     # cell centres 2.5 -> 6.5
     assert coarse.field("right").shape == (10 * 2,)
+    assert FloorDistances(_two_rooms(), cell=0.02, clearance=0.0).cell == 0.02
     fine = FloorDistances(_two_rooms(), cell=0.5, clearance=0)
     assert fine.distance((2.25, 0.25), "right") == pytest.approx(4.0)
