@@ -472,7 +472,12 @@ def test_run_episode_without_success_keys_is_a_failure() -> None:
 
 def test_mean_interval_of_two_values_and_of_a_spread_below_one() -> None:
     # two values 1, 3: mean 2, s = sqrt(2), half width t(0.975, 1) * s / sqrt(2) = t(0.975, 1)
-    two = ev.mean_interval([1.0, 3.0])
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")                      # no numpy warning on two values either
+        two = ev.mean_interval([1.0, 3.0])
+        assert ev.mean_interval([2.0, 2.0])["high"] == 2.0
     half = stats.t.ppf(0.975, 1)
     assert two["n"] == 2 and two["mean"] == 2.0
     assert (two["low"], two["high"]) == (pytest.approx(2.0 - half), pytest.approx(2.0 + half))
