@@ -110,3 +110,24 @@ def test_memory_obs_keys_are_the_map_entries(env: DMARMOfficeEnv) -> None:
 
     assert env.memory_obs_keys == MEMORY_KEYS
     assert set(MEMORY_KEYS) <= set(env.observation_space.spaces)
+
+
+def test_replay_only_when_docked_learning_and_enabled(env: DMARMOfficeEnv) -> None:
+    env.reset(seed=0)
+    n0 = env.n_replays
+    env.step(0)                                     # not docked
+    assert env.n_replays == n0
+    env.route.done = True                           # docked, but the map is frozen (learn=False)
+    _, _, terminated, _, info = env.step(0)
+    assert terminated and info["replayed"] == 0 and env.n_replays == n0
+    for replay_on_dock, expect in ((False, 0), (True, 1)):
+        e = DMARMOfficeEnv(config={"label_rate": 0.0, "decision_interval": 2, "replay_on_dock": replay_on_dock})
+        try:
+            e.reset(seed=0)
+            e.step(0)
+            assert e.n_replays == 0                 # learning, not docked yet
+            e.route.done = True
+            e.step(0)
+            assert e.n_replays == expect
+        finally:
+            e.close()
