@@ -344,6 +344,11 @@ def run_module(module: str, sample: int, seed: int, out_dir: Path, survivors: bo
                 target.write_text(code, encoding="utf-8")
                 try:
                     outcome, dt = run(work, tests, timeout, False)
+                    if outcome == "timeout":
+                        # on a loaded machine a run can exceed the limit without looping: a
+                        # timeout counts only if it also happens with three times the limit
+                        outcome, dt2 = run(work, tests, 3.0 * timeout, False)
+                        dt += dt2
                 finally:
                     target.write_text(source, encoding="utf-8")
                 # identified by its code, not its line number: edits elsewhere keep entries valid
