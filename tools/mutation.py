@@ -400,7 +400,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--survivors", action="store_true", help="print every surviving mutant")
     p.add_argument("--list", action="store_true", help="only count the mutants per module")
     p.add_argument("--rerun", metavar="JSONL", nargs="+",
-                   help="run again only the surviving mutants recorded in these result files")
+                   help="run again only the surviving (and timed-out) mutants recorded in these result files")
     p.add_argument("--score", metavar="JSONL", nargs="+",
                    help="print the table of earlier result files against the current equivalents file")
     p.add_argument("--stub", metavar="JSONL", nargs="+",
@@ -454,7 +454,7 @@ def main(argv: list[str] | None = None) -> int:
         for name in args.rerun:
             for raw in Path(name).read_text(encoding="utf-8").splitlines():
                 r = json.loads(raw)
-                if r["outcome"] == "survived":
+                if r["outcome"] in ("survived", "timeout"):
                     only.setdefault(r["module"], set()).add((r["operator"], r["occurrence"], r["before"]))
         modules = [m for m in modules if m in only]
     rows = [run_module(m, args.sample, args.seed, Path(args.out), args.survivors, equivalents, runner,
