@@ -44,3 +44,24 @@ def test_input_magnitude_limit() -> None:
     with pytest.raises(ValueError, match="x must be finite"):
         check_input_range(np.array([np.inf]))
     assert MAX_ABS_INPUT == 1e12
+
+
+def test_nbytes_adds_28_bytes_per_id_and_link_count() -> None:
+    import sys
+
+    from dmarm_gym.memory.soarin import SOARIN
+
+    layer = SOARIN(2, LayerParams(K=0, a_T=0.0, threshold_rule="fixed"), capacity=4, temporal=True)
+    ids = [layer.add_neuron(np.full((1, 2), float(i))) for i in range(3)]
+    layer.link(ids[0], ids[1])
+    layer.link(ids[0], ids[2])
+    layer.link(ids[1], ids[2])
+
+    def containers() -> int:
+        c = sum(sys.getsizeof(d) for d in (layer._row, layer.adj, layer.t_out, layer.t_in))
+        return c + sum(sys.getsizeof(v) for d in (layer.adj, layer.t_out, layer.t_in) for v in d.values())
+
+    arrays = sum(a.nbytes for a in (layer._S, layer._S32, layer._bn, layer._sq, layer._r, layer._ids))
+    arrays += sum(a.nbytes for a, _ in layer._extras.values())
+    # 3 neuron ids and 3 link counts: 6 int objects of 28 bytes
+    assert layer.nbytes() == arrays + containers() + 28 * 6
