@@ -171,3 +171,23 @@ def test_many_people_at_once_are_all_seen(reference: bool) -> None:
     for k in range(24):                                      # the beam straight at person k
         i = int(np.argmin(np.abs(np.angle(np.exp(1j * (beam_angles - ang[k]))))))
         assert r[i] == pytest.approx(1.8) and t[i] == tex[k]
+
+
+def test_a_noise_free_laser_draws_nothing_from_the_rng(reference: bool) -> None:
+    # the world passes its own generator: a laser without noise must leave its stream alone
+    laser = Laser(fov_deg=90.0, n_beams=5, max_range=2.5, noise_std=0.0)
+    _wall(laser, (2.0, -5.0), (2.0, 5.0))
+    rng = np.random.default_rng(4)
+    r, _ = laser.cast((0.0, 0.0, 0.0), rng=rng, reference=reference)
+    assert rng.random() == np.random.default_rng(4).random()
+    assert r[2] == 2.0
+
+
+def test_a_circle_wider_than_a_metre_within_range_is_seen(reference: bool) -> None:
+    # radius 2 m, centre 4 m ahead: the surface is 2 m away (reach is max_range + radius, not a ratio)
+    laser = Laser(fov_deg=10.0, n_beams=2, max_range=5.0, noise_std=0.0)
+    r, tex = laser.cast((0.0, 0.0, 0.0), centres=np.array([[4.0, 0.0]]), radii=np.array([2.0]),
+                        circle_tex=np.array([7]), reference=reference)
+    c = 4.0 * math.cos(math.radians(5.0)) - math.sqrt(4.0 - (4.0 * math.sin(math.radians(5.0))) ** 2)
+    np.testing.assert_allclose(r, [c, c], rtol=1e-12)
+    np.testing.assert_array_equal(tex, [7, 7])

@@ -50,15 +50,18 @@ EQUIVALENTS = ROOT / "tools" / "mutation_equivalents.tsv"
 
 #: core module (under dmarm_gym/) -> the test files that exercise it
 MODULES: dict[str, tuple[str, ...]] = {
-    "memory/soarin.py": ("tests/test_memory_core.py", "tests/test_memory_soarin.py"),
-    "memory/dmarm.py": ("tests/test_memory_core.py", "tests/test_memory_dmarm.py",
-                        "tests/test_memory_io.py"),
-    "memory/io.py": ("tests/test_memory_core.py", "tests/test_memory_io.py", "tests/test_memory_hostile.py"),
+    "memory/soarin.py": ("tests/test_memory_core.py", "tests/test_memory_soarin_core.py", "tests/test_memory_soarin.py",
+                         "tests/test_memory_bounded.py", "tests/test_memory_gwr.py"),
+    "memory/dmarm.py": ("tests/test_memory_core.py", "tests/test_memory_dmarm_core.py", "tests/test_memory_dmarm.py",
+                        "tests/test_memory_io.py", "tests/test_memory_localize.py", "tests/test_memory_readout.py",
+                        "tests/test_memory_gwr.py"),
+    "memory/io.py": ("tests/test_memory_core.py", "tests/test_memory_io_core.py", "tests/test_memory_io.py",
+                     "tests/test_memory_hostile.py"),
     "memory/localize.py": ("tests/test_memory_localize.py",),
     "world/laser.py": ("tests/test_world_laser_core.py", "tests/test_world_laser.py"),
     # test_env_core.py's slow end-to-end tests (fresh interpreter, env checkers, full traverses)
     # are left out: a surviving mutant would cost minutes each
-    "envs/office.py": ("tests/test_env_scripted.py",
+    "envs/office.py": ("tests/test_env_scripted.py", "tests/test_env_office_core.py", "tests/test_env_configure.py",
                        *(f"tests/test_env_core.py::{t}" for t in (
                            "test_bad_actions_and_step_before_reset", "test_observation_layout_and_bounds",
                            "test_ablation_zeroes_map_entries_only", "test_reward_terms",
@@ -68,6 +71,17 @@ MODULES: dict[str, tuple[str, ...]] = {
     # are end-to-end versions of test_training_stats.py's
     "training/evaluate.py": ("tests/test_training_stats.py",),
     "navigation/planner.py": ("tests/test_navigation_planner_core.py", "tests/test_navigation_planner.py"),
+    "navigation/follow.py": ("tests/test_navigation_follow_core.py", "tests/test_navigation_follow.py"),
+    "navigation/metrics.py": ("tests/test_navigation_metrics_core.py", "tests/test_navigation_metrics.py"),
+    "memory/calibrate.py": ("tests/test_memory_calibrate.py", "tests/test_memory_localize.py"),
+    "world/scan_features.py": ("tests/test_scan_features_core.py", "tests/test_scan_features.py"),
+    "envs/config.py": ("tests/test_env_config_core.py", "tests/test_env_config.py"),
+    "envs/step.py": ("tests/test_env_config_core.py", "tests/test_env_step.py", "tests/test_env_scripted.py"),
+    # the PPO comparison trains: left out (minutes per surviving mutant)
+    "envs/vector.py": tuple(f"tests/test_vector_env.py::{t}" for t in (
+        "test_frozen_shared_map_matches_single_envs", "test_learning_robots_have_own_maps_and_match_single_envs",
+        "test_make_vec_returns_the_native_env_with_same_step_autoreset", "test_shared_map_is_held_once",
+        "test_sb3_adapter_gives_dummy_vec_env_episodes")),
 }
 
 _ARITH = ("Add", "Sub", "Mul", "Div", "FloorDiv", "Mod", "Pow")
@@ -330,6 +344,11 @@ def run_module(module: str, sample: int, seed: int, out_dir: Path, survivors: bo
                 target.write_text(code, encoding="utf-8")
                 try:
                     outcome, dt = run(work, tests, timeout, False)
+                    if outcome == "timeout":
+                        # on a loaded machine a run can exceed the limit without looping: a
+                        # timeout counts only if it also happens with three times the limit
+                        outcome, dt2 = run(work, tests, 3.0 * timeout, False)
+                        dt += dt2
                 finally:
                     target.write_text(source, encoding="utf-8")
                 # identified by its code, not its line number: edits elsewhere keep entries valid
@@ -381,7 +400,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--survivors", action="store_true", help="print every surviving mutant")
     p.add_argument("--list", action="store_true", help="only count the mutants per module")
     p.add_argument("--rerun", metavar="JSONL", nargs="+",
-                   help="run again only the surviving mutants recorded in these result files")
+                   help="run again only the surviving (and timed-out) mutants recorded in these result files")
     p.add_argument("--score", metavar="JSONL", nargs="+",
                    help="print the table of earlier result files against the current equivalents file")
     p.add_argument("--stub", metavar="JSONL", nargs="+",
@@ -435,7 +454,7 @@ def main(argv: list[str] | None = None) -> int:
         for name in args.rerun:
             for raw in Path(name).read_text(encoding="utf-8").splitlines():
                 r = json.loads(raw)
-                if r["outcome"] == "survived":
+                if r["outcome"] in ("survived", "timeout"):
                     only.setdefault(r["module"], set()).add((r["operator"], r["occurrence"], r["before"]))
         modules = [m for m in modules if m in only]
     rows = [run_module(m, args.sample, args.seed, Path(args.out), args.survivors, equivalents, runner,
