@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 from gymnasium import spaces
 
+from dmarm_gym.envs.observation import dict_and_flat
 from dmarm_gym.envs.rules import RULES
 
 __all__ = ["NAV_MEMORY_KEYS", "NavObservationSpec"]
@@ -47,15 +48,5 @@ class NavObservationSpec:
         }
         boxes = {k: spaces.Box(np.array(lo, np.float32), np.array(hi, np.float32), dtype=np.float32)
                  for k, (lo, hi) in layout.items()}
-        self.dict_space = spaces.Dict(boxes)
-        self.keys: tuple[str, ...] = tuple(self.dict_space.spaces)
-        self.slices: dict[str, slice] = {}
-        start = 0
-        for k in self.keys:
-            n = boxes[k].shape[0]
-            self.slices[k] = slice(start, start + n)
-            start += n
-        self.size = start
-        low = np.concatenate([boxes[k].low for k in self.keys])
-        high = np.concatenate([boxes[k].high for k in self.keys])
-        self.flat_space = spaces.Box(low, high, dtype=np.float32)
+        self.dict_space, self.keys, self.slices, self.flat_space = dict_and_flat(boxes)
+        self.size = self.flat_space.shape[0]

@@ -12,11 +12,27 @@ from collections.abc import Mapping
 import numpy as np
 from gymnasium import spaces
 
-__all__ = ["MEMORY_KEYS", "ObservationSpec"]
+__all__ = ["MEMORY_KEYS", "ObservationSpec", "dict_and_flat"]
 
 #: entries derived from the DM-ARM map; ``use_memory_obs=False`` zeroes them (the waypoint then
 #: falls back to the route, as when the map cannot plan)
 MEMORY_KEYS: tuple[str, ...] = ("activation", "novelty", "place_belief", "place_confidence", "plan_ok")
+
+
+def dict_and_flat(boxes: dict[str, spaces.Box]) -> tuple[spaces.Dict, tuple[str, ...], dict[str, slice], spaces.Box]:
+    """The ``Dict`` space of 1-D ``boxes``, its (sorted) keys, each key's slice of the flat
+    vector, and the flat ``Box`` (the entries concatenated in key order)."""
+    dict_space = spaces.Dict(boxes)
+    keys: tuple[str, ...] = tuple(dict_space.spaces)
+    slices: dict[str, slice] = {}
+    start = 0
+    for k in keys:
+        n = boxes[k].shape[0]
+        slices[k] = slice(start, start + n)
+        start += n
+    low = np.concatenate([boxes[k].low for k in keys])
+    high = np.concatenate([boxes[k].high for k in keys])
+    return dict_space, keys, slices, spaces.Box(low, high, dtype=np.float32)
 
 
 class ObservationSpec:
@@ -48,18 +64,8 @@ class ObservationSpec:
             k: spaces.Box(np.array(lo, np.float32), np.array(hi, np.float32), dtype=np.float32)
             for k, (_, lo, hi) in layout.items()
         }
-        self.dict_space = spaces.Dict(boxes)
-        self.keys: tuple[str, ...] = tuple(self.dict_space.spaces)
-        self.slices: dict[str, slice] = {}
-        start = 0
-        for k in self.keys:
-            n = layout[k][0]
-            self.slices[k] = slice(start, start + n)
-            start += n
-        self.size = start
-        low = np.concatenate([boxes[k].low for k in self.keys])
-        high = np.concatenate([boxes[k].high for k in self.keys])
-        self.flat_space = spaces.Box(low, high, dtype=np.float32)
+        self.dict_space, self.keys, self.slices, self.flat_space = dict_and_flat(boxes)
+        self.size = self.flat_space.shape[0]
 
     def zeros(self) -> dict[str, np.ndarray]:
         """A fresh observation dict with every entry zero."""
