@@ -281,31 +281,82 @@ def ppo_gap(episodes: Sequence[NavEpisode], floors: Sequence[str]) -> dict[str, 
             "without_map": float(np.mean([b[k] for k in keys])) if keys else math.nan}
 
 
-def plot(summary: dict[str, dict[str, Any]], path: Path) -> Path:
-    """Success (95 % interval over episodes) per policy and floor, as grouped bars."""
+#: order of the policies in tables and plots (PPO seeds are pooled under their prefix)
+ORDER: tuple[str, ...] = ("random", "fixed:avoid", "fixed:wall", "fixed:fast", "fuzzy-region", "map-rules",
+                          "ppo-nomap", "ppo-map", "oracle")
+
+
+def pooled(episodes: Sequence[NavEpisode], floor: str, name: str) -> dict[str, float]:
+    """Success of ``name`` on ``floor``: for PPO the mean over training seeds with a 95 %
+    interval over the seeds' success rates; for the others over episodes."""
+    es = [e for e in episodes if e.floor == floor and (e.policy == name or e.policy.startswith(name + "/"))]
+    seeds = sorted({e.policy for e in es})
+    if name.startswith("ppo") and len(seeds) > 1:
+        return _interval([float(np.mean([e.success for e in es if e.policy == p])) for p in seeds])
+    return _interval([float(e.success) for e in es])
+
+
+def plot(episodes: Sequence[NavEpisode], floors: Sequence[str], path: Path) -> Path:
+    """Success per policy and floor (PPO pooled over training seeds, interval over seeds)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    floors = list(summary)
-    policies = sorted({p for rows in summary.values() for p in rows})
-    fig, ax = plt.subplots(figsize=(max(7.0, 0.55 * len(policies) * len(floors)), 4.6), constrained_layout=True)
+    names = [n for n in ORDER if any(e.policy == n or e.policy.startswith(n + "/") for e in episodes)]
+    fig, ax = plt.subplots(figsize=(9.5, 4.4), constrained_layout=True)
     width = 0.8 / max(len(floors), 1)
-    x = np.arange(len(policies))
+    x = np.arange(len(names))
     for j, floor in enumerate(floors):
-        rows = summary[floor]
-        m = np.array([rows[p]["success"]["mean"] if p in rows else np.nan for p in policies])
-        lo = np.array([rows[p]["success"]["low"] if p in rows else np.nan for p in policies])
-        hi = np.array([rows[p]["success"]["high"] if p in rows else np.nan for p in policies])
-        err = np.vstack([np.clip(m - np.clip(lo, 0, 1), 0, None), np.clip(np.clip(hi, 0, 1) - m, 0, None)])
-        ax.bar(x + (j - (len(floors) - 1) / 2) * width, m, width, yerr=err, capsize=2, label=floor)
+        st = [pooled(episodes, floor, n) for n in names]
+        m = np.array([r["mean"] for r in st])
+        lo = np.clip(np.array([r["low"] for r in st]), 0, 1)
+        hi = np.clip(np.array([r["high"] for r in st]), 0, 1)
+        ax.bar(x + (j - (len(floors) - 1) / 2) * width, m, width,
+               yerr=np.vstack([np.clip(m - lo, 0, None), np.clip(hi - m, 0, None)]), capsize=2, label=floor)
     ax.set_xticks(x)
-    ax.set_xticklabels(policies, rotation=35, ha="right")
+    ax.set_xticklabels(names, rotation=25, ha="right")
     ax.set_ylim(0, 1.05)
-    ax.set_ylabel("success rate (95 % interval over episodes)")
-    ax.set_title("DMARMNav-v0: success per policy (same episodes, frozen maps)")
-    ax.legend(fontsize=8)
+    ax.set_ylabel("success rate")
+    ax.set_title("DMARMNav-v0: success (95 % interval: over episodes; PPO: over training seeds)", fontsize=10)
+    ax.legend(fontsize=8, loc="upper left")
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def plot_training(models: Path, path: Path, window: int = 50) -> Path | None:
+    """Training success (running mean over ``window`` episodes) against steps, per PPO run."""
+    import csv
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    runs = sorted(p for p in models.glob("ppo-*") if p.is_dir())
+    if not runs:
+        return None
+    fig, ax = plt.subplots(figsize=(7.5, 4.0), constrained_layout=True)
+    for run in runs:
+        rows = []
+        for f in run.glob("monitor-*.monitor.csv"):
+            lines = f.read_text(encoding="utf-8").splitlines()[1:]
+            rows += [(float(r["t"]), int(r["l"]), r["is_success"] == "True") for r in csv.DictReader(lines)]
+        if not rows:
+            continue
+        rows.sort()
+        steps = np.cumsum([r[1] for r in rows])
+        ok = np.array([r[2] for r in rows], dtype=np.float64)
+        k = min(window, len(ok))
+        smooth = np.convolve(ok, np.ones(k) / k, mode="valid")
+        ax.plot(steps[k - 1:], smooth, color="tab:blue" if "-map-" in run.name else "tab:orange",
+                label=run.name, alpha=0.8)
+    ax.set_xlabel("training steps (decisions, 4 envs)")
+    ax.set_ylabel(f"training success (last {window} episodes)")
+    ax.set_ylim(0, 1)
+    ax.legend(fontsize=7, ncol=2)
+    ax.set_title("PPO on DMARMNav-v0: with the map (blue) and without (orange)", fontsize=10)
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
@@ -325,7 +376,8 @@ def write_report(out: Path, episodes: Sequence[NavEpisode], train_floors: Sequen
         gen[tag] = {"train": train, "heldout": held, "kept": held / train if train > 0 else math.nan}
     (out / "summary.json").write_text(json.dumps({"meta": meta, "summary": summary, "ppo_gap": gap,
                                                   "generalization": gen}, indent=1, default=float), encoding="utf-8")
-    plot(summary, out / "nav_success.png")
+    plot(episodes, list(summary), out / "nav_success.png")
+    plot_training(out / "models", out / "nav_training.png")
     lines = [f"Command: `{meta['command']}` at commit `{meta['commit']}`, {meta['date']}.", ""]
     for floor, rows in summary.items():
         lines += [f"### {floor}", "",
@@ -338,6 +390,16 @@ def write_report(out: Path, episodes: Sequence[NavEpisode], train_floors: Sequen
                          f"{r['spl']:.2f} | {r['time_s']:.1f} | {r['slow_violations']} | {r['timeouts']} | "
                          f"{r['serious']} | {r['fault_per_100m']:.2f} |")
         lines.append("")
+    lines += ["### Success per policy, PPO pooled over training seeds", "",
+              "| policy | " + " | ".join(summary) + " |", "|---|" + "---|" * len(summary)]
+    for name in ORDER:
+        cells = []
+        for floor in summary:
+            r = pooled(episodes, floor, name)
+            cells.append("-" if r["n"] == 0 else f"{r['mean']:.2f} ({max(r['low'], 0):.2f}-{min(r['high'], 1):.2f})")
+        if any(c != "-" for c in cells):
+            lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    lines.append("")
     d = gap["difference"]
     lines += ["### PPO with the map minus PPO without it (training floors)", "",
               f"{gap['pairs']} episodes paired by (floor, seed), success averaged over training seeds: "
