@@ -325,8 +325,10 @@ def plot(episodes: Sequence[NavEpisode], floors: Sequence[str], path: Path) -> P
     return path
 
 
-def plot_training(models: Path, path: Path, window: int = 50) -> Path | None:
-    """Training success (running mean over ``window`` episodes) against steps, per PPO run."""
+def plot_training(models: Path | Sequence[Path], path: Path, window: int = 50) -> Path | None:
+    """Training success (running mean over ``window`` episodes) against steps, per PPO run;
+    with several model folders (a run resumed into another output folder), a run's monitor
+    files are joined in the order of the folders."""
     import csv
 
     import matplotlib
@@ -334,18 +336,22 @@ def plot_training(models: Path, path: Path, window: int = 50) -> Path | None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    runs = sorted(p for p in models.glob("ppo-*") if p.is_dir())
-    if not runs:
+    folders = [models] if isinstance(models, Path) else list(models)
+    names = sorted({p.name for m in folders for p in m.glob("ppo-*") if p.is_dir()})
+    if not names:
         return None
     fig, ax = plt.subplots(figsize=(7.5, 4.0), constrained_layout=True)
-    for run in runs:
+    for name in names:
         rows = []
-        for f in run.glob("monitor-*.monitor.csv"):
-            lines = f.read_text(encoding="utf-8").splitlines()[1:]
-            rows += [(float(r["t"]), int(r["l"]), r["is_success"] == "True") for r in csv.DictReader(lines)]
+        for m in folders:
+            part = []
+            for f in (m / name).glob("monitor-*.monitor.csv"):
+                lines = f.read_text(encoding="utf-8").splitlines()[1:]
+                part += [(float(r["t"]), int(r["l"]), r["is_success"] == "True") for r in csv.DictReader(lines)]
+            rows += sorted(part)
         if not rows:
             continue
-        rows.sort()
+        run = Path(name)
         steps = np.cumsum([r[1] for r in rows])
         ok = np.array([r[2] for r in rows], dtype=np.float64)
         k = min(window, len(ok))
