@@ -491,16 +491,10 @@ class DMARMNavEnv(DMARMEnv):
     def _after_world_step(self, stats: StepStats, sinfo: Any, speed_before: float) -> str | None:
         cfg = self.config
         region = sinfo.region
-        for kind, count in sinfo.collisions.items():
-            if count:
-                stats.collisions[kind] = stats.collisions.get(kind, 0) + int(count)
-                impact = self._impact_speed(kind, speed_before)
-                if impact >= cfg["fault_speed"]:
-                    stats.at_fault[kind] = stats.at_fault.get(kind, 0) + int(count)
-                    if kind == "person" and region in self._busy:
-                        stats.busy_person += int(count)
-                if kind in cfg["terminate_on"] and impact >= cfg["serious_speed"]:
-                    stats.serious = True
+        before = stats.at_fault["person"]
+        self._count_contacts(stats, sinfo, speed_before)
+        if region in self._busy:
+            stats.busy_person += stats.at_fault["person"] - before
         self._region = region
         if region in self._slow:
             over = max(0.0, abs(self.world.velocity[0]) - cfg["speed_limit"]) * self.dt

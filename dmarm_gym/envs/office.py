@@ -333,10 +333,10 @@ class DMARMEnv(gym.Env):
         bearing, distance = self._steer_goal()
         return self.behaviours.command(mode, self.world.scan(), self._angles, bearing, distance)
 
-    def _after_world_step(self, stats: StepStats, sinfo: Any, speed_before: float) -> str | None:
-        """Contacts, speeding and the utterance of one world step; return the parsed label."""
+    def _count_contacts(self, stats: StepStats, sinfo: Any, speed_before: float) -> None:
+        """Add one world step's contacts to ``stats``: all of them, those the robot drove into
+        (impact >= ``fault_speed``) and whether one was serious."""
         cfg = self.config
-        world = self.world
         for kind, count in sinfo.collisions.items():
             if count:
                 stats.collisions[kind] = stats.collisions.get(kind, 0) + int(count)
@@ -345,6 +345,12 @@ class DMARMEnv(gym.Env):
                     stats.at_fault[kind] = stats.at_fault.get(kind, 0) + int(count)
                 if kind in cfg["terminate_on"] and impact >= cfg["serious_speed"]:
                     stats.serious = True
+
+    def _after_world_step(self, stats: StepStats, sinfo: Any, speed_before: float) -> str | None:
+        """Contacts, speeding and the utterance of one world step; return the parsed label."""
+        cfg = self.config
+        world = self.world
+        self._count_contacts(stats, sinfo, speed_before)
         self._region = sinfo.region
         if sinfo.region in self._slow:
             stats.speeding += max(0.0, abs(world.velocity[0]) - cfg["speed_limit"]) * self.dt
