@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 
 from dmarm_gym.envs.rules import RULES, PlaceRules, RuleSpeaker, check_rules, default_rules, parse_rule
-from dmarm_gym.navigation.navgraph import navigation_graph
 from dmarm_gym.world import Floor
 
 PLACES = ("lobby", "kitchen", "meeting room 1", "meeting room 2", "south corridor")
@@ -110,7 +109,10 @@ def test_default_rules_give_look_alikes_different_rules() -> None:
     assert default_rules(Floor.load("office")) == {}
 
 
-def test_navigation_graph_drops_long_links_and_links_near_nodes() -> None:
+def test_drivable_graph_drops_long_links_and_links_near_nodes() -> None:
+    """The navigation env's planner graph (TopoPlanner with max_edge and link_radius)."""
+    from dmarm_gym.navigation.planner import TopoPlanner
+
     g = nx.Graph()
     g.add_node(0, pos=(0.0, 0.0))
     g.add_node(1, pos=(0.8, 0.0))
@@ -119,12 +121,10 @@ def test_navigation_graph_drops_long_links_and_links_near_nodes() -> None:
     g.add_node(4, pos=None)
     g.add_edge(0, 1, weight=0.8)
     g.add_edge(0, 2, weight=5.0)
-    h = navigation_graph(g, max_edge=1.0, near=0.4)
+    h = TopoPlanner(g, max_edge=1.0, power=2.0, link_radius=0.4).graph
     assert set(map(frozenset, h.edges())) == {frozenset((0, 1)), frozenset((1, 3))}
-    assert h.edges[1, 3]["kind"] == "near" and h.edges[1, 3]["weight"] == pytest.approx(0.3)
+    assert h.edges[1, 3]["weight"] == pytest.approx(0.3)
     assert g.has_edge(0, 2)            # the input is not changed
-    with pytest.raises(ValueError, match="max_edge"):
-        navigation_graph(g, max_edge=0.0)
 
 
 def test_travel_time_with_slow_and_blocked_places() -> None:

@@ -56,7 +56,7 @@ _OFFICE_ONLY = ("goal_source", "waypoint_radius", "dock_radius", "plan_goal_radi
 
 #: metres: the location-coherent episodic learning of the maps this env builds (DMARM config
 #: ``location_mismatch``); without it the map's nodes store means of distant poses and no
-#: drivable path reaches most places of office_loop (navigation.navgraph)
+#: drivable path reaches most places of office_loop (TopoPlanner)
 NAV_LOCATION_MISMATCH = 0.5
 
 _MAP_CACHE: dict[str, Any] = {}
@@ -99,7 +99,7 @@ def nav_default_config(floor: str = "office_loop") -> dict[str, Any]:
         # map
         "map_traverses": 3,        # traverses of the map built when memory_path is None
         "localise": "pose",        # map node of the robot: nearest to the pose, or the "memory" BMU
-        "max_edge": 1.0,           # m: longest map link the planner may use (navigation.navgraph)
+        "max_edge": 1.0,           # m: longest map link the planner may use (TopoPlanner)
         "near_link": 0.4,          # m: map nodes this close are linked for the planner
         "goal_range": 40.0,        # m: goal_distance is min(plan length left, range) / range
         "memory_interval": 1,      # control steps between memory steps (1: every 0.1 s, as mapping)
@@ -311,14 +311,15 @@ class DMARMNavEnv(DMARMEnv):
         from dmarm_gym.control.route import is_corridor
         from dmarm_gym.navigation.planner import TopoPlanner
 
-        from dmarm_gym.navigation.navgraph import navigation_graph
-
-        graph = navigation_graph(self.memory.to_networkx(), self.config["max_edge"], self.config["near_link"])
+        graph = self.memory.to_networkx()
         known = self.learned.known()
         nogo = {p for p, kinds in known.items() if "no-go" in kinds}
         keep = [n for n, d in graph.nodes(data=True) if d.get("label") not in nogo]
-        self.full_planner = TopoPlanner(graph, power=2.0)
-        self.nav_planner = TopoPlanner(graph.subgraph(keep).copy(), power=2.0) if len(keep) < len(graph) \
+        # the drivable graph: the map's links no longer than max_edge plus links between nodes
+        # stored within near_link of each other (docs/nav.md, "The drivable graph")
+        kw = {"max_edge": self.config["max_edge"], "power": 2.0, "link_radius": self.config["near_link"] or None}
+        self.full_planner = TopoPlanner(graph, **kw)
+        self.nav_planner = TopoPlanner(graph.subgraph(keep).copy(), **kw) if len(keep) < len(graph) \
             else self.full_planner
         strengths = self.learned.strengths()
         index = {p: i for i, p in enumerate(self.learned.places)}
