@@ -529,6 +529,7 @@ class DMARMNavEnv(DMARMEnv):
 
     def _control_step(self, mode: int, stats: StepStats) -> bool:
         """One control step; the memory steps every ``memory_interval`` control steps."""
+        self._before_control_step()
         world = self.world
         x, y, _ = world.pose
         self._pose_before = (x, y)
