@@ -157,3 +157,72 @@ def test_em_observation_reuses_the_step_search_and_survives_learning() -> None:
     n0 = mem.em.n
     _, est = loc.step(np.full(F.shape[1], 0.97), learn=True, pose=(50.0, 0.0))  # inserts
     assert mem.em.n > n0 and loc.belief.shape == (mem.em.n,)
+
+
+def run_localizer(mem: DMARM, F: np.ndarray, P: np.ndarray, use_x: bool = True, **kw):
+    """The per-step API as an env would use it: memory step, then ``update(step_result)``."""
+    from dmarm_gym.memory.localize import Localizer
+
+    loc = Localizer(mem, **kw)
+    out = []
+    for _ in range(2):                     # two episodes: reset() must give the same estimates
+        loc.reset()
+        mem.reset_context()
+        ep = []
+        for f, p in zip(F, P, strict=True):
+            r = mem.step(f, learn=False)
+            ep.append(loc.update(r, x=f if use_x else None, odometry=(p[0] + 3.0, p[1] - 1.0, 0.2)))
+        out.append(ep)
+    return out
+
+
+def test_localizer_api_tracks_the_aliased_corridor_deterministically() -> None:
+    F, P = corridor(0)
+    mem = learn(F, P, location_mismatch=0.25)
+    Ft, Pt = corridor(1)
+    first, second = run_localizer(mem, Ft, Pt, scale="novelty", sharpness=1.0)
+    assert [e.as_array().tolist() for e in first] == [e.as_array().tolist() for e in second]
+    est = np.array([e.as_array() for e in first])
+    ok = np.hypot(*(est[:, :2] - Pt[:, :2]).T) <= 0.5
+    middle = (Pt[:, 0] > 5) & (Pt[:, 0] < Pt[-1, 0] - 5)
+    mem.reset_context()
+    bmu = np.array([mem.step(f, learn=False).location for f in Ft])
+    ok_b = np.hypot(*(bmu - Pt[:, :2]).T) <= 0.5
+    assert ok[middle].mean() > ok_b[middle].mean() + 0.3   # odometry carries it through the middle
+    assert all(e.known and 0.0 <= e.confidence <= 1.0 and e.neuron in mem.em.ids for e in first)
+    # the same filter driven by SequenceLocalizer.step with the same displacements agrees
+    disp = np.r_[0.0, np.hypot(*np.diff(Pt[:, :2], axis=0).T)]
+    mem.reset_context()
+    seq = SequenceLocalizer(mem, scale="novelty", sharpness=1.0)
+    ref = np.array([seq.step(f, float(d) if i else None)[1].location for i, (f, d) in enumerate(zip(Ft, disp, strict=True))])
+    np.testing.assert_allclose(est[:, :2], ref)
+
+
+def test_localizer_without_x_uses_the_steps_own_search_and_checks_it() -> None:
+    from dmarm_gym.memory.localize import Localizer, LocationEstimate
+
+    F, P = corridor(0, n=80)
+    mem = learn(F, P, traverses=1, location_mismatch=0.25)
+    loc = Localizer(mem)
+    mem.reset_context()
+    r0 = mem.step(F[5], learn=False)
+    e = loc.update(r0)                               # observation: the step's EML distances
+    assert e.known and e.neuron in mem.em.ids and isinstance(e, LocationEstimate)
+    r1 = mem.step(F[70], learn=False)
+    assert r1.em_bmu != r0.em_bmu                    # r0 is no longer the latest step
+    with pytest.raises(ValueError, match="latest step"):
+        loc.update(r0)
+    with pytest.raises(TypeError, match="StepResult"):
+        loc.update({"em_bmu": 1})
+    with pytest.raises(ValueError, match="x must be"):
+        loc.update(r1, x=np.zeros(F.shape[1] + 1))
+    with pytest.raises(ValueError, match="x must be"):
+        loc.update(r1, x=np.full(F.shape[1], np.nan))
+    for bad in ((1.0,), (0.0, math.nan), "abc"):
+        with pytest.raises(ValueError, match="odometry"):
+            loc.update(r1, x=F[70], odometry=bad)
+    # an empty map cannot say where the robot is
+    empty = DMARM(F.shape[1])
+    u = Localizer(empty).update(empty.step(F[0], learn=False), x=F[0])
+    assert not u.known and u.xy is None and u.confidence == 0.0 and u.neuron == -1
+    assert np.isnan(u.as_array()[:2]).all()

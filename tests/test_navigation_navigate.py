@@ -58,3 +58,15 @@ def test_navigate_rejects_unknown_places_and_bad_arguments(mapped_env) -> None:
         navigate_to(mapped_env, mapped_env.memory, "corridor", max_time=-1.0)
     with pytest.raises(TypeError, match="World"):
         navigate_to(object(), mapped_env.memory, "corridor")
+
+
+def test_navigate_localised_by_the_sequence_filter(mapped_env) -> None:
+    """``localise="sequence"``: the filter's estimate picks the start node; the frozen map
+    still gets the robot there, and a bad option names the choices."""
+    mapped_env.reset(seed=7)
+    before = mapped_env.memory.n_neurons
+    result = navigate_to(mapped_env, mapped_env.memory, "rest area", max_time=150.0, localise="sequence")
+    assert result["arrived"] and result["region"] == "rest area", result
+    assert mapped_env.memory.n_neurons == before
+    with pytest.raises(ValueError, match="'sequence'"):
+        navigate_to(mapped_env, mapped_env.memory, "corridor", localise="particle")

@@ -65,7 +65,8 @@ def navigate(
     :param goal: ``"centre"`` drives to the place's most central node, ``"nearest"`` to the
         nearest node with the label (may stop at the place's border).
     :param localise: ``"pose"`` (map node nearest the true pose, the role SLAM plays in the
-        paper) or ``"memory"`` (the episodic BMU).
+        paper), ``"memory"`` (the episodic BMU) or ``"sequence"`` (the memory's sequence filter
+        with the world's odometry, :class:`dmarm_gym.memory.localize.Localizer`).
     :param video: write the drive, one frame per control step with a status bar, to this
         file (mp4, or gif by suffix); the result gets ``video``.
     :return: the result of :func:`dmarm_gym.navigation.navigate_to` plus ``place``, ``map``
@@ -81,8 +82,8 @@ def navigate(
         raise ValueError(f"map file not found: {str(map_path)!r}")
     if goal not in ("centre", "nearest"):
         raise ValueError(f"goal must be 'centre' or 'nearest', got {goal!r}")
-    if localise not in ("pose", "memory"):
-        raise ValueError(f"localise must be 'pose' or 'memory', got {localise!r}")
+    if localise not in ("pose", "memory", "sequence"):
+        raise ValueError(f"localise must be 'pose', 'memory' or 'sequence', got {localise!r}")
     floor_obj = Floor.load(floor)
     memory = DMARM.load(path)
     recorded = memory.meta.get("floor")   # maps saved before the field existed record none
@@ -145,8 +146,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"behaviour per place, MODE in {', '.join(MODE_NAMES)} (repeatable)")
     parser.add_argument("--goal", choices=("centre", "nearest"), default="centre",
                         help="drive to the place's centre nodes or to its nearest labelled node (default: centre)")
-    parser.add_argument("--localise", choices=("pose", "memory"), default="pose",
-                        help="localise on the node nearest the true pose or on the episodic BMU (default: pose)")
+    parser.add_argument("--localise", choices=("pose", "memory", "sequence"), default="pose",
+                        help="localise on the node nearest the true pose, on the episodic BMU or on the "
+                             "memory's sequence filter with odometry (default: pose)")
     parser.add_argument("--json", default=None, metavar="FILE", help="also write the result as JSON")
     parser.add_argument("--video", default=None, metavar="FILE",
                         help="film the drive at the control rate with a status bar (mp4; .gif by suffix)")

@@ -314,3 +314,122 @@ class SequenceLocalizer:
             if T.shape[0] != self.memory.em.n:  # the step inserted or removed episodic neurons
                 T = self.distances(np.asarray(x, dtype=float))
         return r, self.update(T, displacement)
+
+
+# ---------------------------------------------------------------------- per-step memory API
+@dataclass(frozen=True)
+class LocationEstimate:
+    """Where the map believes the robot is after one step.
+
+    :param x / y: estimated position in the map frame (metres); NaN when the map cannot say
+        (empty episodic layer, or its best neuron has no stored location).
+    :param confidence: posterior mass within the localizer's ``radius`` of ``(x, y)``, in
+        ``[0, 1]`` (0 when unknown).
+    :param neuron: episodic id of the posterior's best neuron (-1: none).
+    """
+
+    x: float
+    y: float
+    confidence: float
+    neuron: int = -1
+
+    @property
+    def known(self) -> bool:
+        """True when ``(x, y)`` is a position (not NaN)."""
+        return math.isfinite(self.x) and math.isfinite(self.y)
+
+    @property
+    def xy(self) -> tuple[float, float] | None:
+        """``(x, y)``, or ``None`` when unknown."""
+        return (self.x, self.y) if self.known else None
+
+    def as_array(self) -> np.ndarray:
+        """``[x, y, confidence]`` as float64 (NaN position when unknown), e.g. for an observation."""
+        return np.array([self.x, self.y, self.confidence], dtype=np.float64)
+
+
+_UNKNOWN = LocationEstimate(math.nan, math.nan, 0.0, -1)
+
+
+class Localizer:
+    """The map as a localizer, one call per step: ``reset()`` / ``update(step_result, ...)``.
+
+    Wraps :class:`SequenceLocalizer` (the forward filter over the episodic neurons) for callers
+    that already run :meth:`DMARM.step` themselves (an env, ``dmarm navigate``)::
+
+        loc = Localizer(mem)                          # mem: a (frozen) DMARM, read only
+        loc.reset()                                   # at every episode start
+        r = mem.step(x, learn=False)
+        est = loc.update(r, x=x, odometry=world.odometry)
+        est.x, est.y, est.confidence                  # NaN, NaN, 0.0 when unknown
+
+    Deterministic (no randomness; the same steps give the same estimates). Meant for a frozen
+    map: if the memory learns between calls the filter's model is rebuilt on the next call
+    (correct, but an O(neurons + links) rebuild per learning step).
+
+    :param memory: the :class:`~dmarm_gym.memory.DMARM` whose steps are passed to :meth:`update`.
+    :param options: :class:`SequenceLocalizer` settings (``sharpness``, ``jump``, ``radius``, ...).
+    """
+
+    def __init__(self, memory: Any, **options: Any) -> None:
+        options.pop("observation", None)  # chosen per call: from ``x`` when given
+        self.filter = SequenceLocalizer(memory, **options)
+        self.memory = memory
+        self._odo: tuple[float, float] | None = None
+
+    def reset(self) -> None:
+        """Forget the belief and the last odometry pose (new episode, kidnapped robot)."""
+        self.filter.reset()
+        self._odo = None
+
+    def update(self, step_result: Any, x: Any = None, odometry: Any = None) -> LocationEstimate:
+        """One filter step for the memory step that returned ``step_result``.
+
+        :param step_result: the :class:`~dmarm_gym.memory.StepResult` of the memory's latest
+            :meth:`DMARM.step` (the call right before this one).
+        :param x: the input that step was given. With it the observation model is the raw
+            input's distance to every episodic weight (the measured better choice,
+            ``docs/model.md``); without it, the distances of that step's own EML search.
+        :param odometry: the robot's odometry pose ``(x, y[, theta])`` at this step (any frame:
+            only the distance travelled since the previous call is used); ``None``: the
+            time-based motion model.
+        :raises TypeError: ``step_result`` is not a StepResult.
+        :raises ValueError: bad ``x`` / ``odometry``, or ``step_result`` is not the memory's
+            latest step.
+        """
+        from dmarm_gym.memory.dmarm import StepResult
+
+        if not isinstance(step_result, StepResult):
+            raise TypeError(f"step_result must be a StepResult (from DMARM.step), got {type(step_result).__name__}")
+        disp = self._displacement(odometry)
+        mem = self.memory
+        if step_result.em_bmu < 0 or mem.em.n == 0:
+            return _UNKNOWN
+        if x is not None:
+            xv = np.asarray(x, dtype=float)
+            if xv.shape != (mem.input_dim,) or not np.isfinite(xv).all():
+                raise ValueError(f"x must be a finite ({mem.input_dim},) vector, got shape {xv.shape}")
+            T = self.filter.distances(xv)
+        else:
+            T = mem.last_em_distances
+            row = mem.em._row.get(int(step_result.em_bmu))
+            if T is None or row is None or T.shape[0] != mem.em.n or T[row] > T.min():
+                raise ValueError("step_result is not the memory's latest step (pass x= to localize "
+                                 "from the input instead)")
+        r = self.filter.update(T, disp)
+        if r.location is None:
+            return LocationEstimate(math.nan, math.nan, 0.0, r.neuron)
+        return LocationEstimate(float(r.location[0]), float(r.location[1]), float(r.confidence), r.neuron)
+
+    def _displacement(self, odometry: Any) -> float | None:
+        if odometry is None:
+            self._odo = None
+            return None
+        try:
+            o = np.asarray(odometry, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            raise ValueError(f"odometry must be a pose (x, y[, theta]), got {odometry!r}") from None
+        if o.shape[0] not in (2, 3) or not np.isfinite(o).all():
+            raise ValueError(f"odometry must be a finite pose (x, y[, theta]), got {odometry!r}")
+        prev, self._odo = self._odo, (float(o[0]), float(o[1]))
+        return None if prev is None else math.hypot(o[0] - prev[0], o[1] - prev[1])

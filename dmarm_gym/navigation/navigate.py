@@ -30,6 +30,13 @@ def _world_of(env_or_world: Any) -> Any:
     return world
 
 
+def _sequence_localizer(memory: Any) -> Any:
+    """A fresh :class:`~dmarm_gym.memory.localize.Localizer` over ``memory`` (``localise="sequence"``)."""
+    from dmarm_gym.memory.localize import Localizer
+
+    return Localizer(memory)
+
+
 def navigate_to(
     env_or_world: Any,
     memory: Any,
@@ -71,7 +78,10 @@ def navigate_to(
     :param goal: ``"centre"`` (the place's medoid node) or ``"nearest"`` (nearest labelled node).
     :param max_edge: longest edge (m) a path may use first; None: any.
     :param power: plan with edge costs ``length ** power`` (2: prefer chains of short edges).
-    :param localise: ``"pose"`` (node nearest the true pose) or ``"memory"`` (episodic BMU).
+    :param localise: ``"pose"`` (node nearest the true pose), ``"memory"`` (episodic BMU) or
+        ``"sequence"`` (the node nearest the estimate of the memory's sequence filter,
+        :class:`dmarm_gym.memory.localize.Localizer`, with the world's odometry; the pose's
+        node while the filter has no estimate).
     :param on_step: called after every control step with ``mode``, ``place`` and
         ``confidence`` (the map's belief), ``goal``, ``goal_node``, ``graph`` and ``distance``.
     :return: dict with ``arrived`` (bool), ``time`` (s spent), ``path_nodes`` (first plan),
@@ -89,8 +99,9 @@ def navigate_to(
             raise ValueError(f"{name} must be a finite number > 0, got {val!r}")
     if goal not in ("centre", "nearest"):
         raise ValueError(f"goal must be 'centre' or 'nearest', got {goal!r}")
-    if localise not in ("pose", "memory"):
-        raise ValueError(f"localise must be 'pose' or 'memory', got {localise!r}")
+    if localise not in ("pose", "memory", "sequence"):
+        raise ValueError(f"localise must be 'pose', 'memory' or 'sequence', got {localise!r}")
+    seq = _sequence_localizer(memory) if localise == "sequence" else None
     graph = memory.to_networkx()
     planner = TopoPlanner(graph, max_edge=max_edge, power=power)
     fallback = TopoPlanner(graph, power=power) if max_edge is not None else planner
@@ -111,7 +122,8 @@ def navigate_to(
     while float(world.time) - t0 < max_time - 1e-9:
         x, y, th = world.pose
         now = float(world.time) - t0
-        r = memory.step(world.features(), pose=world.pose, learn=learn)
+        feats = world.features()
+        r = memory.step(feats, pose=world.pose, learn=learn)
         if learn and float(world.time) - last_graph >= replan_interval:
             graph = memory.to_networkx()
             planner.update(graph)
@@ -119,7 +131,12 @@ def navigate_to(
                 fallback.update(graph)
             last_graph = float(world.time)
             follower = None                       # new map: plan again on it
-        here = r.em_bmu if localise == "memory" and r.em_bmu in planner.graph else planner.nearest_node((x, y))
+        here = r.em_bmu if localise == "memory" and r.em_bmu in planner.graph else None
+        if seq is not None:
+            est = seq.update(r, x=feats, odometry=world.odometry).xy
+            here = planner.nearest_node(est) if est is not None else None
+        if here is None:
+            here = planner.nearest_node((x, y))
         if here is None:
             reason = "unreachable"
             break
