@@ -159,28 +159,35 @@ def test_em_observation_reuses_the_step_search_and_survives_learning() -> None:
     assert mem.em.n > n0 and loc.belief.shape == (mem.em.n,)
 
 
-def run_localizer(mem: DMARM, F: np.ndarray, P: np.ndarray, use_x: bool = True, **kw):
-    """The per-step API as an env would use it: memory step, then ``update(step_result)``."""
+def run_localizer(mem: DMARM, F: np.ndarray, P: np.ndarray, use_x: bool = True, start: bool = True, **kw):
+    """The per-step API as an env would use it: memory step, then ``update(step_result)``; the
+    odometry is the true pose in another frame (rotated and shifted)."""
     from dmarm_gym.memory.localize import Localizer
 
+    a = 0.7
+    c, s = math.cos(a), math.sin(a)
+    odo = np.column_stack([c * P[:, 0] - s * P[:, 1] + 3.0, s * P[:, 0] + c * P[:, 1] - 1.0, P[:, 2] + a])
     loc = Localizer(mem, **kw)
     out = []
     for _ in range(2):                     # two episodes: reset() must give the same estimates
-        loc.reset()
+        loc.reset(pose=P[0] if start else None)
         mem.reset_context()
         ep = []
-        for f, p in zip(F, P, strict=True):
+        for f, o in zip(F, odo, strict=True):
             r = mem.step(f, learn=False)
-            ep.append(loc.update(r, x=f if use_x else None, odometry=(p[0] + 3.0, p[1] - 1.0, 0.2)))
+            ep.append(loc.update(r, x=f if use_x else None, odometry=o))
         out.append(ep)
     return out
 
 
-def test_localizer_api_tracks_the_aliased_corridor_deterministically() -> None:
+@pytest.mark.parametrize("method, kw", [("auto", {}), ("particles", {}),
+                                        ("graph", {"graph_options": {"scale": "novelty", "sharpness": 1.0}})])
+def test_localizer_api_tracks_the_aliased_corridor_deterministically(method: str, kw: dict) -> None:
     F, P = corridor(0)
     mem = learn(F, P, location_mismatch=0.25)
     Ft, Pt = corridor(1)
-    first, second = run_localizer(mem, Ft, Pt, scale="novelty", sharpness=1.0)
+    first, second = run_localizer(mem, Ft, Pt, method=method, **kw)
+    assert type(first[0]).__name__ == "LocationEstimate"
     assert [e.as_array().tolist() for e in first] == [e.as_array().tolist() for e in second]
     est = np.array([e.as_array() for e in first])
     ok = np.hypot(*(est[:, :2] - Pt[:, :2]).T) <= 0.5
@@ -189,13 +196,51 @@ def test_localizer_api_tracks_the_aliased_corridor_deterministically() -> None:
     bmu = np.array([mem.step(f, learn=False).location for f in Ft])
     ok_b = np.hypot(*(bmu - Pt[:, :2]).T) <= 0.5
     assert ok[middle].mean() > ok_b[middle].mean() + 0.3   # odometry carries it through the middle
+    assert ok.mean() > 0.8
     assert all(e.known and 0.0 <= e.confidence <= 1.0 and e.neuron in mem.em.ids for e in first)
-    # the same filter driven by SequenceLocalizer.step with the same displacements agrees
+
+
+def test_graph_localizer_is_the_sequence_filter_with_odometry_distances() -> None:
+    F, P = corridor(0)
+    mem = learn(F, P, location_mismatch=0.25)
+    Ft, Pt = corridor(1)
+    first, _ = run_localizer(mem, Ft, Pt, start=False, graph_options={"scale": "novelty", "sharpness": 1.0})
     disp = np.r_[0.0, np.hypot(*np.diff(Pt[:, :2], axis=0).T)]
     mem.reset_context()
     seq = SequenceLocalizer(mem, scale="novelty", sharpness=1.0)
-    ref = np.array([seq.step(f, float(d) if i else None)[1].location for i, (f, d) in enumerate(zip(Ft, disp, strict=True))])
-    np.testing.assert_allclose(est[:, :2], ref)
+    ref = np.array([seq.step(f, float(d) if i else None)[1].location
+                    for i, (f, d) in enumerate(zip(Ft, disp, strict=True))])
+    np.testing.assert_allclose(np.array([e.as_array()[:2] for e in first]), ref)
+
+
+def test_particles_need_the_start_or_the_observations() -> None:
+    """Global localization (no start pose) re-finds the robot where the view is distinctive
+    again after the aliased middle (where injected look-alikes compete: docs/model.md); a wrong
+    start pose is recovered from only when injection is on."""
+    from dmarm_gym.memory.localize import ParticleLocalizer
+
+    F, P = corridor(0)
+    mem = learn(F, P, location_mismatch=0.25)
+    Ft, Pt = corridor(1)
+    glob = np.array([e.as_array() for e in run_localizer(mem, Ft, Pt, start=False, method="particles")[0]])
+    err = np.hypot(*(glob[:, :2] - Pt[:, :2]).T)
+    assert (err[Pt[:, 0] > Pt[-1, 0] - 3.0] <= 0.5).mean() > 0.8
+    loc = ParticleLocalizer(mem, particles=500)
+    for inject, expect in ((0.0, False), (0.02, True)):
+        loc.inject = inject
+        loc.reset(pose=(20.0, 0.0, 0.0))          # told the wrong end
+        mem.reset_context()
+        e = [abs(loc.update(loc.distances(f), p).location[0] - p[0]) for f, p in zip(Ft, Pt, strict=True)]
+        assert bool(np.mean(np.array(e[-40:]) <= 0.5) > 0.8) is expect
+    for kw in ({"particles": 1}, {"sharpness": 0}, {"inject": 1.0}, {"heading_tolerance": 0}, {"seed": 1.5},
+               {"radius": -1}):
+        with pytest.raises(ValueError):
+            ParticleLocalizer(mem, **kw)
+    with pytest.raises(ValueError, match="pose"):
+        loc.reset(pose=(1.0,))
+    loc.reset()
+    with pytest.raises(ValueError, match="odometry"):
+        loc.update(loc.distances(Ft[0]), odometry=(1.0, 2.0))
 
 
 def test_localizer_without_x_uses_the_steps_own_search_and_checks_it() -> None:
@@ -203,6 +248,8 @@ def test_localizer_without_x_uses_the_steps_own_search_and_checks_it() -> None:
 
     F, P = corridor(0, n=80)
     mem = learn(F, P, traverses=1, location_mismatch=0.25)
+    with pytest.raises(ValueError, match="method"):
+        Localizer(mem, method="kalman")
     loc = Localizer(mem)
     mem.reset_context()
     r0 = mem.step(F[5], learn=False)

@@ -244,10 +244,25 @@ class SequenceLocalizer:
             b = stay * b + np.bincount(self._dst, weights=move * b[self._src], minlength=n)
         return (1.0 - self.jump) * b + self.jump / n
 
-    def reset(self) -> None:
-        """Forget the belief (new traverse / kidnapped robot); the model is kept."""
+    def reset(self, pose: Any = None) -> None:
+        """Forget the belief (new traverse / kidnapped robot); the model is kept. With a known
+        start ``pose`` ``(x, y[, ...])`` the belief starts on the neurons stored within
+        ``radius`` of it (uniform if there are none)."""
         self.belief = None
         self._travel = 0.0
+        if pose is None:
+            return
+        try:
+            p = np.asarray(pose, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            raise ValueError(f"pose must be (x, y[, theta]), got {pose!r}") from None
+        if p.shape[0] not in (2, 3) or not np.isfinite(p).all():
+            raise ValueError(f"pose must be a finite (x, y[, theta]), got {pose!r}")
+        if self._key != self._layout_key():
+            self.rebuild()
+        near = self._has_loc & (np.hypot(self._loc[:, 0] - p[0], self._loc[:, 1] - p[1]) <= self.radius)
+        if near.any():
+            self.belief = near / near.sum()
 
     # ------------------------------------------------------------------ filtering
     def distances(self, x: np.ndarray) -> np.ndarray:
@@ -351,35 +366,58 @@ class LocationEstimate:
 _UNKNOWN = LocationEstimate(math.nan, math.nan, 0.0, -1)
 
 
+METHODS = ("auto", "particles", "graph")
+
+
 class Localizer:
     """The map as a localizer, one call per step: ``reset()`` / ``update(step_result, ...)``.
 
-    Wraps :class:`SequenceLocalizer` (the forward filter over the episodic neurons) for callers
-    that already run :meth:`DMARM.step` themselves (an env, ``dmarm navigate``)::
+    For callers that already run :meth:`DMARM.step` themselves (an env, ``dmarm navigate``)::
 
         loc = Localizer(mem)                          # mem: a (frozen) DMARM, read only
-        loc.reset()                                   # at every episode start
+        loc.reset(pose=dock)                          # every episode; pose: the start if known
         r = mem.step(x, learn=False)
         est = loc.update(r, x=x, odometry=world.odometry)
         est.x, est.y, est.confidence                  # NaN, NaN, 0.0 when unknown
 
-    Deterministic (no randomness; the same steps give the same estimates). Meant for a frozen
-    map: if the memory learns between calls the filter's model is rebuilt on the next call
+    Methods: ``"particles"``: :class:`ParticleLocalizer`, Monte Carlo localization on the
+    stored locations with the odometry as motion model (tracks through aliased corridors from
+    a known start); ``"graph"``: :class:`SequenceLocalizer`, the forward filter over the
+    episodic neurons and their temporal links (better for global localization, works without
+    odometry); ``"auto"`` (default): particles for an episode reset with a start pose, graph
+    for one without. ``docs/model.md`` has the measurements that chose them.
+
+    Deterministic: the same steps after :meth:`reset` give the same estimates. Meant for a
+    frozen map: if the memory learns between calls the model is rebuilt on the next call
     (correct, but an O(neurons + links) rebuild per learning step).
 
     :param memory: the :class:`~dmarm_gym.memory.DMARM` whose steps are passed to :meth:`update`.
-    :param options: :class:`SequenceLocalizer` settings (``sharpness``, ``jump``, ``radius``, ...).
+    :param method: ``"auto"``, ``"particles"`` or ``"graph"``.
+    :param particle_options: :class:`ParticleLocalizer` settings (``particles``, ``seed``, ...).
+    :param graph_options: :class:`SequenceLocalizer` settings (``sharpness``, ``jump``, ...).
     """
 
-    def __init__(self, memory: Any, **options: Any) -> None:
-        options.pop("observation", None)  # chosen per call: from ``x`` when given
-        self.filter = SequenceLocalizer(memory, **options)
-        self.memory = memory
+    def __init__(self, memory: Any, method: str = "auto", particle_options: dict[str, Any] | None = None,
+                 graph_options: dict[str, Any] | None = None) -> None:
+        if method not in METHODS:
+            raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+        self.memory, self.method = memory, method
+        go = dict(graph_options or {})
+        go.pop("observation", None)  # chosen per call: from ``x`` when given
+        self._graph = SequenceLocalizer(memory, **go) if method != "particles" else None
+        self._particles = ParticleLocalizer(memory, **(particle_options or {})) if method != "graph" else None
+        self.filter: Any = self._graph if method == "graph" else self._particles
         self._odo: tuple[float, float] | None = None
 
-    def reset(self) -> None:
-        """Forget the belief and the last odometry pose (new episode, kidnapped robot)."""
-        self.filter.reset()
+    def reset(self, pose: Any = None) -> None:
+        """New episode (or kidnapped robot): forget the belief and the last odometry pose.
+
+        :param pose: the start pose ``(x, y[, theta])`` in the map frame when it is known (the
+            dock); ``None``: global localization from the first observations.
+        """
+        if self.method == "auto":
+            self.filter = self._particles if pose is not None else self._graph
+        self.filter.reset(pose)
         self._odo = None
 
     def update(self, step_result: Any, x: Any = None, odometry: Any = None) -> LocationEstimate:
@@ -390,9 +428,9 @@ class Localizer:
         :param x: the input that step was given. With it the observation model is the raw
             input's distance to every episodic weight (the measured better choice,
             ``docs/model.md``); without it, the distances of that step's own EML search.
-        :param odometry: the robot's odometry pose ``(x, y[, theta])`` at this step (any frame:
-            only the distance travelled since the previous call is used); ``None``: the
-            time-based motion model.
+        :param odometry: the robot's odometry pose ``(x, y, theta)`` at this step (any frame:
+            only the increments are used; ``"graph"`` also takes ``(x, y)``); ``None``: no
+            motion model (``"graph"``: time-based, ``"particles"``: random diffusion).
         :raises TypeError: ``step_result`` is not a StepResult.
         :raises ValueError: bad ``x`` / ``odometry``, or ``step_result`` is not the memory's
             latest step.
@@ -401,7 +439,10 @@ class Localizer:
 
         if not isinstance(step_result, StepResult):
             raise TypeError(f"step_result must be a StepResult (from DMARM.step), got {type(step_result).__name__}")
-        disp = self._displacement(odometry)
+        if self.filter is self._graph:
+            motion: Any = self._displacement(odometry)
+        else:
+            motion = None if odometry is None else _pose3(odometry, "odometry")
         mem = self.memory
         if step_result.em_bmu < 0 or mem.em.n == 0:
             return _UNKNOWN
@@ -416,7 +457,7 @@ class Localizer:
             if T is None or row is None or T.shape[0] != mem.em.n or T[row] > T.min():
                 raise ValueError("step_result is not the memory's latest step (pass x= to localize "
                                  "from the input instead)")
-        r = self.filter.update(T, disp)
+        r = self.filter.update(T, motion)
         if r.location is None:
             return LocationEstimate(math.nan, math.nan, 0.0, r.neuron)
         return LocationEstimate(float(r.location[0]), float(r.location[1]), float(r.confidence), r.neuron)
@@ -433,3 +474,271 @@ class Localizer:
             raise ValueError(f"odometry must be a finite pose (x, y[, theta]), got {odometry!r}")
         prev, self._odo = self._odo, (float(o[0]), float(o[1]))
         return None if prev is None else math.hypot(o[0] - prev[0], o[1] - prev[1])
+
+
+# ---------------------------------------------------------------------- particle filter
+class ParticleLocalizer:
+    """Monte Carlo localization on the map's stored locations (beyond the paper).
+
+    Particles are poses ``(x, y, theta)`` in the map frame. Each step they move by the
+    odometry increment (in the robot frame, with noise), take the observation likelihood of
+    the episodic neuron stored nearest to them (among those whose mean heading is within
+    ``heading_tolerance`` of the particle's heading), and are resampled (systematic) when the
+    effective sample size falls under half; ``inject`` of the resampled particles are drawn
+    from the observation model alone, so a lost filter can recover (default: none when the
+    episode started at a known pose, where injected look-alike places only steal the belief,
+    0.02 for global localization; ``docs/model.md``).
+
+    The observation model is :class:`SequenceLocalizer`'s (``exp(-(T_j - T_min) / s)``, median
+    scale). Estimate: the weighted mean of the particles within ``radius`` of the neuron whose
+    ``radius``-neighbourhood holds the most particle mass; confidence: that mass.
+
+    Deterministic under ``seed`` (a numpy Generator, re-seeded by :meth:`reset`, so equal
+    episodes give equal estimates). Vectorised: per step one ``(n_neurons, d)`` mat-vec and a
+    few ``(particles,)`` operations; the lookup grid is built once per map layout.
+
+    :param memory: a :class:`~dmarm_gym.memory.DMARM` (read only).
+    :param particles: number of particles.
+    :param sharpness: observation scale relative to the median distance gap (> 0).
+    :param outlier: likelihood floor mixed in (a person in view cannot veto a place), [0, 1).
+    :param inject: share of resampled particles drawn from the observation model, [0, 1);
+        ``None``: 0 after :meth:`reset` with a pose, 0.02 without.
+    :param trans_noise / rot_noise: noise s.d. per metre travelled / per radian turned.
+    :param turn_per_m: heading noise s.d. (rad) per metre travelled.
+    :param diffusion: position noise s.d. (m) per step when no odometry is given.
+    :param heading_tolerance: degrees between a particle's heading and a neuron's mean heading.
+    :param match_sigma: metres; a particle that far from its nearest neuron keeps ``e^-0.5``.
+    :param radius: metres for the estimate and the confidence.
+    :param cell: lookup grid resolution (m); coarsened automatically for very large maps.
+    :param seed: seed of the particle noise.
+    """
+
+    def __init__(self, memory: Any, particles: int = 2000, sharpness: float = 0.3, outlier: float = 0.02,
+                 inject: float | None = None, trans_noise: float = 0.05, rot_noise: float = 0.05,
+                 turn_per_m: float = 0.05, diffusion: float = 0.05, heading_tolerance: float = 75.0,
+                 match_sigma: float = 0.3, radius: float = 1.0, cell: float = 0.1, seed: int = 0) -> None:
+        if isinstance(particles, bool) or not isinstance(particles, (int, np.integer)) or particles < 2:
+            raise ValueError(f"particles must be an integer >= 2, got {particles!r}")
+        for name, v, lo_open in (("sharpness", sharpness, True), ("trans_noise", trans_noise, False),
+                                 ("rot_noise", rot_noise, False), ("turn_per_m", turn_per_m, False),
+                                 ("diffusion", diffusion, False), ("match_sigma", match_sigma, True),
+                                 ("radius", radius, True), ("cell", cell, True)):
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0 or (lo_open and v == 0):
+                raise ValueError(f"{name} must be a finite number {'>' if lo_open else '>='} 0, got {v!r}")
+        for name, v in (("outlier", outlier), ("inject", 0.0 if inject is None else inject)):
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0.0 <= v < 1.0:
+                raise ValueError(f"{name} must be in [0, 1), got {v!r}")
+        if isinstance(heading_tolerance, bool) or not isinstance(heading_tolerance, (int, float)) \
+                or not 0.0 < heading_tolerance <= 180.0:
+            raise ValueError(f"heading_tolerance must be in (0, 180] degrees, got {heading_tolerance!r}")
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+            raise ValueError(f"seed must be an integer, got {seed!r}")
+        self.memory = memory
+        self.n = int(particles)
+        self.sharpness, self.outlier = float(sharpness), float(outlier)
+        self.inject = None if inject is None else float(inject)
+        self.trans_noise, self.rot_noise, self.turn_per_m = float(trans_noise), float(rot_noise), float(turn_per_m)
+        self.diffusion, self.match_sigma, self.radius = float(diffusion), float(match_sigma), float(radius)
+        self.heading_tolerance, self.cell, self.seed = float(heading_tolerance), float(cell), int(seed)
+        self._key: tuple | None = None
+        self.reset()
+
+    # ------------------------------------------------------------------ model
+    def _layout_key(self) -> tuple:
+        em = self.memory.em
+        return (em.version, em.n, self.memory.n_steps)
+
+    def rebuild(self) -> None:
+        """Build the observation weights, the lookup grid and the neighbourhoods from the map."""
+        from scipy.sparse import csr_matrix
+        from scipy.spatial import cKDTree
+
+        em = self.memory.em
+        self._ids = em.ids.copy()
+        self._W = em.weights.copy()
+        self._Wsq = np.einsum("ij,ij->i", self._W, self._W)
+        self._loc = em.extra("loc").copy()
+        has = em.extra("loc_n") > 0
+        self._located = np.flatnonzero(has)
+        self._has = has
+        hdg = em.extra("hdg")
+        hn = np.hypot(hdg[:, 0], hdg[:, 1])
+        self._hknown = has & (hn > 0.3)
+        self._hdg = np.arctan2(hdg[:, 1], hdg[:, 0])
+        n = em.n
+        self._key = self._layout_key()
+        if self._located.size == 0:
+            self._grid = None
+            return
+        L = self._loc[self._located]
+        lo, hi = L.min(axis=0) - 2.0, L.max(axis=0) + 2.0
+        cell = max(self.cell, math.sqrt(float(np.prod(hi - lo)) / 250_000.0))
+        self._lo, self._c = lo, cell
+        self._nx, self._ny = int(math.ceil((hi[0] - lo[0]) / cell)), int(math.ceil((hi[1] - lo[1]) / cell))
+        gx = lo[0] + (np.arange(self._nx) + 0.5) * cell
+        gy = lo[1] + (np.arange(self._ny) + 0.5) * cell
+        G = np.stack(np.meshgrid(gx, gy, indexing="ij"), axis=-1).reshape(-1, 2)
+        nb = 8
+        self._grid = np.empty((nb, G.shape[0]), dtype=np.int64)
+        self._gdist = np.empty((nb, G.shape[0]))
+        cos_tol = math.cos(math.radians(self.heading_tolerance))
+        for b in range(nb):
+            th = -math.pi + (b + 0.5) * 2.0 * math.pi / nb
+            ok = self._located[~self._hknown[self._located] | (np.cos(self._hdg[self._located] - th) >= cos_tol)]
+            if ok.size == 0:
+                ok = self._located
+            d, k = cKDTree(self._loc[ok]).query(G)
+            self._grid[b], self._gdist[b] = ok[k], d
+        pr = cKDTree(L).query_pairs(self.radius, output_type="ndarray")
+        a, c = self._located[pr[:, 0]], self._located[pr[:, 1]]
+        diag = np.arange(n)
+        self._near = csr_matrix((np.ones(2 * a.size + n), (np.r_[a, c, diag], np.r_[c, a, diag])), shape=(n, n))
+
+    def reset(self, pose: Any = None) -> None:
+        """New episode: re-seed; particles start at ``pose`` ``(x, y[, theta])`` when the start
+        is known (e.g. the dock), else they are drawn from the first observation."""
+        self._rng = np.random.default_rng(self.seed)
+        self._p: np.ndarray | None = None
+        self._w = np.full(self.n, 1.0 / self.n)
+        self._odo: np.ndarray | None = None
+        self._start = None
+        if pose is not None:
+            try:
+                s = np.asarray(pose, dtype=float).reshape(-1)
+            except (TypeError, ValueError):
+                raise ValueError(f"pose must be (x, y[, theta]), got {pose!r}") from None
+            if s.shape[0] not in (2, 3) or not np.isfinite(s).all():
+                raise ValueError(f"pose must be a finite (x, y[, theta]), got {pose!r}")
+            self._start = s
+
+    def distances(self, x: np.ndarray) -> np.ndarray:
+        """Mean squared distances ``(n,)`` of input ``x`` to every episodic weight."""
+        if self._key != self._layout_key():
+            self.rebuild()
+        return np.maximum(self._Wsq - 2.0 * (self._W @ x) + float(x @ x), 0.0) / self._W.shape[1]
+
+    def _likelihood(self, T: np.ndarray) -> np.ndarray:
+        tmin = float(T.min())
+        sub = T[:: max(1, T.shape[0] // 127)]
+        scale = self.sharpness * max(float(np.partition(sub, sub.shape[0] // 2)[sub.shape[0] // 2]) - tmin, 1e-12)
+        return np.exp(-(T - tmin) / scale)
+
+    def _draw(self, lik: np.ndarray, k: int) -> np.ndarray:
+        w = np.zeros_like(lik)
+        w[self._located] = lik[self._located]
+        w /= w.sum()
+        j = np.minimum(np.searchsorted(np.cumsum(w), self._rng.random(k)), w.shape[0] - 1)
+        th = np.where(self._hknown[j], self._hdg[j], self._rng.uniform(-math.pi, math.pi, k))
+        return np.column_stack([self._loc[j] + self._rng.normal(0.0, 0.15, (k, 2)),
+                                th + self._rng.normal(0.0, 0.2, k)])
+
+    def _lookup(self, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        ix = np.clip(((P[:, 0] - self._lo[0]) / self._c).astype(np.int64), 0, self._nx - 1)
+        iy = np.clip(((P[:, 1] - self._lo[1]) / self._c).astype(np.int64), 0, self._ny - 1)
+        b = (np.floor((P[:, 2] + math.pi) * (8 / (2.0 * math.pi))).astype(np.int64)) % 8
+        c = ix * self._ny + iy
+        far = (P[:, 0] < self._lo[0]) | (P[:, 1] < self._lo[1]) | \
+              (P[:, 0] >= self._lo[0] + self._nx * self._c) | (P[:, 1] >= self._lo[1] + self._ny * self._c)
+        d = self._gdist[b, c]
+        if far.any():  # off the grid: distance to the cell it was clipped to, at least
+            cx = self._lo[0] + (ix + 0.5) * self._c
+            cy = self._lo[1] + (iy + 0.5) * self._c
+            d = np.where(far, d + np.hypot(P[:, 0] - cx, P[:, 1] - cy), d)
+        return self._grid[b, c], d
+
+    def _move(self, odometry: Any) -> None:
+        p, rng, k = self._p, self._rng, self.n
+        if odometry is None:
+            self._odo = None
+            if self.diffusion > 0:
+                p[:, :2] += rng.normal(0.0, self.diffusion, (k, 2))
+                p[:, 2] += rng.normal(0.0, self.diffusion, k)
+            return
+        o = _pose3(odometry, "odometry")
+        prev, self._odo = self._odo, o
+        if prev is None:
+            return
+        dx, dy = o[0] - prev[0], o[1] - prev[1]
+        c, s = math.cos(prev[2]), math.sin(prev[2])
+        fwd, lat = c * dx + s * dy, -s * dx + c * dy
+        dth = math.remainder(o[2] - prev[2], 2.0 * math.pi)
+        d = math.hypot(fwd, lat)
+        sd = self.trans_noise * d + 1e-3
+        f = fwd + rng.normal(0.0, sd, k)
+        lt = lat + rng.normal(0.0, sd, k)
+        t = dth + rng.normal(0.0, self.rot_noise * abs(dth) + self.turn_per_m * d + 1e-3, k)
+        th = p[:, 2] + 0.5 * t
+        ct, st = np.cos(th), np.sin(th)
+        p[:, 0] += ct * f - st * lt
+        p[:, 1] += st * f + ct * lt
+        p[:, 2] += t
+
+    def update(self, T: np.ndarray, odometry: Any = None) -> LocalizeResult:
+        """One step from the distances ``T`` (one per episodic row) and the odometry pose
+        ``(x, y, theta)`` (any frame; ``None``: random diffusion instead of motion)."""
+        if self._key != self._layout_key():
+            self.rebuild()
+        n = self._ids.shape[0]
+        T = np.asarray(T, dtype=float)
+        if T.shape != (n,):
+            raise ValueError(f"T must have shape ({n},) (one distance per episodic neuron), got {T.shape}")
+        if n == 0 or self._grid is None:
+            if odometry is not None:
+                self._odo = _pose3(odometry, "odometry")
+            return LocalizeResult(None, 0.0, -1, None)
+        lik = self._likelihood(T)
+        if self._p is None:
+            if self._start is not None:
+                s = self._start
+                th = s[2] if s.shape[0] == 3 else None
+                self._p = np.column_stack([np.full(self.n, s[0]), np.full(self.n, s[1]),
+                                           np.full(self.n, th) if th is not None
+                                           else self._rng.uniform(-math.pi, math.pi, self.n)])
+            else:
+                self._p = self._draw(lik, self.n)
+            self._w = np.full(self.n, 1.0 / self.n)
+            if odometry is not None:
+                self._odo = _pose3(odometry, "odometry")
+        else:
+            self._move(odometry)
+        j, gd = self._lookup(self._p)
+        pl = lik[j] * np.exp(-0.5 * (gd / self.match_sigma) ** 2)
+        pl = (1.0 - self.outlier) * pl + self.outlier
+        w = self._w * pl
+        s = float(w.sum())
+        self._w = w / s if s > 0 and math.isfinite(s) else np.full(self.n, 1.0 / self.n)
+        # systematic resampling when the weights degenerate, or (with injection) when the
+        # particles explain the view badly everywhere (lost: equal but low weights)
+        inject = self.inject if self.inject is not None else (0.0 if self._start is not None else 0.02)
+        if 1.0 / float(self._w @ self._w) < 0.5 * self.n or (inject > 0 and float(pl.mean()) < 2.0 * self.outlier):
+            k_inj = int(inject * self.n)
+            m = self.n - k_inj
+            u = (self._rng.random() + np.arange(m)) / m
+            idx = np.minimum(np.searchsorted(np.cumsum(self._w), u), self.n - 1)
+            self._p = np.vstack([self._p[idx], self._draw(lik, k_inj)]) if k_inj else self._p[idx]
+            self._w = np.full(self.n, 1.0 / self.n)
+            j, _ = self._lookup(self._p)
+        mass = np.bincount(j, weights=self._w, minlength=n)
+        k = int(np.argmax(self._near @ mass))
+        near = np.hypot(self._p[:, 0] - self._loc[k, 0], self._p[:, 1] - self._loc[k, 1]) <= self.radius
+        wn = self._w[near]
+        tot = float(wn.sum())
+        est = (self._p[near, :2] * wn[:, None]).sum(axis=0) / tot if tot > 0 else self._loc[k].copy()
+        jb = int(np.argmin(T))
+        bmu = self._loc[jb].copy() if self._has[jb] else None
+        return LocalizeResult(est, min(tot, 1.0), int(self._ids[k]), bmu)
+
+    @property
+    def particles(self) -> np.ndarray | None:
+        """``(particles, 3)`` poses (a copy), ``None`` before the first update."""
+        return None if self._p is None else self._p.copy()
+
+
+def _pose3(v: Any, name: str) -> np.ndarray:
+    try:
+        o = np.asarray(v, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a pose (x, y, theta), got {v!r}") from None
+    if o.shape[0] != 3 or not np.isfinite(o).all():
+        raise ValueError(f"{name} must be a finite pose (x, y, theta), got {v!r}")
+    return o

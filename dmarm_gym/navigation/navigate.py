@@ -30,11 +30,14 @@ def _world_of(env_or_world: Any) -> Any:
     return world
 
 
-def _sequence_localizer(memory: Any) -> Any:
-    """A fresh :class:`~dmarm_gym.memory.localize.Localizer` over ``memory`` (``localise="sequence"``)."""
+def _sequence_localizer(memory: Any, start: Any) -> Any:
+    """A :class:`~dmarm_gym.memory.localize.Localizer` over ``memory`` that starts at the pose
+    the drive starts from (``localise="sequence"``; the dock in ``dmarm navigate``)."""
     from dmarm_gym.memory.localize import Localizer
 
-    return Localizer(memory)
+    loc = Localizer(memory)
+    loc.reset(pose=start)
+    return loc
 
 
 def navigate_to(
@@ -79,9 +82,10 @@ def navigate_to(
     :param max_edge: longest edge (m) a path may use first; None: any.
     :param power: plan with edge costs ``length ** power`` (2: prefer chains of short edges).
     :param localise: ``"pose"`` (node nearest the true pose), ``"memory"`` (episodic BMU) or
-        ``"sequence"`` (the node nearest the estimate of the memory's sequence filter,
-        :class:`dmarm_gym.memory.localize.Localizer`, with the world's odometry; the pose's
-        node while the filter has no estimate).
+        ``"sequence"`` (the node nearest the estimate of the map's localizer,
+        :class:`dmarm_gym.memory.localize.Localizer`: started at the pose the drive starts
+        from, then only the world's odometry and the memory; the pose's node while it has no
+        estimate).
     :param on_step: called after every control step with ``mode``, ``place`` and
         ``confidence`` (the map's belief), ``goal``, ``goal_node``, ``graph`` and ``distance``.
     :return: dict with ``arrived`` (bool), ``time`` (s spent), ``path_nodes`` (first plan),
@@ -101,7 +105,7 @@ def navigate_to(
         raise ValueError(f"goal must be 'centre' or 'nearest', got {goal!r}")
     if localise not in ("pose", "memory", "sequence"):
         raise ValueError(f"localise must be 'pose', 'memory' or 'sequence', got {localise!r}")
-    seq = _sequence_localizer(memory) if localise == "sequence" else None
+    seq = _sequence_localizer(memory, world.pose) if localise == "sequence" else None
     graph = memory.to_networkx()
     planner = TopoPlanner(graph, max_edge=max_edge, power=power)
     fallback = TopoPlanner(graph, power=power) if max_edge is not None else planner
