@@ -633,18 +633,20 @@ class ParticleLocalizer:
                                 th + self._rng.normal(0.0, 0.2, k)])
 
     def _lookup(self, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        ix = np.clip(((P[:, 0] - self._lo[0]) / self._c).astype(np.int64), 0, self._nx - 1)
-        iy = np.clip(((P[:, 1] - self._lo[1]) / self._c).astype(np.int64), 0, self._ny - 1)
-        b = (np.floor((P[:, 2] + math.pi) * (8 / (2.0 * math.pi))).astype(np.int64)) % 8
-        c = ix * self._ny + iy
-        far = (P[:, 0] < self._lo[0]) | (P[:, 1] < self._lo[1]) | \
-              (P[:, 0] >= self._lo[0] + self._nx * self._c) | (P[:, 1] >= self._lo[1] + self._ny * self._c)
-        d = self._gdist[b, c]
-        if far.any():  # off the grid: distance to the cell it was clipped to, at least
+        q = (P[:, :2] - self._lo) / self._c
+        ix = q[:, 0].astype(np.int64)
+        iy = q[:, 1].astype(np.int64)
+        far = (q[:, 0] < 0) | (q[:, 1] < 0) | (ix >= self._nx) | (iy >= self._ny)
+        b = np.floor(P[:, 2] * (4.0 / math.pi) + 4.0).astype(np.int64) % 8   # 8 heading bins from -pi
+        if far.any():  # off the grid: the clipped cell, plus the distance to it
+            np.clip(ix, 0, self._nx - 1, out=ix)
+            np.clip(iy, 0, self._ny - 1, out=iy)
+            c = ix * self._ny + iy
             cx = self._lo[0] + (ix + 0.5) * self._c
             cy = self._lo[1] + (iy + 0.5) * self._c
-            d = np.where(far, d + np.hypot(P[:, 0] - cx, P[:, 1] - cy), d)
-        return self._grid[b, c], d
+            return self._grid[b, c], self._gdist[b, c] + np.where(far, np.hypot(P[:, 0] - cx, P[:, 1] - cy), 0.0)
+        c = ix * self._ny + iy
+        return self._grid[b, c], self._gdist[b, c]
 
     def _move(self, odometry: Any) -> None:
         p, rng, k = self._p, self._rng, self.n
@@ -664,9 +666,10 @@ class ParticleLocalizer:
         dth = math.remainder(o[2] - prev[2], 2.0 * math.pi)
         d = math.hypot(fwd, lat)
         sd = self.trans_noise * d + 1e-3
-        f = fwd + rng.normal(0.0, sd, k)
-        lt = lat + rng.normal(0.0, sd, k)
-        t = dth + rng.normal(0.0, self.rot_noise * abs(dth) + self.turn_per_m * d + 1e-3, k)
+        z = rng.standard_normal((3, k))
+        f = fwd + sd * z[0]
+        lt = lat + sd * z[1]
+        t = dth + (self.rot_noise * abs(dth) + self.turn_per_m * d + 1e-3) * z[2]
         th = p[:, 2] + 0.5 * t
         ct, st = np.cos(th), np.sin(th)
         p[:, 0] += ct * f - st * lt
