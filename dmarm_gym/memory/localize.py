@@ -513,7 +513,7 @@ class ParticleLocalizer:
     :param seed: seed of the particle noise.
     """
 
-    def __init__(self, memory: Any, particles: int = 2000, sharpness: float = 0.3, outlier: float = 0.02,
+    def __init__(self, memory: Any, particles: int = 1000, sharpness: float = 0.3, outlier: float = 0.02,
                  inject: float | None = None, trans_noise: float = 0.05, rot_noise: float = 0.05,
                  turn_per_m: float = 0.05, diffusion: float = 0.05, heading_tolerance: float = 75.0,
                  match_sigma: float = 0.3, radius: float = 1.0, cell: float = 0.1, seed: int = 0) -> None:
