@@ -72,6 +72,26 @@ def test_map_and_localize_a_log(loop_log, built_map, tmp_path, capsys) -> None:
     assert json.loads(capsys.readouterr().out)["odometry"] is True
 
 
+def test_localize_a_log_with_the_particle_filter(loop_log, built_map, capsys) -> None:
+    """``--method particles --start-known``: tracks the log from its first pose on the
+    log's odometry; the particle filter refuses to run without odometry."""
+    from dmarm_gym.experiments import logs as L
+    from dmarm_gym.memory import DMARM
+
+    path, log = loop_log
+    m = str(built_map / "map.npz")
+    assert main(["localize", "--map", m, "--log", path, "--method", "particles", "--start-known", "--json"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["start_known"] is True and res["odometry"] is True
+    assert res["on_revisits"]["loc_1"] >= 0.8
+    mem = DMARM.load(m)
+    X = L.load_features(m, log).batch(log.ranges[:5])
+    with pytest.raises(ValueError, match="odometry"):
+        L.localize(mem, X, "particles")
+    with pytest.raises(ValueError, match="method"):
+        L.localize(mem, X, "kalman")
+
+
 @pytest.mark.parametrize("argv, match", [
     (["localize", "--map", "MAP", "--log", "nope.log"], "does not exist"),
     (["localize", "--map", "MAP", "--log", "LOG", "--skip-fraction", "1.5"], "--skip-fraction"),

@@ -59,22 +59,40 @@ def map_log(X: np.ndarray, poses: np.ndarray, config: dict[str, Any] | None = No
 
 def localize(mem: DMARM, X: np.ndarray, method: str = "filter",
              localizer: dict[str, Any] | None = None,
-             displacements: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+             displacements: np.ndarray | None = None, odometry: np.ndarray | None = None,
+             start: Any = None) -> tuple[np.ndarray, np.ndarray]:
     """Frozen run over ``X``: ``(n, 2)`` estimates (NaN when unknown) and ``(n,)`` confidences.
 
-    ``displacements``: ``(n,)`` metres travelled since the previous scan (odometry) for the
-    filter's motion model (``None``: the time-based model).
-
-    ``method``: ``"filter"`` (:class:`SequenceLocalizer`) or ``"bmu"`` (stored location of the
-    episodic BMU of each step, confidence 1 when known).
+    ``method``: ``"filter"`` (:class:`SequenceLocalizer`; ``displacements``: ``(n,)`` metres
+    travelled since the previous scan for its motion model, ``None``: time-based),
+    ``"particles"`` (:class:`~dmarm_gym.memory.localize.ParticleLocalizer`; ``odometry``:
+    ``(n, 3)`` odometry poses, required) or ``"bmu"`` (stored location of the episodic BMU
+    of each step, confidence 1 when known). ``start``: the pose the filters start from when it
+    is known (``None``: global localization).
     """
-    if method not in ("filter", "bmu"):
-        raise ValueError(f"method must be 'filter' or 'bmu', got {method!r}")
+    if method not in ("filter", "bmu", "particles"):
+        raise ValueError(f"method must be 'filter', 'bmu' or 'particles', got {method!r}")
+    if method == "particles" and (odometry is None or np.shape(odometry) != (X.shape[0], 3)):
+        raise ValueError("method 'particles' needs (n, 3) odometry poses (a log with odometry)")
     mem.reset_context()
     n = X.shape[0]
     est = np.full((n, 2), np.nan)
     conf = np.zeros(n)
+    if method == "particles":
+        from dmarm_gym.memory.localize import ParticleLocalizer
+
+        pf = ParticleLocalizer(mem, **(localizer or {}))
+        pf.reset(start)
+        for i in range(n):
+            mem.step(X[i], learn=False)
+            lr = pf.update(pf.distances(X[i]), odometry[i])
+            if lr.location is not None:
+                est[i], conf[i] = lr.location, lr.confidence
+        mem.reset_context()
+        return est, conf
     loc = SequenceLocalizer(mem, **(localizer or {})) if method == "filter" else None
+    if loc is not None:
+        loc.reset(start)
     for i in range(n):
         if loc is None:
             r = mem.step(X[i], learn=False)

@@ -108,8 +108,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--skip-fraction", type=float, default=0.0,
                         help="localize only the scans after the first SKIP share (e.g. 0.5 when the "
                              "map learned the first half); revisits are then judged against them")
-    parser.add_argument("--method", choices=("filter", "bmu"), default="filter",
-                        help="sequence filter (default) or the episodic BMU's stored location")
+    parser.add_argument("--method", choices=("filter", "bmu", "particles"), default="filter",
+                        help="sequence filter (default), the episodic BMU's stored location, or the "
+                             "particle filter (needs the log's odometry)")
+    parser.add_argument("--start-known", action="store_true",
+                        help="start the filter at the log's pose of the last skipped scan (the map "
+                             "learned it; the first scan's pose with no skip) instead of globally")
     parser.add_argument("--odometry", action="store_true",
                         help="filter with the log's odometry as motion model (default: time-based)")
     parser.add_argument("--reference", action="store_true",
@@ -148,7 +152,11 @@ def run(args: argparse.Namespace) -> int:
     if args.odometry and log.odometry is None:
         raise ValueError(f"--odometry: {log.source} has no odometry")
     disp = L.odometry_steps(log)[k:] if args.odometry else None
-    est, conf = L.localize(mem, X, args.method, displacements=disp)
+    if args.method == "particles" and log.odometry is None:
+        raise ValueError(f"--method particles: {log.source} has no odometry")
+    odo = log.odometry[k:] if args.method == "particles" else None
+    start = tuple(float(v) for v in log.poses[max(k - 1, 0)]) if args.start_known else None
+    est, conf = L.localize(mem, X, args.method, displacements=disp, odometry=odo, start=start)
     if k > 0:
         rev = L.revisits(log.poses, k)
         rev_def = "scans within 1 m and 45 deg of a pose among the skipped scans"
@@ -157,7 +165,8 @@ def run(args: argparse.Namespace) -> int:
         rev_def = "scans within 1 m (and 45 deg when stored) of an episodic neuron"
     res: dict[str, Any] = {"log": str(args.log), "map": str(args.map), "scans": int(X.shape[0]),
                            "revisits": int(rev.sum()), "revisit_definition": rev_def,
-                           "method": args.method, "odometry": disp is not None,
+                           "method": args.method, "odometry": disp is not None or odo is not None,
+                           "start_known": bool(args.start_known),
                            "overall": L.rates(est, truth), "on_revisits": L.rates(est, truth, rev)}
     if ref is not None:
         e1 = L.nn_reference(ref[0], ref[1], X)
