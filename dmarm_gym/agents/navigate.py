@@ -65,8 +65,9 @@ def navigate(
     :param goal: ``"centre"`` drives to the place's most central node, ``"nearest"`` to the
         nearest node with the label (may stop at the place's border).
     :param localise: ``"pose"`` (map node nearest the true pose, the role SLAM plays in the
-        paper), ``"memory"`` (the episodic BMU) or ``"sequence"`` (the memory's sequence filter
-        with the world's odometry, :class:`dmarm_gym.memory.localize.Localizer`).
+        paper), ``"memory"`` (the episodic BMU) or ``"sequence"`` (the map's localizer,
+        :class:`dmarm_gym.memory.localize.Localizer`: started at the dock, then only the
+        world's odometry and the memory).
     :param video: write the drive, one frame per control step with a status bar, to this
         file (mp4, or gif by suffix); the result gets ``video``.
     :return: the result of :func:`dmarm_gym.navigation.navigate_to` plus ``place``, ``map``
@@ -147,8 +148,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--goal", choices=("centre", "nearest"), default="centre",
                         help="drive to the place's centre nodes or to its nearest labelled node (default: centre)")
     parser.add_argument("--localise", choices=("pose", "memory", "sequence"), default="pose",
-                        help="localise on the node nearest the true pose, on the episodic BMU or on the "
-                             "memory's sequence filter with odometry (default: pose)")
+                        help="localise on the node nearest the true pose, on the episodic BMU or with the "
+                             "map's localizer from the dock on odometry (default: pose)")
     parser.add_argument("--json", default=None, metavar="FILE", help="also write the result as JSON")
     parser.add_argument("--video", default=None, metavar="FILE",
                         help="film the drive at the control rate with a status bar (mp4; .gif by suffix)")
