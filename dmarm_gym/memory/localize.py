@@ -549,8 +549,7 @@ class ParticleLocalizer:
         return (em.version, em.n, self.memory.n_steps)
 
     def rebuild(self) -> None:
-        """Build the observation weights, the lookup grid and the neighbourhoods from the map."""
-        from scipy.sparse import csr_matrix
+        """Build the observation weights and the lookup grid from the map."""
         from scipy.spatial import cKDTree
 
         em = self.memory.em
@@ -565,7 +564,6 @@ class ParticleLocalizer:
         hn = np.hypot(hdg[:, 0], hdg[:, 1])
         self._hknown = has & (hn > 0.3)
         self._hdg = np.arctan2(hdg[:, 1], hdg[:, 0])
-        n = em.n
         self._key = self._layout_key()
         if self._located.size == 0:
             self._grid = None
@@ -589,10 +587,8 @@ class ParticleLocalizer:
                 ok = self._located
             d, k = cKDTree(self._loc[ok]).query(G)
             self._grid[b], self._gdist[b] = ok[k], d
-        pr = cKDTree(L).query_pairs(self.radius, output_type="ndarray")
-        a, c = self._located[pr[:, 0]], self._located[pr[:, 1]]
-        diag = np.arange(n)
-        self._near = csr_matrix((np.ones(2 * a.size + n), (np.r_[a, c, diag], np.r_[c, a, diag])), shape=(n, n))
+        self._cells = G.shape[0]
+        self._grid, self._gdist = self._grid.reshape(-1), self._gdist.reshape(-1)   # flat: one take
 
     def reset(self, pose: Any = None) -> None:
         """New episode: re-seed; particles start at ``pose`` ``(x, y[, theta])`` when the start
@@ -641,12 +637,12 @@ class ParticleLocalizer:
         if far.any():  # off the grid: the clipped cell, plus the distance to it
             np.clip(ix, 0, self._nx - 1, out=ix)
             np.clip(iy, 0, self._ny - 1, out=iy)
-            c = ix * self._ny + iy
+            c = b * self._cells + ix * self._ny + iy
             cx = self._lo[0] + (ix + 0.5) * self._c
             cy = self._lo[1] + (iy + 0.5) * self._c
-            return self._grid[b, c], self._gdist[b, c] + np.where(far, np.hypot(P[:, 0] - cx, P[:, 1] - cy), 0.0)
-        c = ix * self._ny + iy
-        return self._grid[b, c], self._gdist[b, c]
+            return self._grid.take(c), self._gdist.take(c) + np.where(far, np.hypot(P[:, 0] - cx, P[:, 1] - cy), 0.0)
+        c = b * self._cells + ix * self._ny + iy
+        return self._grid.take(c), self._gdist.take(c)
 
     def _move(self, odometry: Any) -> None:
         p, rng, k = self._p, self._rng, self.n
@@ -721,9 +717,16 @@ class ParticleLocalizer:
             self._p = np.vstack([self._p[idx], self._draw(lik, k_inj)]) if k_inj else self._p[idx]
             self._w = np.full(self.n, 1.0 / self.n)
             j, _ = self._lookup(self._p)
+        # the neuron whose radius-neighbourhood holds the most particle mass, among the 16
+        # neurons with the most mass of their own (their neighbourhood mass from the particles)
         mass = np.bincount(j, weights=self._w, minlength=n)
-        k = int(np.argmax(self._near @ mass))
-        near = np.hypot(self._p[:, 0] - self._loc[k, 0], self._p[:, 1] - self._loc[k, 1]) <= self.radius
+        top = np.argpartition(mass, n - 16)[n - 16:] if n > 16 else np.arange(n)
+        top = top[mass[top] > 0]
+        d2 = (self._p[None, :, 0] - self._loc[top, 0, None]) ** 2 + (self._p[None, :, 1] - self._loc[top, 1, None]) ** 2
+        inside = d2 <= self.radius ** 2
+        c = int(np.argmax(inside @ self._w))
+        k = int(top[c])
+        near = inside[c]
         wn = self._w[near]
         tot = float(wn.sum())
         est = (self._p[near, :2] * wn[:, None]).sum(axis=0) / tot if tot > 0 else self._loc[k].copy()
