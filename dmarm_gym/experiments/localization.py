@@ -96,6 +96,31 @@ def run_localizer(mem: Any, X: np.ndarray, odo: np.ndarray, start: Any = None, m
     return est, spent / max(1, X.shape[0])
 
 
+def paired_cost(mem: Any, X: np.ndarray, odo: np.ndarray, start: Any = None, method: str = "auto",
+                steps: int = 1000) -> dict[str, float]:
+    """Median seconds of a frozen memory step and of the :class:`Localizer` update after it,
+    interleaved in one loop (a ratio that survives a noisy machine)."""
+    from dmarm_gym.memory.localize import Localizer
+
+    loc = Localizer(mem, method=method)
+    loc.reset(pose=start)
+    mem.reset_context()
+    n = min(steps + 20, X.shape[0])
+    a, b = [], []
+    for i in range(n):
+        t0 = time.perf_counter()
+        r = mem.step(X[i], learn=False)
+        t1 = time.perf_counter()
+        loc.update(r, x=X[i], odometry=odo[i])
+        if i >= 20:                       # warm-up: the model is built on the first update
+            a.append(t1 - t0)
+            b.append(time.perf_counter() - t1)
+    mem.reset_context()
+    step, upd = float(np.median(a)), float(np.median(b))
+    return {"frozen_step_us": round(step * 1e6, 1), "update_us": round(upd * 1e6, 1),
+            "ratio": round((step + upd) / step, 2)}
+
+
 #: the maps of the experiment: (name, feature set, location_mismatch)
 MAPS: tuple[tuple[str, str, float | None], ...] = (
     ("paper EML", "sim", None),
@@ -152,7 +177,7 @@ def run(seed: int = 0, train_traverses: int = 3, max_steps: int | None = None,
     add("ceiling: nearest training pose (oracle)", P[near], None)
     add("1-NN on raw features (reference)", _nn(feats["sim"][0], train.poses, feats["sim"][1]), None)
     add("1-NN on hist features (reference)", _nn(feats["hist"][0], train.poses, feats["hist"][1]), None)
-    step_us: list[float] = []
+    cost: dict[str, dict[str, dict[str, float]]] = {}
     for tag, fk, lm in maps:
         Xtr, Xte = feats[fk]
         stream = runner.Stream(train.floor, train.seed, Xtr, train.poses, train.regions, train.labels,
@@ -163,17 +188,14 @@ def run(seed: int = 0, train_traverses: int = 3, max_steps: int | None = None,
         add(f"DM-ARM episodic BMU, {tag}", localize(mem, Xte, "bmu")[0], n_em)
         add(f"DM-ARM graph filter + odometry, {tag}",
             localize(mem, Xte, "filter", displacements=disp)[0], n_em)
-        t = time.perf_counter()
-        mem.reset_context()
-        for x in Xte[:500]:
-            mem.step(x, learn=False)
-        step_us.append((time.perf_counter() - t) / min(500, Xte.shape[0]))
+        cost[tag] = {"particles": paired_cost(mem, Xte, odo, start=dock),
+                     "graph": paired_cost(mem, Xte, odo, method="graph")}
         est, us = run_localizer(mem, Xte, odo, start=dock)
         add(f"DM-ARM particles from the dock, {tag}", est, n_em, us)
         est, us = run_localizer(mem, Xte, odo, method="particles")
         add(f"DM-ARM particles, no start pose, {tag}", est, n_em, us)
     return {"seed": seed, "train_steps": len(train), "test_steps": len(test), "rows": rows,
-            "frozen_step_us": [round(u * 1e6, 1) for u in step_us],
+            "cost": cost,
             "seconds": round(time.time() - t0, 1)}
 
 
@@ -204,7 +226,9 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     res = run(a.seed, 1 if a.quick else a.traverses, 400 if a.quick else None, progress=a.progress)
     print(json.dumps(res, indent=1) if a.json else _table(res)
-          + f"\n\nfrozen memory step: {res['frozen_step_us']} us per map; {res['seconds']} s")
+          + "\n\nfrozen step + update / frozen step (medians, interleaved): "
+          + "; ".join(f"{k}: particles {v['particles']['ratio']}x, graph {v['graph']['ratio']}x"
+                      for k, v in res["cost"].items()) + f"\n{res['seconds']} s")
     return 0
 
 
