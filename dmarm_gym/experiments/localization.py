@@ -203,14 +203,12 @@ def _table(res: dict[str, Any]) -> str:
     from dmarm_gym.world import Floor
 
     regions = Floor.load("office").place_names
-    head = ["method", "EM neurons", "0.1 m", "0.25 m", "0.5 m", "1 m", *(f"0.5 m {g}" for g in regions),
-            "us / update"]
+    head = ["method", "EM neurons", "0.1 m", "0.25 m", "0.5 m", "1 m", *(f"0.5 m {g}" for g in regions)]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" + "---:|" * (len(head) - 1)]
     for r in res["rows"]:
         vals = [r["method"], "-" if r["episodic_neurons"] is None else str(r["episodic_neurons"]),
                 *(f"{r[f'loc_{x:g}']:.3f}" for x in (0.1, 0.25, 0.5, 1.0)),
-                *(f"{r[f'loc_0.5_{g}']:.3f}" for g in regions),
-                "-" if r.get("us_per_update") is None else f"{r['us_per_update']:.0f}"]
+                *(f"{r[f'loc_0.5_{g}']:.3f}" for g in regions)]
         lines.append("| " + " | ".join(vals) + " |")
     return "\n".join(lines)
 
