@@ -1,20 +1,26 @@
-"""Sequence localization over the episodic layer: a forward filter on the EML's temporal links.
+"""The map as a localizer (beyond the paper; ``docs/model.md``, "The map as a localizer").
 
-Beyond the paper (``docs/model.md``, "Sequence localization"). The hidden state is the episodic
-neuron the robot is at; the belief is a probability vector over the episodic rows.
+* :class:`Localizer`: the per-step API (``reset(pose=None)`` / ``update(step_result, x,
+  odometry) -> LocationEstimate``) for envs, ``dmarm navigate`` and the experiments; it runs
+  one of the two filters below.
+* :class:`ParticleLocalizer`: Monte Carlo localization on the episodic neurons' stored
+  locations, with the odometry as motion model (tracks from a known start pose).
+* :class:`SequenceLocalizer`: a forward filter over the episodic neurons on the EML's temporal
+  links (global localization, works without odometry):
 
-* Transition model (built once per map layout, a sparse row-stochastic matrix): from neuron
-  ``i`` the robot stays (``self_weight``), follows one of its temporal links (eq. 11) in
-  proportion to the link counts (``temporal_weight``, both directions: a place may be revisited
-  the other way round), or moves to a topological neighbour (``edge_weight``, uniform); a small
-  ``jump`` mass is spread uniformly so the filter can recover from a wrong lock.
-* Observation model: ``exp(-(T_j - T_min) / s)`` of the distances ``T_j`` from the current
-  input to every episodic neuron, with ``s = sharpness * (median_j T_j - T_min)`` (scale-free:
-  the same setting works for any feature scaling or threshold).
-* Estimate: the stored location of the posterior's best neuron; ``confidence``: the posterior
-  mass whose neurons lie within ``radius`` metres of that estimate.
+  * Transition model (built once per map layout, a sparse row-stochastic matrix): from neuron
+    ``i`` the robot stays (``self_weight``), follows one of its temporal links (eq. 11) in
+    proportion to the link counts (``temporal_weight``; ``reverse_weight`` also backwards), or
+    moves to a topological neighbour (``edge_weight``, uniform); a small ``jump`` mass is
+    spread uniformly so the filter can recover from a wrong lock.
+  * Observation model: ``exp(-(T_j - T_min) / s)`` of the distances ``T_j`` from the current
+    input to every episodic neuron, with ``s = sharpness * (median_j T_j - T_min)``
+    (scale-free: the same setting works for any feature scaling or threshold).
+  * Estimate: the stored location of the posterior's best neuron; ``confidence``: the
+    posterior mass whose neurons lie within ``radius`` metres of that estimate.
 
-Everything is a sparse mat-vec plus a few ``(n,)`` vector operations per step (deterministic).
+Everything is vectorised numpy per step and deterministic (the particle noise comes from a
+seeded Generator, re-seeded at every reset).
 """
 
 from __future__ import annotations
