@@ -31,8 +31,10 @@ def _world_of(env_or_world: Any) -> Any:
 
 
 def _sequence_localizer(memory: Any, start: Any) -> Any:
-    """A :class:`~dmarm_gym.memory.localize.Localizer` over ``memory`` that starts at the pose
-    the drive starts from (``localise="sequence"``; the dock in ``dmarm navigate``)."""
+    """A :class:`~dmarm_gym.memory.localize.Localizer` over ``memory`` started at the pose the
+    drive starts from (``localise="sequence"``: the node nearest its estimate, then only the
+    memory and the world's odometry; the dock in ``dmarm navigate``; the pose's node while it
+    has no estimate)."""
     from dmarm_gym.memory.localize import Localizer
 
     loc = Localizer(memory)
@@ -81,11 +83,7 @@ def navigate_to(
     :param goal: ``"centre"`` (the place's medoid node) or ``"nearest"`` (nearest labelled node).
     :param max_edge: longest edge (m) a path may use first; None: any.
     :param power: plan with edge costs ``length ** power`` (2: prefer chains of short edges).
-    :param localise: ``"pose"`` (node nearest the true pose), ``"memory"`` (episodic BMU) or
-        ``"sequence"`` (the node nearest the estimate of the map's localizer,
-        :class:`dmarm_gym.memory.localize.Localizer`: started at the pose the drive starts
-        from, then only the world's odometry and the memory; the pose's node while it has no
-        estimate).
+    :param localise: ``"pose"`` (node nearest the true pose) or ``"memory"`` (episodic BMU).
     :param on_step: called after every control step with ``mode``, ``place`` and
         ``confidence`` (the map's belief), ``goal``, ``goal_node``, ``graph`` and ``distance``.
     :return: dict with ``arrived`` (bool), ``time`` (s spent), ``path_nodes`` (first plan),
@@ -126,8 +124,7 @@ def navigate_to(
     while float(world.time) - t0 < max_time - 1e-9:
         x, y, th = world.pose
         now = float(world.time) - t0
-        feats = world.features()
-        r = memory.step(feats, pose=world.pose, learn=learn)
+        r = memory.step(world.features(), pose=world.pose, learn=learn)
         if learn and float(world.time) - last_graph >= replan_interval:
             graph = memory.to_networkx()
             planner.update(graph)
@@ -135,15 +132,13 @@ def navigate_to(
                 fallback.update(graph)
             last_graph = float(world.time)
             follower = None                       # new map: plan again on it
-        here = r.em_bmu if localise == "memory" and r.em_bmu in planner.graph else None
-        if seq is not None:
-            est = seq.update(r, x=feats, odometry=world.odometry).xy
-            here = planner.nearest_node(est) if est is not None else None
-        if here is None:
-            here = planner.nearest_node((x, y))
+        here = r.em_bmu if localise == "memory" and r.em_bmu in planner.graph else planner.nearest_node((x, y))
         if here is None:
             reason = "unreachable"
             break
+        if seq is not None:  # localise="sequence" (see _sequence_localizer)
+            est = seq.update(r, x=world.features(), odometry=world.odometry).xy
+            here = planner.nearest_node(est) if est is not None else here
         if follower is None:
             for pl in (planner, fallback):
                 target = pl.place_centre(place) if goal == "centre" else None
