@@ -31,10 +31,10 @@ def _world_of(env_or_world: Any) -> Any:
 
 
 def _sequence_localizer(memory: Any, start: Any) -> Any:
-    """A :class:`~dmarm_gym.memory.localize.Localizer` over ``memory`` started at the pose the
-    drive starts from (``localise="sequence"``: the node nearest its estimate, then only the
-    memory and the world's odometry; the dock in ``dmarm navigate``; the pose's node while it
-    has no estimate)."""
+    """``localise="sequence"``: a :class:`~dmarm_gym.memory.localize.Localizer` over
+    ``memory`` started at the pose the drive starts from (the dock in ``dmarm navigate``);
+    every step the start node is the map node nearest its estimate, from the memory and the
+    world's odometry only (the episodic BMU / the pose's node while it has no estimate)."""
     from dmarm_gym.memory.localize import Localizer
 
     loc = Localizer(memory)
@@ -90,20 +90,24 @@ def navigate_to(
         ``goal_node``, ``distance`` (m driven), ``final_pose``, ``region`` (ground truth at
         the end), ``collisions`` (counts by kind) and ``reason`` ("arrived", "timeout" or
         "unreachable").
-    :raises ValueError: unknown place (lists the places on the map), bad ``max_time``.
+    :raises ValueError: unknown place (lists the places on the map), bad ``max_time`` or
+        ``localise`` (also ``"sequence"``: the map's own localizer, :func:`_sequence_localizer`).
     """
     from dmarm_gym.control import Behaviours, Mode
     from dmarm_gym.control.route import is_corridor
 
     world = _world_of(env_or_world)
+    if localise not in ("pose", "memory", "sequence"):
+        raise ValueError(f"localise must be 'pose', 'memory' or 'sequence', got {localise!r}")
+    seq = _sequence_localizer(memory, world.pose) if localise == "sequence" else None
+    localise = "memory" if seq is not None else localise  # the memory steps; seq sets the node
     for name, val in (("max_time", max_time), ("arrive_radius", arrive_radius), ("lookahead", lookahead)):
         if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val) or val <= 0:
             raise ValueError(f"{name} must be a finite number > 0, got {val!r}")
     if goal not in ("centre", "nearest"):
         raise ValueError(f"goal must be 'centre' or 'nearest', got {goal!r}")
-    if localise not in ("pose", "memory", "sequence"):
-        raise ValueError(f"localise must be 'pose', 'memory' or 'sequence', got {localise!r}")
-    seq = _sequence_localizer(memory, world.pose) if localise == "sequence" else None
+    if localise not in ("pose", "memory"):
+        raise ValueError(f"localise must be 'pose' or 'memory', got {localise!r}")
     graph = memory.to_networkx()
     planner = TopoPlanner(graph, max_edge=max_edge, power=power)
     fallback = TopoPlanner(graph, power=power) if max_edge is not None else planner
