@@ -65,14 +65,16 @@ def navigate(
     :param goal: ``"centre"`` drives to the place's most central node, ``"nearest"`` to the
         nearest node with the label (may stop at the place's border).
     :param localise: ``"pose"`` (map node nearest the true pose, the role SLAM plays in the
-        paper), ``"memory"`` (the episodic BMU) or ``"sequence"`` (the map's localizer,
-        :class:`dmarm_gym.memory.localize.Localizer`: started at the dock, then only the
-        world's odometry and the memory).
+        paper) or ``"memory"`` (the episodic BMU).
     :param video: write the drive, one frame per control step with a status bar, to this
         file (mp4, or gif by suffix); the result gets ``video``.
     :return: the result of :func:`dmarm_gym.navigation.navigate_to` plus ``place``, ``map``
         and ``in_place`` (ground truth: the true region at the end is ``place``).
     :raises ValueError: unknown place (lists the known ones), missing or corrupt map file.
+
+    ``localise="sequence"`` localises with the map's own localizer
+    (:class:`dmarm_gym.memory.localize.Localizer`): started at the dock, then only the
+    world's odometry and the memory.
     """
     from dmarm_gym.memory import DMARM
     from dmarm_gym.navigation import navigate_to
