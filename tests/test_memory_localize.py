@@ -159,7 +159,8 @@ def test_em_observation_reuses_the_step_search_and_survives_learning() -> None:
     assert mem.em.n > n0 and loc.belief.shape == (mem.em.n,)
 
 
-def run_localizer(mem: DMARM, F: np.ndarray, P: np.ndarray, use_x: bool = True, start: bool = True, **kw):
+def run_localizer(mem: DMARM, F: np.ndarray, P: np.ndarray, use_x: bool = True, start: bool = True,
+                  episodes: int = 2, **kw):
     """The per-step API as an env would use it: memory step, then ``update(step_result)``; the
     odometry is the true pose in another frame (rotated and shifted)."""
     from dmarm_gym.memory.localize import Localizer
@@ -169,7 +170,7 @@ def run_localizer(mem: DMARM, F: np.ndarray, P: np.ndarray, use_x: bool = True, 
     odo = np.column_stack([c * P[:, 0] - s * P[:, 1] + 3.0, s * P[:, 0] + c * P[:, 1] - 1.0, P[:, 2] + a])
     loc = Localizer(mem, **kw)
     out = []
-    for _ in range(2):                     # two episodes: reset() must give the same estimates
+    for _ in range(episodes):              # two episodes: reset() must give the same estimates
         loc.reset(pose=P[0] if start else None)
         mem.reset_context()
         ep = []
@@ -204,7 +205,7 @@ def test_graph_localizer_is_the_sequence_filter_with_odometry_distances() -> Non
     F, P = corridor(0)
     mem = learn(F, P, location_mismatch=0.25)
     Ft, Pt = corridor(1)
-    first, _ = run_localizer(mem, Ft, Pt, start=False, graph_options={"scale": "novelty", "sharpness": 1.0})
+    first, = run_localizer(mem, Ft, Pt, start=False, episodes=1, graph_options={"scale": "novelty", "sharpness": 1.0})
     disp = np.r_[0.0, np.hypot(*np.diff(Pt[:, :2], axis=0).T)]
     mem.reset_context()
     seq = SequenceLocalizer(mem, scale="novelty", sharpness=1.0)
@@ -222,7 +223,7 @@ def test_particles_need_the_start_or_the_observations() -> None:
     F, P = corridor(0)
     mem = learn(F, P, location_mismatch=0.25)
     Ft, Pt = corridor(1)
-    glob = np.array([e.as_array() for e in run_localizer(mem, Ft, Pt, start=False, method="particles")[0]])
+    glob = np.array([e.as_array() for e in run_localizer(mem, Ft, Pt, start=False, episodes=1, method="particles")[0]])
     err = np.hypot(*(glob[:, :2] - Pt[:, :2]).T)
     assert (err[Pt[:, 0] > Pt[-1, 0] - 3.0] <= 0.5).mean() > 0.8
     loc = ParticleLocalizer(mem, particles=500)

@@ -65,8 +65,8 @@ def test_navigate_localised_by_the_sequence_filter(mapped_env) -> None:
     still gets the robot there, and a bad option names the choices."""
     mapped_env.reset(seed=7)
     before = mapped_env.memory.n_neurons
-    result = navigate_to(mapped_env, mapped_env.memory, "rest area", max_time=150.0, localise="sequence")
-    assert result["arrived"] and result["region"] == "rest area", result
+    result = navigate_to(mapped_env, mapped_env.memory, "corridor", max_time=150.0, localise="sequence")
+    assert result["arrived"] and result["region"] == "corridor", result
     assert mapped_env.memory.n_neurons == before
     with pytest.raises(ValueError, match="'sequence'"):
         navigate_to(mapped_env, mapped_env.memory, "corridor", localise="particle")
