@@ -157,3 +157,120 @@ def test_em_observation_reuses_the_step_search_and_survives_learning() -> None:
     n0 = mem.em.n
     _, est = loc.step(np.full(F.shape[1], 0.97), learn=True, pose=(50.0, 0.0))  # inserts
     assert mem.em.n > n0 and loc.belief.shape == (mem.em.n,)
+
+
+def run_localizer(mem: DMARM, F: np.ndarray, P: np.ndarray, use_x: bool = True, start: bool = True,
+                  episodes: int = 2, **kw):
+    """The per-step API as an env would use it: memory step, then ``update(step_result)``; the
+    odometry is the true pose in another frame (rotated and shifted)."""
+    from dmarm_gym.memory.localize import Localizer
+
+    a = 0.7
+    c, s = math.cos(a), math.sin(a)
+    odo = np.column_stack([c * P[:, 0] - s * P[:, 1] + 3.0, s * P[:, 0] + c * P[:, 1] - 1.0, P[:, 2] + a])
+    loc = Localizer(mem, **kw)
+    out = []
+    for _ in range(episodes):              # two episodes: reset() must give the same estimates
+        loc.reset(pose=P[0] if start else None)
+        mem.reset_context()
+        ep = []
+        for f, o in zip(F, odo, strict=True):
+            r = mem.step(f, learn=False)
+            ep.append(loc.update(r, x=f if use_x else None, odometry=o))
+        out.append(ep)
+    return out
+
+
+@pytest.mark.parametrize("method, kw", [("auto", {}), ("particles", {}),
+                                        ("graph", {"graph_options": {"scale": "novelty", "sharpness": 1.0}})])
+def test_localizer_api_tracks_the_aliased_corridor_deterministically(method: str, kw: dict) -> None:
+    F, P = corridor(0)
+    mem = learn(F, P, location_mismatch=0.25)
+    Ft, Pt = corridor(1)
+    first, second = run_localizer(mem, Ft, Pt, method=method, **kw)
+    assert type(first[0]).__name__ == "LocationEstimate"
+    assert [e.as_array().tolist() for e in first] == [e.as_array().tolist() for e in second]
+    est = np.array([e.as_array() for e in first])
+    ok = np.hypot(*(est[:, :2] - Pt[:, :2]).T) <= 0.5
+    middle = (Pt[:, 0] > 5) & (Pt[:, 0] < Pt[-1, 0] - 5)
+    mem.reset_context()
+    bmu = np.array([mem.step(f, learn=False).location for f in Ft])
+    ok_b = np.hypot(*(bmu - Pt[:, :2]).T) <= 0.5
+    assert ok[middle].mean() > ok_b[middle].mean() + 0.3   # odometry carries it through the middle
+    assert ok.mean() > 0.8
+    assert all(e.known and 0.0 <= e.confidence <= 1.0 and e.neuron in mem.em.ids for e in first)
+
+
+def test_graph_localizer_is_the_sequence_filter_with_odometry_distances() -> None:
+    F, P = corridor(0)
+    mem = learn(F, P, location_mismatch=0.25)
+    Ft, Pt = corridor(1)
+    first, = run_localizer(mem, Ft, Pt, start=False, episodes=1, graph_options={"scale": "novelty", "sharpness": 1.0})
+    disp = np.r_[0.0, np.hypot(*np.diff(Pt[:, :2], axis=0).T)]
+    mem.reset_context()
+    seq = SequenceLocalizer(mem, scale="novelty", sharpness=1.0)
+    ref = np.array([seq.step(f, float(d) if i else None)[1].location
+                    for i, (f, d) in enumerate(zip(Ft, disp, strict=True))])
+    np.testing.assert_allclose(np.array([e.as_array()[:2] for e in first]), ref)
+
+
+def test_particles_need_the_start_or_the_observations() -> None:
+    """Global localization (no start pose) re-finds the robot where the view is distinctive
+    again after the aliased middle (where injected look-alikes compete: docs/model.md); a wrong
+    start pose is recovered from only when injection is on."""
+    from dmarm_gym.memory.localize import ParticleLocalizer
+
+    F, P = corridor(0)
+    mem = learn(F, P, location_mismatch=0.25)
+    Ft, Pt = corridor(1)
+    glob = np.array([e.as_array() for e in run_localizer(mem, Ft, Pt, start=False, episodes=1, method="particles")[0]])
+    err = np.hypot(*(glob[:, :2] - Pt[:, :2]).T)
+    assert (err[Pt[:, 0] > Pt[-1, 0] - 3.0] <= 0.5).mean() > 0.8
+    loc = ParticleLocalizer(mem, particles=500)
+    for inject, expect in ((0.0, False), (0.02, True)):
+        loc.inject = inject
+        loc.reset(pose=(20.0, 0.0, 0.0))          # told the wrong end
+        mem.reset_context()
+        e = [abs(loc.update(loc.distances(f), p).location[0] - p[0]) for f, p in zip(Ft, Pt, strict=True)]
+        assert bool(np.mean(np.array(e[-40:]) <= 0.5) > 0.8) is expect
+    for kw in ({"particles": 1}, {"sharpness": 0}, {"inject": 1.0}, {"heading_tolerance": 0}, {"seed": 1.5},
+               {"radius": -1}):
+        with pytest.raises(ValueError):
+            ParticleLocalizer(mem, **kw)
+    with pytest.raises(ValueError, match="pose"):
+        loc.reset(pose=(1.0,))
+    loc.reset()
+    with pytest.raises(ValueError, match="odometry"):
+        loc.update(loc.distances(Ft[0]), odometry=(1.0, 2.0))
+
+
+def test_localizer_without_x_uses_the_steps_own_search_and_checks_it() -> None:
+    from dmarm_gym.memory.localize import Localizer, LocationEstimate
+
+    F, P = corridor(0, n=80)
+    mem = learn(F, P, traverses=1, location_mismatch=0.25)
+    with pytest.raises(ValueError, match="method"):
+        Localizer(mem, method="kalman")
+    loc = Localizer(mem)
+    mem.reset_context()
+    r0 = mem.step(F[5], learn=False)
+    e = loc.update(r0)                               # observation: the step's EML distances
+    assert e.known and e.neuron in mem.em.ids and isinstance(e, LocationEstimate)
+    r1 = mem.step(F[70], learn=False)
+    assert r1.em_bmu != r0.em_bmu                    # r0 is no longer the latest step
+    with pytest.raises(ValueError, match="latest step"):
+        loc.update(r0)
+    with pytest.raises(TypeError, match="StepResult"):
+        loc.update({"em_bmu": 1})
+    with pytest.raises(ValueError, match="x must be"):
+        loc.update(r1, x=np.zeros(F.shape[1] + 1))
+    with pytest.raises(ValueError, match="x must be"):
+        loc.update(r1, x=np.full(F.shape[1], np.nan))
+    for bad in ((1.0,), (0.0, math.nan), "abc"):
+        with pytest.raises(ValueError, match="odometry"):
+            loc.update(r1, x=F[70], odometry=bad)
+    # an empty map cannot say where the robot is
+    empty = DMARM(F.shape[1])
+    u = Localizer(empty).update(empty.step(F[0], learn=False), x=F[0])
+    assert not u.known and u.xy is None and u.confidence == 0.0 and u.neuron == -1
+    assert np.isnan(u.as_array()[:2]).all()

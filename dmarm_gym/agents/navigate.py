@@ -73,6 +73,10 @@ def navigate(
     :return: the result of :func:`dmarm_gym.navigation.navigate_to` plus ``place``, ``map``
         and ``in_place`` (ground truth: the true region at the end is ``place``).
     :raises ValueError: unknown place (lists the known ones), missing or corrupt map file.
+
+    ``localise="sequence"`` localises with the map's own localizer
+    (:class:`dmarm_gym.memory.localize.Localizer`): started at the dock, then only the
+    world's odometry and the memory.
     """
     from dmarm_gym.memory import DMARM
     from dmarm_gym.navigation import navigate_to
@@ -83,8 +87,8 @@ def navigate(
         raise ValueError(f"map file not found: {str(map_path)!r}")
     if goal not in ("inside", "centre", "nearest"):
         raise ValueError(f"goal must be 'inside', 'centre' or 'nearest', got {goal!r}")
-    if localise not in ("pose", "memory"):
-        raise ValueError(f"localise must be 'pose' or 'memory', got {localise!r}")
+    if localise not in ("pose", "memory", "sequence"):
+        raise ValueError(f"localise must be 'pose', 'memory' or 'sequence', got {localise!r}")
     floor_obj = Floor.load(floor)
     memory = DMARM.load(path)
     recorded = memory.meta.get("floor")   # maps saved before the field existed record none
@@ -148,8 +152,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--goal", choices=("inside", "centre", "nearest"), default="inside",
                         help="drive to the nearest node well inside the place, to its central node or to "
                              "its nearest labelled node (default: inside)")
-    parser.add_argument("--localise", choices=("pose", "memory"), default="pose",
-                        help="localise on the node nearest the true pose or on the episodic BMU (default: pose)")
+    parser.add_argument("--localise", choices=("pose", "memory", "sequence"), default="pose",
+                        help="localise on the node nearest the true pose, on the episodic BMU or with the "
+                             "map's localizer from the dock on odometry (default: pose)")
     parser.add_argument("--json", default=None, metavar="FILE", help="also write the result as JSON")
     parser.add_argument("--video", default=None, metavar="FILE",
                         help="film the drive at the control rate with a status bar (mp4; .gif by suffix)")

@@ -56,6 +56,18 @@ def _world_of(env_or_world: Any) -> Any:
     return world
 
 
+def _sequence_localizer(memory: Any, start: Any) -> Any:
+    """``localise="sequence"``: a :class:`~dmarm_gym.memory.localize.Localizer` over
+    ``memory`` started at the pose the drive starts from (the dock in ``dmarm navigate``);
+    every step the start node is the map node nearest its estimate, from the memory and the
+    world's odometry only (the episodic BMU / the pose's node while it has no estimate)."""
+    from dmarm_gym.memory.localize import Localizer
+
+    loc = Localizer(memory)
+    loc.reset(pose=start)
+    return loc
+
+
 def navigate_to(
     env_or_world: Any,
     memory: Any,
@@ -112,12 +124,17 @@ def navigate_to(
         ``goal_node``, ``distance`` (m driven), ``final_pose``, ``region`` (ground truth at
         the end), ``collisions`` (counts by kind) and ``reason`` ("arrived", "timeout" or
         "unreachable").
-    :raises ValueError: unknown place (lists the places on the map), bad ``max_time``.
+    :raises ValueError: unknown place (lists the places on the map), bad ``max_time`` or
+        ``localise`` (also ``"sequence"``: the map's own localizer, :func:`_sequence_localizer`).
     """
     from dmarm_gym.control import Behaviours, Mode
     from dmarm_gym.control.route import is_corridor
 
     world = _world_of(env_or_world)
+    if localise not in ("pose", "memory", "sequence"):
+        raise ValueError(f"localise must be 'pose', 'memory' or 'sequence', got {localise!r}")
+    seq = _sequence_localizer(memory, world.pose) if localise == "sequence" else None
+    localise = "memory" if seq is not None else localise  # the memory steps; seq sets the node
     for name, val in (("max_time", max_time), ("arrive_radius", arrive_radius), ("lookahead", lookahead)):
         if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val) or val <= 0:
             raise ValueError(f"{name} must be a finite number > 0, got {val!r}")
@@ -163,6 +180,9 @@ def navigate_to(
         if here is None:
             reason = "unreachable"
             break
+        if seq is not None:  # localise="sequence" (see _sequence_localizer)
+            est = seq.update(r, x=world.features(), odometry=world.odometry).xy
+            here = planner.nearest_node(est) if est is not None else here
         if follower is None:
             for pl in planners:
                 target = (pl.place_centre(place) if goal == "centre" else
