@@ -2,7 +2,11 @@
 Gamma-GWR and of SOARIN on Iris, digits and the synthetic route stream, 1 and 5 epochs.
 
 ``python -m dmarm_gym.bench gwr [--json] [--quick]``. Needs scikit-learn (``pip install -e
-'.[bench]'``) for its bundled Iris and digits data.
+'.[bench]'``) for its bundled Iris and digits data. ``python -m dmarm_gym.bench.gwr`` adds:
+``--readouts --seeds ...`` (every label readout against the single layers over seeds, with
+95% intervals; ``--from F`` / ``--markdown MODEL`` summarise a ``--jsonl`` file), ``--curve
+world|route`` (SOARIN's default against Gamma-GWR's neurons-vs-TQE curve over seeds),
+``--reference`` (our layer under the reference demo's protocol) and ``--readout-speed``.
 
 Protocol (one row per data set x epochs x model):
 
