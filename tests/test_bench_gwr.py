@@ -61,3 +61,12 @@ def test_study_summary_pairs_each_readout_with_the_single_layer_of_the_same_seed
     s = next(r for r in gwr.study_summary(rows) if r["readout"] == "x k1")
     assert s["seeds"] == 2 and s["acc"][0] == pytest.approx(0.75)
     assert s["diff"][0] == pytest.approx(0.05) and s["worst"] == pytest.approx(0.0)
+
+
+def test_cli_names_a_missing_input_file(capsys, tmp_path) -> None:
+    with pytest.raises(SystemExit) as e:
+        gwr.main(["--from", str(tmp_path / "none.jsonl")])
+    assert e.value.code == 2 and "--from" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as e:
+        gwr.main(["--curve", "route", "--seeds", "0", "--logs", str(tmp_path / "r{seed}.log")])
+    assert e.value.code == 2 and "r0.log" in capsys.readouterr().err

@@ -581,6 +581,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--logs", default=None,
                     help="--curve: read bench.memory outputs (last line JSON), '{seed}' in the name")
     args = ap.parse_args(argv)
+    import os
+
+    if args.src and not os.path.isfile(args.src):
+        ap.error(f"--from: no such file {args.src!r}")
+    if args.logs:
+        missing = [args.logs.format(seed=s) for s in args.seeds if not os.path.isfile(args.logs.format(seed=s))]
+        if missing:
+            ap.error(f"--logs: no such file(s) {missing}")
     if args.readout_speed:
         seed = args.seeds[0]
         r = readout_speed(seed, args.cache.format(seed=seed) if args.cache else None)
