@@ -2,7 +2,11 @@
 Gamma-GWR and of SOARIN on Iris, digits and the synthetic route stream, 1 and 5 epochs.
 
 ``python -m dmarm_gym.bench gwr [--json] [--quick]``. Needs scikit-learn (``pip install -e
-'.[bench]'``) for its bundled Iris and digits data.
+'.[bench]'``) for its bundled Iris and digits data. ``python -m dmarm_gym.bench.gwr`` adds:
+``--readouts --seeds ...`` (every label readout against the single layers over seeds, with
+95% intervals; ``--from F`` / ``--markdown MODEL`` summarise a ``--jsonl`` file), ``--curve
+world|route`` (SOARIN's default against Gamma-GWR's neurons-vs-TQE curve over seeds),
+``--reference`` (our layer under the reference demo's protocol) and ``--readout-speed``.
 
 Protocol (one row per data set x epochs x model):
 
@@ -577,6 +581,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--logs", default=None,
                     help="--curve: read bench.memory outputs (last line JSON), '{seed}' in the name")
     args = ap.parse_args(argv)
+    import os
+
+    if args.src and not os.path.isfile(args.src):
+        ap.error(f"--from: no such file {args.src!r}")
+    if args.logs:
+        missing = [args.logs.format(seed=s) for s in args.seeds if not os.path.isfile(args.logs.format(seed=s))]
+        if missing:
+            ap.error(f"--logs: no such file(s) {missing}")
     if args.readout_speed:
         seed = args.seeds[0]
         r = readout_speed(seed, args.cache.format(seed=seed) if args.cache else None)
