@@ -49,6 +49,9 @@ def big_map(tmp_path_factory: pytest.TempPathFactory) -> str:
     ev = mem.em.extra("votes")           # some labelled episodic neurons: the episodic readouts
     ev[::5, 0] = 1.0
     ev[2::5, 1] = 1.0
+    wv = mem.wm.extra("votes")           # and labelled working neurons: the default readout's half
+    wv[::4, 1] = 1.0
+    wv[1::4, 2] = 1.0
     path = str(tmp_path_factory.mktemp("map") / "map.npz")
     mem.save(path)
     return path

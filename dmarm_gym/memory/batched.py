@@ -288,7 +288,7 @@ def frozen_step_batch(views: Sequence[DMARM], X: np.ndarray, threads: bool = Fal
         qe = math.sqrt(float(diff @ diff))
         location = loc[e_row].copy() if loc_n[e_row] > 0 else None
         ms = mss[r]
-        belief = v._belief(ms.T, ms.b, e_row, me[r].q)
+        belief = v._belief(ms.T, ms.b, e_row, me[r].q, wm.row_of(w_ids[r]), mw[r].q)
         s_id = v.sm.observe(ms)
         lab_out, conf = label_of(v.labels, belief)
         out.append(StepResult(w_ids[r], e_id, s_id, mw[r].a_b, me[r].a_b, ms.a_b, False, False, False,
