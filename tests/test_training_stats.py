@@ -700,3 +700,22 @@ def test_the_eval_command_films_with_video(tmp_path, monkeypatch, capsys) -> Non
     assert ev.run(args) == 0
     assert calls == [(["fixed:avoid"], 4, tmp_path / "ev" / "video", str(mapfile), COUNT_ID, {"a": 1})]
     assert capsys.readouterr().out.strip().endswith(str(tmp_path / "ev" / "video" / "fixed_avoid.mp4"))
+
+
+def test_evaluate_policy_shows_no_progress_bar_by_default(capsys) -> None:
+    from dmarm_gym.agents.registry import load_policy
+
+    eps = ev.evaluate_policy(load_policy("fixed:wall"), 2, 0, COUNT_ID, None)
+    assert [e.seed for e in eps] == [0, 1]
+    assert capsys.readouterr().err == ""
+    ev.evaluate_policy(load_policy("fixed:wall"), 1, 0, COUNT_ID, None, progress=True)
+    assert "fixed:wall" in capsys.readouterr().err
+
+
+def test_mean_interval_of_infinite_differences_is_infinite_not_nan() -> None:
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")                      # inf - inf inside the spread
+        c = ev.mean_interval([math.inf, math.inf, math.inf])
+    assert c == {"mean": math.inf, "low": math.inf, "high": math.inf, "n": 3}
