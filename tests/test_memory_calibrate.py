@@ -8,7 +8,11 @@ import numpy as np
 import pytest
 
 from dmarm_gym.memory import DMARM
-from dmarm_gym.memory.calibrate import DEFAULT_QUANTILES, calibrate_thresholds, consecutive_distances
+from dmarm_gym.memory.calibrate import (
+    DEFAULT_QUANTILES,
+    calibrate_thresholds,
+    consecutive_distances,
+)
 
 
 def _steps_stream() -> np.ndarray:

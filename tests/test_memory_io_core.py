@@ -3,7 +3,6 @@ with one member or header field changed), plus a map larger than the layers' ini
 
 from __future__ import annotations
 
-import io
 import json
 import zipfile
 from pathlib import Path
