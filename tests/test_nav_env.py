@@ -231,3 +231,15 @@ def test_load_policy_knows_the_navigation_policies(nav_map: Path) -> None:
     assert isinstance(oracle_policy, OraclePolicy)
     obs, _ = env.reset(seed=0, options={"start": (9.0, 5.0, 0.0), "goal": "meeting room 1"})
     assert oracle_policy.act(obs) == 0                      # in the slow south corridor
+
+
+@pytest.mark.parametrize("interval, expected", [(1, 10), (5, 2), (3, 3)])
+def test_the_memory_steps_every_memory_interval_control_steps(nav_map: Path, interval: int, expected: int) -> None:
+    env = make(nav_map, memory_interval=interval, decision_interval=5)
+    env.reset(seed=0, options={"goal": "meeting room 1"})
+    calls = []
+    step = env.memory.step
+    env.memory.step = lambda *a, **k: calls.append(1) or step(*a, **k)
+    env.step(0)
+    env.step(0)                                      # 10 control steps
+    assert len(calls) == expected

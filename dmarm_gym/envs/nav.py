@@ -102,7 +102,7 @@ def nav_default_config(floor: str = "office_loop") -> dict[str, Any]:
         "max_edge": 1.0,           # m: longest map link the planner may use (TopoPlanner)
         "near_link": 0.4,          # m: map nodes this close are linked for the planner
         "goal_range": 40.0,        # m: goal_distance is min(plan length left, range) / range
-        "memory_interval": 1,      # control steps between memory steps (1: every 0.1 s, as mapping)
+        "memory_interval": 5,      # control steps between memory steps (5: every 0.5 s; 1: every step)
         "rule_lookahead": 2.0,     # m of plan ahead whose rules are reported in rules_ahead
     })
     return cfg

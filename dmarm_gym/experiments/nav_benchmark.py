@@ -34,8 +34,8 @@ TRAIN_FLOORS: tuple[str, ...] = ("office_loop", "office_wings")
 HELDOUT_SEED = 11
 #: first evaluation episode seed (training resets never use these)
 EVAL_SEED = 100_000
-#: env settings of every run: the memory steps once per decision (0.5 s) to halve the cost of
-#: an episode on this 2-core machine; the rules and the plan are read every control step
+#: env settings of every run (the env's defaults, written out so the runs do not change with
+#: them): the memory steps once per decision (0.5 s); rules and plan every control step
 BENCH_CONFIG: dict[str, Any] = {"memory_interval": 5}
 
 
