@@ -230,7 +230,10 @@ class DMARMNavEnv(DMARMEnv):
             from dmarm_gym.experiments.place_rules import learn_rules
 
             seed = 0 if cfg["memory_seed"] is None else cfg["memory_seed"]
-            mcfg = {"location_mismatch": NAV_LOCATION_MISMATCH, **(cfg["memory_config"] or {})}
+            from dmarm_gym.experiments.mapping import MAP_EPISODIC
+
+            mcfg = {"location_mismatch": NAV_LOCATION_MISMATCH, "episodic": dict(MAP_EPISODIC),
+                    **(cfg["memory_config"] or {})}   # the map `dmarm map` builds
             res = runner.explore(world.floor, cfg["map_traverses"], seed=seed, variant=cfg["memory_variant"],
                                  memory_config=mcfg, record=False)
             res.memory.meta["floor"] = world.floor.name
@@ -317,10 +320,19 @@ class DMARMNavEnv(DMARMEnv):
         keep = [n for n, d in graph.nodes(data=True) if d.get("label") not in nogo]
         # the drivable graph: the map's links no longer than max_edge plus links between nodes
         # stored within near_link of each other (docs/nav.md, "The drivable graph")
-        kw = {"max_edge": self.config["max_edge"], "power": 2.0, "link_radius": self.config["near_link"] or None}
-        self.full_planner = TopoPlanner(graph, **kw)
-        self.nav_planner = TopoPlanner(graph.subgraph(keep).copy(), **kw) if len(keep) < len(graph) \
-            else self.full_planner
+        me, near = self.config["max_edge"], self.config["near_link"] or None
+        self.full_planner = TopoPlanner(graph, max_edge=me, power=2.0, link_radius=near)
+        free = graph.subgraph(keep).copy() if len(keep) < len(graph) else None
+        # planners tried in turn when the previous one has no path: the map without its no-go
+        # places, then all of it, each with links up to max_edge, twice that, then any link (a
+        # map gap, e.g. where a node was removed, is bridged by a longer link rather than the
+        # robot stopping; a long link may cross a wall, so it comes last)
+        def tiers(g: Any) -> list[Any]:
+            first = self.full_planner if g is graph else TopoPlanner(g, max_edge=me, power=2.0, link_radius=near)
+            return [first] + [TopoPlanner(g, max_edge=m, power=2.0, link_radius=near) for m in (2.0 * me, None)]
+
+        self._tiers = (tiers(free) if free is not None else []) + tiers(graph)
+        self.nav_planner = self._tiers[0]
         strengths = self.learned.strengths()
         index = {p: i for i, p in enumerate(self.learned.places)}
         self._node_rules = {n: strengths[index[d["label"]]] if d.get("label") in index else np.zeros(len(RULES))
@@ -425,6 +437,8 @@ class DMARMNavEnv(DMARMEnv):
         x, y, _ = self.world.pose
         self.shortest = self.distances.distance((x, y), goal)
         self._start_plan()
+        self._prev_remaining = self.follower.remaining if self.follower is not None else 0.0
+        self._update_plan()
         # the budget: the fastest rule-abiding drive (on the floor plan) to the map's goal node
         speeds = {p: 0.8 * self.config["speed_limit"] for p in self._slow}
         target = goal if self.goal_node is None else self.follower.planner.position(self.goal_node)
@@ -440,23 +454,25 @@ class DMARMNavEnv(DMARMEnv):
             self.render()
         return obs, self._info(None)
 
-    def _start_plan(self) -> None:
-        """Resolve the goal on the map and commit to a path (the no-go-free planner first)."""
+    def _start_plan(self, first: int = 0) -> bool:
+        """Resolve the goal on the map and commit to a path with the first planner of
+        ``_tiers[first:]`` that has one (the no-go-free map first); False if none has."""
         from dmarm_gym.navigation.follow import PathFollower
 
         x, y, _ = self.world.pose
         self.follower = None
         self.goal_node = None
-        for planner in dict.fromkeys((self.nav_planner, self.full_planner)):
+        self._tier = len(self._tiers)
+        for i in range(first, len(self._tiers)):
+            planner = self._tiers[i]
             goal_node = goal_node_of(planner, self.goal)
             if goal_node is None:   # the map has no node of that place (or only no-go ones)
                 continue
             f = PathFollower(planner, goal_node, lookahead=self.config["plan_lookahead"])
             if f.replan((x, y), float(self.world.time), start=self._localise(planner)):
-                self.follower, self.goal_node = f, goal_node
-                break
-        self._prev_remaining = self.follower.remaining if self.follower is not None else 0.0
-        self._update_plan()
+                self.follower, self.goal_node, self._tier = f, goal_node, i
+                return True
+        return False
 
     def _localise(self, planner: Any) -> Any:
         """The map node the robot is at: nearest to the pose, or the episodic BMU."""
@@ -474,6 +490,14 @@ class DMARMNavEnv(DMARMEnv):
             self._wp = None
             return
         self._wp = f.waypoint((x, y), float(self.world.time))
+        while self._wp is None and self._tier + 1 < len(self._tiers):   # lost the path: next planner
+            if not self._start_plan(self._tier + 1):
+                break
+            f = self.follower
+            self._wp = f.waypoint((x, y), float(self.world.time))
+        f = self.follower
+        if f is None:
+            return
         goal_pos = f.planner.position(self.goal_node)
         if goal_pos is not None and math.hypot(goal_pos[0] - x, goal_pos[1] - y) <= self.config["arrive_radius"]:
             self._arrived = True          # at the map's goal node of the place

@@ -23,6 +23,13 @@ from dmarm_gym.cliargs import (
 #: map stay in free space (``dmarm navigate``); None is the paper's episodic layer
 MAP_LOCATION_MISMATCH: float = 0.5
 
+#: the episodic layer of a map built for navigation keeps neurons that never became regular:
+#: with the lifelong default (``probation_idle`` 2500 learning steps, issue #11) a room the tour
+#: visits once per traverse (office_loop's meeting rooms, about 2,700 steps apart) loses the
+#: neurons at its door between visits, and ``dmarm navigate`` could not reach either meeting room
+#: (0/2 each; 2/2 with this setting, office_loop, world seeds 0-1)
+MAP_EPISODIC: dict[str, Any] = {"probation_idle": None}
+
 #: file names written into the output folder
 MAP_FILE = "map.npz"
 PICTURE_FILE = "semantic_map.png"
@@ -143,7 +150,7 @@ def build_map(floor: str = "office", traverses: int = 3, seed: int = 0, variant:
     res = runner.explore(floor, traverses, seed=seed, variant=variant, replay=replay,
                          label_rate=runner.DEFAULT_LABEL_RATE if label_rate is None else label_rate,
                          progress=progress, max_steps=max_steps, record=False, live=live,
-                         memory_config={"location_mismatch": location_mismatch})
+                         memory_config={"location_mismatch": location_mismatch, "episodic": dict(MAP_EPISODIC)})
     from dmarm_gym.envs.rules import default_rules
 
     if rules and default_rules(fl):
