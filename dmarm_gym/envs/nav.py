@@ -97,10 +97,10 @@ def nav_default_config(floor: str = "office_loop") -> dict[str, Any]:
         "reward_arrive": 10.0,     # once, on success
         "busy_contact_factor": 2.0,  # person contacts in busy places cost this much more
         # map
-        "map_traverses": 3,        # traverses of the map built when memory_path is None
+        "map_traverses": 5,        # traverses of the map built when memory_path is None (dmarm map's)
         "localise": "pose",        # map node of the robot: nearest to the pose, or the "memory" BMU
         "max_edge": 1.0,           # m: longest map link the planner may use (TopoPlanner)
-        "near_link": 0.4,          # m: map nodes this close are linked for the planner
+        "near_link": 0.6,          # m: map nodes this close are linked for the planner (as dmarm navigate)
         "goal_range": 40.0,        # m: goal_distance is min(plan length left, range) / range
         "memory_interval": 5,      # control steps between memory steps (5: every 0.5 s; 1: every step)
         "rule_lookahead": 2.0,     # m of plan ahead whose rules are reported in rules_ahead

@@ -34,9 +34,10 @@ TRAIN_FLOORS: tuple[str, ...] = ("office_loop", "office_wings")
 HELDOUT_SEED = 11
 #: first evaluation episode seed (training resets never use these)
 EVAL_SEED = 100_000
-#: env settings of every run (the env's defaults, written out so the runs do not change with
-#: them): the memory steps once per decision (0.5 s); rules and plan every control step
-BENCH_CONFIG: dict[str, Any] = {"memory_interval": 5}
+#: env settings of every run, written out so the runs do not change with the env's defaults:
+#: the memory steps once per decision (0.5 s); links between map nodes within 0.4 m (the
+#: default when docs/results_nav.md was measured; now 0.6 m, as `dmarm navigate`)
+BENCH_CONFIG: dict[str, Any] = {"memory_interval": 5, "near_link": 0.4}
 
 
 @dataclass
