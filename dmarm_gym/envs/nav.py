@@ -18,8 +18,8 @@ import copy
 import json
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
-from typing import Any, SupportsFloat
+from dataclasses import dataclass
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -156,15 +156,10 @@ class NavStepStats(StepStats):
 
     :param violation: the rule broken in this step (``"slow"`` or ``"no-go"``), or None.
     :param busy_person: at-fault person contacts inside busy places.
-    :param arrived: the robot reached the map's goal node.
-    :param distance: metres driven.
     """
 
     violation: str | None = None
     busy_person: int = 0
-    arrived: bool = False
-    distance: float = 0.0
-    counts: dict[str, int] = field(default_factory=dict)
 
 
 def goal_node_of(planner: Any, place: str, radius: float = 1.5) -> Any:
@@ -304,17 +299,17 @@ class DMARMNavEnv(DMARMEnv):
         }
 
     def _install(self, cfg: FrozenConfig, parts: dict[str, Any]) -> None:
-        new_memory = parts["memory"] is not getattr(self, "memory", None)
         super()._install(cfg, parts)
-        if new_memory or not hasattr(self, "nav_planner"):
-            self._make_planners()
+        self._make_planners()   # the planner settings or the learned rules may have changed
 
     def _make_planners(self) -> None:
-        """The map's planners: one avoiding nodes the map labels no-go, one over every node."""
+        """The map's planners (``_tiers``: without the nodes the map labels no-go, then over every
+        node, each with links up to ``max_edge``, twice that, any), and the rules and corridor
+        flag of every node."""
         from dmarm_gym.control.route import is_corridor
         from dmarm_gym.navigation.planner import TopoPlanner
 
-        graph = self.memory.to_networkx()
+        graph = self.planner.graph     # the map, as the office env's planner holds it
         known = self.learned.known()
         nogo = {p for p, kinds in known.items() if "no-go" in kinds}
         keep = [n for n, d in graph.nodes(data=True) if d.get("label") not in nogo]
@@ -337,7 +332,6 @@ class DMARMNavEnv(DMARMEnv):
         index = {p: i for i, p in enumerate(self.learned.places)}
         self._node_rules = {n: strengths[index[d["label"]]] if d.get("label") in index else np.zeros(len(RULES))
                             for n, d in graph.nodes(data=True)}
-        self._node_label = {n: d.get("label") for n, d in graph.nodes(data=True)}
         self._node_corridor = {n: float(is_corridor(d.get("label"))) for n, d in graph.nodes(data=True)}
 
     # ------------------------------------------------------------------ episodes
@@ -538,13 +532,11 @@ class DMARMNavEnv(DMARMEnv):
         x, y, _ = self.world.pose
         step = math.hypot(x - x0, y - y0)
         self._distance += step
-        stats.distance += step
         remaining = self.follower.remaining if self.follower is not None else self._prev_remaining
         if math.isfinite(remaining):
             limit = 2.0 * self.config["max_speed"] * self.dt    # a re-plan is not progress
             stats.progress += min(max(self._prev_remaining - remaining, -limit), limit)
             self._prev_remaining = remaining
-        stats.arrived = self._arrived
         stats.n_steps += 1
         self._steps += 1
         if stats.serious:
