@@ -8,7 +8,14 @@ import networkx as nx
 import numpy as np
 import pytest
 
-from dmarm_gym.envs.rules import RULES, PlaceRules, RuleSpeaker, check_rules, default_rules, parse_rule
+from dmarm_gym.envs.rules import (
+    RULES,
+    PlaceRules,
+    RuleSpeaker,
+    check_rules,
+    default_rules,
+    parse_rule,
+)
 from dmarm_gym.world import Floor
 
 PLACES = ("lobby", "kitchen", "meeting room 1", "meeting room 2", "south corridor")
