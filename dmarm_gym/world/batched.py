@@ -18,7 +18,6 @@ from collections.abc import Sequence
 import numpy as np
 
 from dmarm_gym.world import _laser_batch_kernel as _bk
-from dmarm_gym.world.geometry import wrap_angle
 from dmarm_gym.world.world import StepInfo, World
 
 try:   # pymunk's cffi library: the C calls behind Body.velocity / Space.step (same results)
@@ -70,11 +69,8 @@ def advance_world(w: World, v: float, omega: float) -> None:
         vel = people.velocities(w._people_pos, dt, w._pose[:2], cfg["robot"]["radius"], pc["yield_gap"])
         for ctrl, ab in zip(w._person_ctrls, vel.tolist(), strict=True):
             set_vel(ctrl._body, ab)
-    th = w._pose[2] + 0.5 * omega * dt
-    half = 0.5 * omega * dt
-    chord = v * (math.sin(half) / half if half != 0.0 else 1.0)
     body = w._body
-    set_vel(w._robot_ctrl._body, (chord * math.cos(th), chord * math.sin(th)))
+    set_vel(w._robot_ctrl._body, w._chord_velocity(v, omega, dt))
     _cp.cpBodySetAngularVelocity(body._body, omega)
     space = w.space
     for _ in range(n_sub):
@@ -86,17 +82,8 @@ def advance_world(w: World, v: float, omega: float) -> None:
             p = get_pos(pb._body)
             pts.append((p.x, p.y))
         w._people_pos = np.array(pts)
-    w.time += dt
-    x0, y0, th0 = w._pose
     p = _cp.cpBodyGetPosition(body._body)
-    px, py = p.x, p.y
-    th1 = wrap_angle(_cp.cpBodyGetAngle(body._body))
-    w._pose = (float(px), float(py), th1)
-    dth = wrap_angle(th1 - th0)
-    mid = th0 + 0.5 * dth
-    ds = (px - x0) * math.cos(mid) + (py - y0) * math.sin(mid)
-    w._velocity = (ds / dt, dth / dt)
-    w._integrate_odometry(ds, dth)
+    w._finish_step(p.x, p.y, _cp.cpBodyGetAngle(body._body), dt)
 
 
 class LaserBatch:

@@ -385,23 +385,30 @@ class World:
                                          cfg["robot"]["radius"], pc["yield_gap"])
             for ctrl, (a, b) in zip(self._person_ctrls, vel.tolist(), strict=True):
                 ctrl.velocity = (a, b)
-        # Command the chord of the unicycle arc: the mid-step heading and the chord speed, so
-        # a free robot ends the step exactly where (v, omega) would take it.
-        th = self._pose[2] + 0.5 * omega * dt
-        half = 0.5 * omega * dt
-        chord = v * (math.sin(half) / half if half != 0.0 else 1.0)
-        self._robot_ctrl.velocity = (chord * math.cos(th), chord * math.sin(th))
+        self._robot_ctrl.velocity = self._chord_velocity(v, omega, dt)
         self._body.angular_velocity = omega
         step = self.space.step
         for _ in range(n_sub):
             step(h)
         if self.people.n:
             self._people_pos = np.array([tuple(pb.position) for pb in self._person_bodies])
+        px, py = self._body.position
+        self._finish_step(px, py, self._body.angle, dt)
+
+    def _chord_velocity(self, v: float, omega: float, dt: float) -> tuple[float, float]:
+        """The motor's velocity for a step of (v, omega): the chord of the unicycle arc at the
+        mid-step heading, so a free robot ends the step exactly where (v, omega) take it."""
+        th = self._pose[2] + 0.5 * omega * dt
+        half = 0.5 * omega * dt
+        chord = v * (math.sin(half) / half if half != 0.0 else 1.0)
+        return (chord * math.cos(th), chord * math.sin(th))
+
+    def _finish_step(self, px: float, py: float, angle: float, dt: float) -> None:
+        """After the physics of a step: the clock, the pose from the robot body's position and
+        angle, the velocity over the step and the odometry."""
         self.time += dt
         x0, y0, th0 = self._pose
-        body = self._body
-        px, py = body.position
-        th1 = wrap_angle(body.angle)
+        th1 = wrap_angle(angle)
         self._pose = (float(px), float(py), th1)
         dth = wrap_angle(th1 - th0)
         mid = th0 + 0.5 * dth
