@@ -19,16 +19,12 @@ from typing import Any
 import numpy as np
 
 from dmarm_gym.agents.base import Policy
+from dmarm_gym.envs.rules import RULES
 
 __all__ = ["MapRulePolicy", "OraclePolicy", "RegionRulePolicy"]
 
 _AVOID, _FAST = 0, 2
-
-
-def _rule_index(name: str) -> int:
-    from dmarm_gym.envs.rules import RULES
-
-    return RULES.index(name)
+_SLOW, _BUSY = RULES.index("slow"), RULES.index("busy")
 
 
 class _NavObsPolicy(Policy):
@@ -68,8 +64,7 @@ class MapRulePolicy(_NavObsPolicy):
 
     def act(self, obs: Any, deterministic: bool = True) -> int:
         here, ahead = self._entry(obs, "rules_here"), self._entry(obs, "rules_ahead")
-        slow, busy = _rule_index("slow"), _rule_index("busy")
-        careful = max(here[slow], ahead[slow], here[busy]) >= self.threshold
+        careful = max(here[_SLOW], ahead[_SLOW], here[_BUSY]) >= self.threshold
         return _AVOID if careful else _FAST
 
 
@@ -81,8 +76,7 @@ class RegionRulePolicy(_NavObsPolicy):
 
     def act(self, obs: Any, deterministic: bool = True) -> int:
         here, ahead = self._entry(obs, "rules_here"), self._entry(obs, "rules_ahead")
-        slow = _rule_index("slow")
-        if max(here[slow], ahead[slow]) >= self.threshold:
+        if max(here[_SLOW], ahead[_SLOW]) >= self.threshold:
             return _AVOID
         return _FAST if float(self._entry(obs, "corridor")[0]) >= 0.5 else _AVOID
 

@@ -263,13 +263,6 @@ class PlaceRules:
         s = np.where(self.named > 0, 1.0, s)
         return np.clip(s, 0.0, 1.0)
 
-    def of(self, place: str | None) -> np.ndarray:
-        """The rule strengths of ``place`` (zeros for None or an unknown place)."""
-        i = self._index.get(place) if place is not None else None
-        if i is None:
-            return np.zeros(len(RULES))
-        return self.strengths()[i]
-
     def known(self, threshold: float = 0.5) -> dict[str, tuple[str, ...]]:
         """``{place: rules}`` whose strength is at least ``threshold``."""
         s = self.strengths()
