@@ -336,15 +336,7 @@ class DMARMNavEnv(DMARMEnv):
 
     # ------------------------------------------------------------------ episodes
     def _reset_episode_state(self) -> None:
-        self._episode_over = False
-        self._episode_return = 0.0
-        self._last_reward = 0.0
-        self._serious = False
-        self._mode: int | None = None
-        self._steps = 0
-        self._inserted = [0.0, 0.0, 0.0]
-        self._episode_collisions = dict.fromkeys(COLLISION_KINDS, 0)
-        self._episode_at_fault = dict.fromkeys(COLLISION_KINDS, 0)
+        self._reset_tallies()
         self._speeding = 0.0          # m driven above the limit in slow places
         self._violation: str | None = None
         self._arrived = False

@@ -230,20 +230,24 @@ class DMARMEnv(gym.Env):
             )
         return memory
 
-    def _reset_episode_state(self) -> None:
+    def _reset_tallies(self) -> None:
+        """The per-episode state every DM-ARM env keeps: flags, return, mode, counts."""
         self._episode_over = False  # terminated or truncated was returned (step-after-end guard)
-        self._replayed_at_dock = False
         self._episode_return = 0.0
         self._last_reward = 0.0
         self._serious = False
         self._mode: int | None = None
         self._steps = 0
-        self._prev_remaining = self.route.remaining(*self.world.pose[:2])
         self._inserted = [0.0, 0.0, 0.0]
-        self._plan_ok = False
-        self._plan_wp: np.ndarray | None = None
         self._episode_collisions = dict.fromkeys(COLLISION_KINDS, 0)
         self._episode_at_fault = dict.fromkeys(COLLISION_KINDS, 0)
+
+    def _reset_episode_state(self) -> None:
+        self._reset_tallies()
+        self._replayed_at_dock = False
+        self._prev_remaining = self.route.remaining(*self.world.pose[:2])
+        self._plan_ok = False
+        self._plan_wp: np.ndarray | None = None
 
     # ------------------------------------------------------------------ gym API
     def reset(
