@@ -889,6 +889,8 @@ def test_map_export_nodes_carry_label_confidence_region_and_skip_self_links() ->
     g = mem.to_networkx()
     assert sorted(g.nodes) == [0, 1] and not g.has_edge(0, 0)
     assert g.nodes[0]["label"] == "A" and g.nodes[0]["confidence"] == 1.0
+    assert g.nodes[0]["heard"] == 1.0 and g.nodes[1]["heard"] == 0.0   # 1 only reads its label
+    assert g.nodes[1]["label"] == "A"
     sm_w = mem.sm.weights[:, 0]
     for n in (0, 1):
         w = mem.em.weight(mem.em.row_of(n))[0]

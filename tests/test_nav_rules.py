@@ -176,3 +176,22 @@ def test_goal_node_is_the_heart_of_the_label() -> None:
     planner = TopoPlanner(g)
     assert goal_node_of(planner, "kitchen") == 0
     assert goal_node_of(planner, "attic") is None
+
+
+def test_goal_node_counts_only_nodes_that_heard_their_label() -> None:
+    from dmarm_gym.envs.nav import goal_node_of
+    from dmarm_gym.navigation.planner import TopoPlanner
+
+    g = nx.Graph()
+    # the look-alike room round (0, 0): six nodes whose "kitchen" label is read from features;
+    # the kitchen round (10, 0): three nodes that heard "kitchen" (10 between 11 and 13, 1.2 m
+    # from each, 2.4 m apart) and one that did not
+    for i, (x, y) in enumerate([(0, 0), (0.5, 0), (-0.5, 0), (0, 0.5), (0, -0.5), (0.3, 0.3)]):
+        g.add_node(i, pos=(float(x), float(y)), label="kitchen", heard=0.0)
+    for i, (x, y, h) in enumerate([(10, 0, 1.0), (11.2, 0, 0.9), (10.6, 0.2, 0.0), (8.8, 0, 2.0)]):
+        g.add_node(10 + i, pos=(float(x), float(y)), label="kitchen", heard=h)
+    planner = TopoPlanner(g)
+    assert goal_node_of(planner, "kitchen", heard_only=False) == 0       # the bigger cluster
+    assert goal_node_of(planner, "kitchen") == 10          # the heard node that sees both others
+    g.nodes[10]["heard"] = g.nodes[11]["heard"] = g.nodes[13]["heard"] = 0.0
+    assert goal_node_of(planner, "kitchen") == 0           # nobody heard it: every labelled node counts

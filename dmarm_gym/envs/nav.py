@@ -162,18 +162,26 @@ class NavStepStats(StepStats):
     busy_person: int = 0
 
 
-def goal_node_of(planner: Any, place: str, radius: float = 1.5) -> Any:
+def goal_node_of(planner: Any, place: str, radius: float = 1.5, heard_only: bool = True) -> Any:
     """The map's goal node of ``place``: the node labelled ``place`` whose ``radius``-metre
     neighbourhood holds the most nodes of that label minus nodes of other labels (the heart of
     the place as the map labels it, away from its doors; a few nodes of a look-alike place that
     carry the label do not pull the goal away, as a graph medoid would); None if no node has it.
+
+    With ``heard_only`` (the default) only nodes that heard their label while they won (their
+    ``heard`` votes) count, when any such node carries ``place``: their labels come from speech at
+    their own stored location, where other nodes' labels are read from the semantic layer by
+    feature similarity, which confuses look-alike rooms (docs/nav.md, "Goal nodes").
     """
     graph = planner.graph
-    placed = [(n, d.get("label")) for n, d in graph.nodes(data=True) if d.get("pos") is not None]
-    if not any(lab == place for _, lab in placed):
+    placed = [(n, d.get("label"), float(d.get("heard", 0.0))) for n, d in graph.nodes(data=True)
+              if d.get("pos") is not None]
+    if heard_only and any(lab == place and h > 0 for _, lab, h in placed):
+        placed = [row for row in placed if row[2] > 0]
+    if not any(lab == place for _, lab, _ in placed):
         return None
-    pos = np.array([planner.position(n) for n, _ in placed], dtype=np.float64)
-    mine = np.array([lab == place for _, lab in placed])
+    pos = np.array([planner.position(n) for n, _, _ in placed], dtype=np.float64)
+    mine = np.array([lab == place for _, lab, _ in placed])
     cand = np.flatnonzero(mine)
     d2 = ((pos[cand, None, :] - pos[None, :, :]) ** 2).sum(axis=-1) <= radius * radius
     score = (d2 & mine[None, :]).sum(axis=1) - (d2 & ~mine[None, :]).sum(axis=1)

@@ -802,8 +802,10 @@ class DMARM:
 
     # ------------------------------------------------------------------ map export
     def to_networkx(self) -> nx.Graph:
-        """Episodic map: nodes with ``pos``, ``label``, ``confidence``, ``region``; topology and
-        temporal edges (``kind``, ``weight`` in metres or 1.0, temporal ``count``)."""
+        """Episodic map: nodes with ``pos``, ``label``, ``confidence``, ``region`` and ``heard``
+        (the sum of its own label votes, from labels heard while it won; 0.0 when its label is read
+        from the semantic layer); topology and temporal edges (``kind``, ``weight`` in metres or
+        1.0, temporal ``count``)."""
         g = nx.Graph()
         em, sm = self.em, self.sm
         ids = em.ids
@@ -812,6 +814,7 @@ class DMARM:
         region = np.full(em.n, -1, dtype=np.int64)
         lab_of = [None] * em.n
         conf = np.zeros(em.n)
+        heard = em.extra("votes")[:, : len(self.labels)].sum(1) if self.labels else np.zeros(em.n)
         if sm.n and em.n:
             Ws = sm.weights
             D = ((W ** 2).sum(1)[:, None] - 2.0 * W @ Ws.T + (Ws ** 2).sum(1)[None, :])
@@ -833,10 +836,10 @@ class DMARM:
                     lab_of = [self.labels[b] for b in best]
         # Python lists: per-element numpy scalar access costs more than the graph building
         rows = zip(ids.tolist(), loc.tolist(), (loc_n > 0).tolist(), lab_of, conf.tolist(),
-                   region.tolist(), strict=True)
-        for nid, xy, has_loc, lab_r, conf_r, region_r in rows:
+                   region.tolist(), heard.tolist(), strict=True)
+        for nid, xy, has_loc, lab_r, conf_r, region_r, heard_r in rows:
             g.add_node(nid, pos=tuple(xy) if has_loc else None, label=lab_r, confidence=conf_r,
-                       region=region_r)
+                       region=region_r, heard=heard_r)
 
         def dist(a: int, b: int) -> float:
             pa, pb = g.nodes[a]["pos"], g.nodes[b]["pos"]

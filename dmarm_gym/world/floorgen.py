@@ -442,6 +442,17 @@ def _room_furniture(rng: np.random.Generator, w: float, h: float, door_side: str
     return items
 
 
+def _room_loop(x: float, w: float, ry0: float, ry1: float, side: int, offset: float) -> list[list[float]]:
+    """The tour's loop in a generated room: in by the door, along the band between the door wall
+    and the table, into the far corner beside the table (away from the shelf), back and across
+    the band. A map built from a single stop by the door has few nodes inside the room, and
+    those sit next to the corridor (docs/nav.md, "Generated floors")."""
+    band = ry1 - 1.0 if side == 0 else ry0 + 1.0         # 1 m inside the door wall
+    deep = ry0 + 1.0 if side == 0 else ry1 - 1.0         # 1 m from the back wall
+    far = x + w - 0.6
+    return [[x + offset, band], [far, band], [far, deep], [far, band], [x + 0.6, band]]
+
+
 def generate_layout(seed: int, rooms: int = 6, lookalike: bool = True) -> dict[str, Any]:
     """A random floor layout: a corridor ring (sometimes with a cross corridor) with ``rooms``
     rooms on its outer sides, each with a door; the dock in the first room.
@@ -498,7 +509,7 @@ def generate_layout(seed: int, rooms: int = 6, lookalike: bool = True) -> dict[s
                  "tint": [225, 215, 240] if twin else [int(v) for v in rng.integers(200, 246, size=3)],
                  "texture": 8 if twin else int(rng.integers(9, 15)),
                  "furniture": _room_furniture(frng, w, depth, "north" if side == 0 else "south"),
-                 "visit": [x + offset, ry1 - 1.0 if side == 0 else ry0 + 1.0]}
+                 "visit": _room_loop(x, w, ry0, ry1, side, offset)}
             if k % 2 == 1 and not twin:
                 p["people"] = {"count": [0, 2], "speed": [0.5, 1.0]}
             places.append(p)
