@@ -90,6 +90,29 @@ def test_max_edge_keeps_edges_of_exactly_that_length_and_power_changes_costs() -
     assert g.has_edge(0, 2) and TopoPlanner(g, max_edge=1.0).graph.number_of_edges() == 0
 
 
+def test_node_cost_makes_plans_fastest_not_shortest() -> None:
+    # 0-1-2 (short: 2 m through node 1) and 0-3-4-2 (4 m round the other side)
+    g = nx.Graph()
+    for n, xy in {0: (0, 0), 1: (1, 0), 2: (2, 0), 3: (0, 1), 4: (2, 1)}.items():
+        g.add_node(n, pos=(float(xy[0]), float(xy[1])))
+    g.add_edges_from([(0, 1, {"weight": 1.0}), (1, 2, {"weight": 1.0}), (0, 3, {"weight": 1.0}),
+                      (3, 4, {"weight": 2.0}), (4, 2, {"weight": 1.0})])
+    assert TopoPlanner(g).plan_to_node(0, 2) == [0, 1, 2]
+    # node 1 3.5x as slow: each of its edges costs 1 x (1 + 3.5) / 2 = 2.25, 4.5 > 4.0 round
+    slow = TopoPlanner(g, node_cost={1: 3.5})
+    assert slow.plan_to_node(0, 2) == [0, 3, 4, 2]
+    assert slow.path_length([0, 1, 2]) == 2.0                    # lengths stay metres
+    assert TopoPlanner(g, node_cost={1: 2.5}).plan_to_node(0, 2) == [0, 1, 2]   # 3.5 < 4.0
+    # with power 2 the factor multiplies the squared length: 2 x 1 x 2.25 = 4.5 < 1 + 4 + 1 = 6
+    assert TopoPlanner(g, power=2.0, node_cost={1: 3.5}).plan_to_node(0, 2) == [0, 1, 2]
+    assert "_planner_cost" not in g.edges[0, 1]
+    for bad in (0.0, -1.0, math.nan, math.inf, True, "2"):
+        with pytest.raises(ValueError, match=r"node_cost\[1\] must be a finite number > 0"):
+            TopoPlanner(g, node_cost={1: bad})
+    with pytest.raises(TypeError, match="node_cost must be a mapping"):
+        TopoPlanner(g, node_cost=[2.0])
+
+
 def test_positions_nearest_nodes_and_path_geometry() -> None:
     g = _line()
     g.add_node(9, pos=None, label="b")

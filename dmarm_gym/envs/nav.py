@@ -323,23 +323,31 @@ class DMARMNavEnv(DMARMEnv):
         keep = [n for n, d in graph.nodes(data=True) if d.get("label") not in nogo]
         # the drivable graph: the map's links no longer than max_edge plus links between nodes
         # stored within near_link of each other (docs/nav.md, "The drivable graph")
+        strengths = self.learned.strengths()
+        index = {p: i for i, p in enumerate(self.learned.places)}
+        self._node_rules = {n: strengths[index[d["label"]]] if d.get("label") in index else np.zeros(len(RULES))
+                            for n, d in graph.nodes(data=True)}
+        # plans are fastest by the map's rules: a metre in a place the map believes slow costs
+        # the time it takes at the budget's slow speed (docs/nav.md, "The drivable graph")
+        slow_speed = 0.8 * self.config["speed_limit"]
+        slow_x = max(self.config["budget_speed"] / slow_speed - 1.0, 0.0) if slow_speed > 0 else 100.0
+        k = RULES.index("slow")
+        cost = {n: 1.0 + slow_x * min(max(float(r[k]), 0.0), 1.0) for n, r in self._node_rules.items()}
         me, near = self.config["max_edge"], self.config["near_link"] or None
-        self.full_planner = TopoPlanner(graph, max_edge=me, power=2.0, link_radius=near)
+        self.full_planner = TopoPlanner(graph, max_edge=me, power=2.0, link_radius=near, node_cost=cost)
         free = graph.subgraph(keep).copy() if len(keep) < len(graph) else None
         # planners tried in turn when the previous one has no path: the map without its no-go
         # places, then all of it, each with links up to max_edge, twice that, then any link (a
         # map gap, e.g. where a node was removed, is bridged by a longer link rather than the
         # robot stopping; a long link may cross a wall, so it comes last)
         def tiers(g: Any) -> list[Any]:
-            first = self.full_planner if g is graph else TopoPlanner(g, max_edge=me, power=2.0, link_radius=near)
-            return [first] + [TopoPlanner(g, max_edge=m, power=2.0, link_radius=near) for m in (2.0 * me, None)]
+            first = self.full_planner if g is graph else TopoPlanner(g, max_edge=me, power=2.0, link_radius=near,
+                                                                     node_cost=cost)
+            return [first] + [TopoPlanner(g, max_edge=m, power=2.0, link_radius=near, node_cost=cost)
+                              for m in (2.0 * me, None)]
 
         self._tiers = (tiers(free) if free is not None else []) + tiers(graph)
         self.nav_planner = self._tiers[0]
-        strengths = self.learned.strengths()
-        index = {p: i for i, p in enumerate(self.learned.places)}
-        self._node_rules = {n: strengths[index[d["label"]]] if d.get("label") in index else np.zeros(len(RULES))
-                            for n, d in graph.nodes(data=True)}
         self._node_corridor = {n: float(is_corridor(d.get("label"))) for n, d in graph.nodes(data=True)}
 
     # ------------------------------------------------------------------ episodes

@@ -27,8 +27,11 @@ MAP_LOCATION_MISMATCH: float = 0.5
 #: with the lifelong default (``probation_idle`` 2500 learning steps, issue #11) a room the tour
 #: visits once per traverse (office_loop's meeting rooms, about 2,700 steps apart) loses the
 #: neurons at its door between visits, and ``dmarm navigate`` could not reach either meeting room
-#: (0/2 each; 2/2 with this setting, office_loop, world seeds 0-1)
-MAP_EPISODIC: dict[str, Any] = {"probation_idle": None}
+#: (0/2 each; 2/2 with this setting, office_loop, world seeds 0-1), and has room for every
+#: neuron of a 5-traverse tour: at the lifelong cap of 1,000 the least recently fired neurons go,
+#: which on a generated floor were all of the place the tour visits first (its west corridor:
+#: no node left; 5 traverses grow 2,615 episodic neurons on office_loop, 3,043 on generate_floor(11))
+MAP_EPISODIC: dict[str, Any] = {"probation_idle": None, "max_neurons": 4000}
 
 #: file names written into the output folder
 MAP_FILE = "map.npz"

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import bisect
 import math
-from collections.abc import Collection, Hashable, Iterable, Sequence
+from collections.abc import Collection, Hashable, Iterable, Mapping, Sequence
 from heapq import heappop, heappush
 from itertools import count
 from typing import Any
@@ -181,11 +181,15 @@ class TopoPlanner:
         (m; edge ``kind`` ``"proximity"``; None: no extra edges). On a map with
         location-coherent nodes (``location_mismatch``) nodes this close were driven through
         in free space, and the links join driven chains that the map's own edges leave apart.
+    :param node_cost: optional factor per node (finite, > 0; missing nodes 1.0): an edge costs its
+        length term times the mean factor of its two ends, e.g. the time per metre in a place
+        with a speed limit, so that plans are fastest rather than shortest. Lengths
+        (:meth:`path_length`, ``max_edge``) stay metres.
     """
 
     def __init__(
         self, graph: nx.Graph, weight: str = "weight", max_edge: float | None = None, power: float = 1.0,
-        link_radius: float | None = None,
+        link_radius: float | None = None, node_cost: Mapping[Hashable, float] | None = None,
     ) -> None:
         if max_edge is not None and (isinstance(max_edge, bool) or not isinstance(max_edge, (int, float))
                                      or not max_edge > 0):
@@ -199,7 +203,8 @@ class TopoPlanner:
         self.weight = weight
         self.max_edge = None if max_edge is None else float(max_edge)
         self.power = float(power)
-        self._cost = weight if self.power == 1.0 else "_planner_cost"
+        self.node_cost = None if node_cost is None else _node_costs(node_cost)
+        self._cost = weight if self.power == 1.0 and self.node_cost is None else "_planner_cost"
         self.update(graph)
 
     def update(self, graph: nx.Graph) -> None:
@@ -216,10 +221,11 @@ class TopoPlanner:
             if long_edges:
                 graph = graph.copy()
                 graph.remove_edges_from(long_edges)
-        if self.power != 1.0:
+        if self._cost != self.weight:
             graph = graph.copy()
-            for _, _, d in graph.edges(data=True):
-                d[self._cost] = _edge_weight(d, self.weight) ** self.power
+            f = self.node_cost or {}
+            for a, b, d in graph.edges(data=True):
+                d[self._cost] = _edge_weight(d, self.weight) ** self.power * 0.5 * (f.get(a, 1.0) + f.get(b, 1.0))
         self.graph = graph
         self._trees: dict[Hashable, tuple[dict, dict]] = {}
         ids, xy = [], []
@@ -413,6 +419,18 @@ class TopoPlanner:
     ) -> np.ndarray | None:
         """Stored location to steer to along ``path`` from ``position`` (see :func:`waypoint_along`)."""
         return waypoint_along(self.path_positions(path), position, lookahead)
+
+
+def _node_costs(node_cost: Any) -> dict[Hashable, float]:
+    if not isinstance(node_cost, Mapping):
+        raise TypeError(f"node_cost must be a mapping node -> factor, got {type(node_cost).__name__}")
+    out = {}
+    for n, v in node_cost.items():
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)) \
+                or not math.isfinite(v) or not v > 0:
+            raise ValueError(f"node_cost[{n!r}] must be a finite number > 0, got {v!r}")
+        out[n] = float(v)
+    return out
 
 
 def _with_proximity_links(graph: nx.Graph, radius: float, weight: str) -> nx.Graph:
