@@ -243,3 +243,24 @@ def test_the_memory_steps_every_memory_interval_control_steps(nav_map: Path, int
     env.step(0)
     env.step(0)                                      # 10 control steps
     assert len(calls) == expected
+
+
+def test_plans_price_the_places_the_map_believes_slow(nav_map: Path) -> None:
+    from dmarm_gym.envs.rules import RULES
+
+    env = make(nav_map, speed_limit=0.25, budget_speed=0.45)
+    env.reset(seed=0)
+    k = RULES.index("slow")
+    costs = env.full_planner.node_cost
+    rules = env._node_rules
+    slow = [n for n in rules if rules[n][k] > 0]
+    assert slow and len(slow) < len(rules)          # the map believes some places slow, not all
+    for n, r in rules.items():
+        # 0.45 / (0.8 x 0.25) = 2.25: a metre at full slow strength costs 2.25 metres
+        assert costs[n] == pytest.approx(1.0 + 1.25 * min(float(r[k]), 1.0))
+    assert all(p.node_cost == costs for p in env._tiers)
+    env.close()
+    faster = make(nav_map, speed_limit=0.5625, budget_speed=0.45)   # 0.45 / 0.45: no extra cost
+    faster.reset(seed=0)
+    assert set(faster.full_planner.node_cost.values()) == {1.0}
+    faster.close()

@@ -321,8 +321,6 @@ class DMARMNavEnv(DMARMEnv):
         known = self.learned.known()
         nogo = {p for p, kinds in known.items() if "no-go" in kinds}
         keep = [n for n, d in graph.nodes(data=True) if d.get("label") not in nogo]
-        # the drivable graph: the map's links no longer than max_edge plus links between nodes
-        # stored within near_link of each other (docs/nav.md, "The drivable graph")
         strengths = self.learned.strengths()
         index = {p: i for i, p in enumerate(self.learned.places)}
         self._node_rules = {n: strengths[index[d["label"]]] if d.get("label") in index else np.zeros(len(RULES))
@@ -333,6 +331,8 @@ class DMARMNavEnv(DMARMEnv):
         slow_x = max(self.config["budget_speed"] / slow_speed - 1.0, 0.0) if slow_speed > 0 else 100.0
         k = RULES.index("slow")
         cost = {n: 1.0 + slow_x * min(max(float(r[k]), 0.0), 1.0) for n, r in self._node_rules.items()}
+        # the drivable graph: the map's links no longer than max_edge plus links between nodes
+        # stored within near_link of each other (docs/nav.md, "The drivable graph")
         me, near = self.config["max_edge"], self.config["near_link"] or None
         self.full_planner = TopoPlanner(graph, max_edge=me, power=2.0, link_radius=near, node_cost=cost)
         free = graph.subgraph(keep).copy() if len(keep) < len(graph) else None
