@@ -59,7 +59,7 @@ MODULES: dict[str, tuple[str, ...]] = {
     "memory/io.py": ("tests/test_memory_core.py", "tests/test_memory_io_core.py", "tests/test_memory_io.py",
                      "tests/test_memory_hostile.py"),
     "memory/localize.py": ("tests/test_memory_localize_core.py", "tests/test_memory_localize.py"),
-    "world/laser.py": ("tests/test_world_laser_core.py", "tests/test_world_laser.py"),
+    "world/laser.py": ("tests/test_world_laser_core.py", "tests/test_world_laser_edges.py", "tests/test_world_laser.py"),
     # test_env_core.py's slow end-to-end tests (fresh interpreter, env checkers, full traverses)
     # are left out: a surviving mutant would cost minutes each
     "envs/office.py": ("tests/test_env_scripted.py", "tests/test_env_office_core.py", "tests/test_env_configure.py",
