@@ -1,0 +1,205 @@
+"""Map-file checks of memory/io.py at their boundaries: the zip-bomb ratio, integer header
+fields at the ends of their ranges, the memory estimate against ``max_bytes`` to the byte,
+optional and required per-neuron arrays, foreign zip members, temp files of pid 0."""
+
+from __future__ import annotations
+
+import json
+import struct
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dmarm_gym.errors import MapFormatError
+from dmarm_gym.memory import DMARM
+from dmarm_gym.memory.io import MAX_INPUT_DIM, MAX_LABELS, clean_stale_temp_files
+
+
+@pytest.fixture(scope="module")
+def saved(tmp_path_factory) -> Path:
+    rng = np.random.default_rng(7)
+    mem = DMARM(3, labels=["a", "b"], seed=1)
+    for t in range(30):
+        mem.step(rng.random(3), label="a" if t % 10 == 0 else None, pose=(0.1 * t, 0.0, 0.0))
+    path = tmp_path_factory.mktemp("maps") / "m.npz"
+    mem.save(path)
+    return path
+
+
+def _arrays(path: Path) -> tuple[dict, dict[str, np.ndarray]]:
+    with np.load(path) as z:
+        arrays = {k: z[k] for k in z.files}
+    return json.loads(str(arrays.pop("header"))), arrays
+
+
+def _write(path: Path, header: dict, arrays: dict[str, np.ndarray]) -> Path:
+    np.savez(path, header=np.array(json.dumps(header)), **arrays)
+    return path
+
+
+def _deflated_with_declared_size(saved: Path, path: Path, member: str, extra: int) -> tuple[Path, int]:
+    """A copy whose ``member`` is deflated and whose central directory declares
+    ``1100 * compressed + 65536 + extra`` uncompressed bytes for it."""
+    with zipfile.ZipFile(saved) as src, zipfile.ZipFile(path, "w") as dst:
+        for info in src.infolist():
+            dst.writestr(info.filename, src.read(info),
+                         compress_type=zipfile.ZIP_DEFLATED if info.filename == member else zipfile.ZIP_STORED)
+    with zipfile.ZipFile(path) as z:
+        csize = z.getinfo(member).compress_size
+    data = bytearray(path.read_bytes())
+    name = member.encode()
+    at = 0
+    while True:                                   # the member's central directory entry
+        at = data.index(b"PK\x01\x02", at)
+        n = struct.unpack_from("<H", data, at + 28)[0]
+        if data[at + 46: at + 46 + n] == name:
+            break
+        at += 4
+    declared = 1100 * csize + 65536 + extra
+    struct.pack_into("<I", data, at + 24, declared)
+    path.write_bytes(bytes(data))
+    return path, declared
+
+
+def test_a_member_declaring_more_than_deflate_can_give_is_refused(saved: Path, tmp_path: Path) -> None:
+    bomb, declared = _deflated_with_declared_size(saved, tmp_path / "bomb.npz", "episodic__S.npy", 1)
+    with pytest.raises(MapFormatError, match=f"zip member 'episodic__S.npy' declares {declared} bytes from"):
+        DMARM.load(bomb)
+    # exactly at the limit the ratio check passes (and the size check against the array header
+    # refuses the member instead)
+    edge, declared = _deflated_with_declared_size(saved, tmp_path / "edge.npz", "episodic__S.npy", 0)
+    with pytest.raises(MapFormatError, match="episodic__S: member holds"):
+        DMARM.load(edge)
+    # a deflated map that tells the truth loads
+    with zipfile.ZipFile(saved) as src, zipfile.ZipFile(tmp_path / "ok.npz", "w", zipfile.ZIP_DEFLATED) as dst:
+        for info in src.infolist():
+            dst.writestr(info.filename, src.read(info))
+    assert DMARM.load(tmp_path / "ok.npz").n_neurons == DMARM.load(saved).n_neurons
+
+
+def test_a_member_that_is_not_an_npy_array_is_refused(saved: Path, tmp_path: Path) -> None:
+    for extra in ("notes.txt", "sub/"):
+        path = tmp_path / "extra.npz"
+        with zipfile.ZipFile(saved) as src, zipfile.ZipFile(path, "w") as dst:
+            for info in src.infolist():
+                dst.writestr(info, src.read(info))
+            dst.writestr(extra, b"" if extra.endswith("/") else b"hello")
+        with pytest.raises(MapFormatError, match=f"unexpected zip member '{extra}'"):
+            DMARM.load(path)
+
+
+def _edit(saved: Path, tmp_path: Path, fn) -> Path:
+    header, arrays = _arrays(saved)
+    fn(header, arrays)
+    return _write(tmp_path / "edited.npz", header, arrays)
+
+
+def _set(*keys_and_value):
+    *keys, value = keys_and_value
+
+    def fn(h, a):
+        d = h
+        for k in keys[:-1]:
+            d = d[k]
+        d[keys[-1]] = value
+    return fn
+
+
+@pytest.mark.parametrize(("fn", "match"), [
+    (_set("input_dim", 0), r"input_dim must be an integer in \[1, 1048576\], got 0"),
+    (_set("input_dim", MAX_INPUT_DIM + 1), rf"input_dim must be an integer in \[1, {MAX_INPUT_DIM}\]"),
+    (_set("input_dim", True), "input_dim must be an integer"),
+    (_set("input_dim", 3.0), "input_dim must be an integer"),
+    (_set("n_steps", -1), r"n_steps must be an integer in \[0, "),
+    (_set("layers", "episodic", "n", -1), r"layers.episodic.n must be an integer in \[0, "),
+    (_set("layers", "working", "next_id", -1), r"layers.working.next_id must be an integer in \[0, "),
+    (_set("layers", "working", "prev_id", -2), r"layers.working.prev_id must be an integer in \[-1, "),
+    (_set("layers", "semantic", "clock", -1), r"layers.semantic.clock must be an integer in \[0, "),
+    (_set("layers", "semantic", "clock", 1.5), "layers.semantic.clock must be an integer"),
+    (_set("labels", [f"l{i}" for i in range(MAX_LABELS + 1)]), f"labels must be a list of at most {MAX_LABELS}"),
+    (_set("layers", {"working": {}, "episodic": {}}), r"layers must hold \['working', 'episodic', 'semantic'\]"),
+    (_set("layers", "semantic", [1]), "layers must hold"),
+])
+def test_integer_header_fields_at_the_ends_of_their_ranges(saved: Path, tmp_path: Path, fn, match: str) -> None:
+    with pytest.raises(MapFormatError, match=match):
+        DMARM.load(_edit(saved, tmp_path, fn))
+
+
+def test_accepted_ends_of_the_header_ranges(saved: Path, tmp_path: Path) -> None:
+    ref = DMARM.load(saved)
+    mem = DMARM.load(_edit(saved, tmp_path, _set("n_steps", 0)))
+    assert mem.n_steps == 0
+    mem = DMARM.load(_edit(saved, tmp_path, _set("layers", "working", "prev_id", -1)))
+    assert mem.wm.prev_id == -1 and mem.em.prev_id == ref.em.prev_id
+    mem = DMARM.load(_edit(saved, tmp_path, _set("layers", "semantic", "clock", 0)))
+    assert mem.sm.clock == 0 and mem.em.clock == ref.em.clock > 0
+
+    def no_clock(h, a):
+        del h["layers"]["episodic"]["clock"]
+    mem = DMARM.load(_edit(saved, tmp_path, no_clock))          # a file from before the clock
+    assert mem.em.clock == 0 and mem.wm.clock == ref.wm.clock
+
+
+def test_optional_per_neuron_arrays_may_be_missing_required_ones_not(saved: Path, tmp_path: Path) -> None:
+    ref = DMARM.load(saved)
+
+    def drop(*keys):
+        def fn(h, a):
+            for k in keys:
+                del a[k]
+        return fn
+
+    # heading sums, firing clocks and the working layer's votes came after version 1: filled
+    mem = DMARM.load(_edit(saved, tmp_path, drop("episodic__x_hdg", "working__x_last_win", "working__x_votes")))
+    assert mem.consistency_errors() == []
+    np.testing.assert_array_equal(mem.em.extra("hdg"), np.zeros((ref.em.n, 2)))
+    np.testing.assert_array_equal(mem.wm.extra("last_win"), np.zeros(ref.wm.n))
+    np.testing.assert_array_equal(mem.em.extra("loc"), ref.em.extra("loc"))   # the others are read
+    for key in ("episodic__x_loc", "episodic__x_loc_n", "semantic__x_votes"):
+        with pytest.raises(MapFormatError, match=f"missing array '{key}'"):
+            DMARM.load(_edit(saved, tmp_path, drop(key)))
+
+
+def _estimate(header: dict) -> int:
+    """The loader's allocation estimate: per layer ``2 * max(capacity, n)`` rows of the float64
+    weights and their float32 mirror (12 bytes per weight entry), (K+1) block norms, three
+    scalars (norm, regularity, id) and 8 bytes per extra column (episodic 5: location, count,
+    heading; semantic: one vote per label)."""
+    dim, total = header["input_dim"], 0
+    extras = {"working": 0, "episodic": 5, "semantic": max(len(header["labels"]), 1)}
+    for name, extra in extras.items():
+        K = 2                                        # the default of every layer
+        rows = 2 * max(64, header["layers"][name]["n"])
+        total += rows * ((K + 1) * dim * 12 + (K + 1) * 8 + 24 + 8 * extra)
+    return total
+
+
+def test_max_bytes_to_the_byte(saved: Path, tmp_path: Path) -> None:
+    header, arrays = _arrays(saved)
+    assert header["config"]["capacity"] == 64 and all(header["config"][k]["K"] == 2
+                                                       for k in ("working", "episodic", "semantic"))
+    est = _estimate(header)
+    data = sum(a.nbytes for a in arrays.values())
+    DMARM.load(saved, max_bytes=est + data)
+    with pytest.raises(MapFormatError, match="the map's arrays take"):
+        DMARM.load(saved, max_bytes=est + data - 1)
+    with pytest.raises(MapFormatError, match="the map's arrays take"):
+        DMARM.load(saved, max_bytes=est)
+    with pytest.raises(MapFormatError, match=r"would need about .* \(input_dim=3, neurons"):
+        DMARM.load(saved, max_bytes=est - 1)
+    # more neurons than the initial capacity: the estimate follows the declared counts
+    big = dict(header, layers={k: dict(v) for k, v in header["layers"].items()})
+    big["layers"]["episodic"]["n"] = 100
+    with pytest.raises(MapFormatError, match="would need about"):
+        DMARM.load(_write(tmp_path / "big.npz", big, arrays), max_bytes=_estimate(big) - 1)
+    with pytest.raises(MapFormatError, match="episodic.S: expected shape"):
+        DMARM.load(tmp_path / "big.npz", max_bytes=_estimate(big))
+
+
+def test_a_temp_file_of_pid_0_is_stale(tmp_path: Path) -> None:
+    (tmp_path / ".m.npz.dmarm-tmp-0-0123abcd").write_bytes(b"x")
+    removed = clean_stale_temp_files(tmp_path)
+    assert [Path(p).name for p in removed] == [".m.npz.dmarm-tmp-0-0123abcd"]
+    assert list(tmp_path.iterdir()) == []
