@@ -203,3 +203,42 @@ def test_a_temp_file_of_pid_0_is_stale(tmp_path: Path) -> None:
     removed = clean_stale_temp_files(tmp_path)
     assert [Path(p).name for p in removed] == [".m.npz.dmarm-tmp-0-0123abcd"]
     assert list(tmp_path.iterdir()) == []
+
+
+def test_npy_format_version_2_members_load(saved: Path, tmp_path: Path) -> None:
+    """numpy writes format 2.0 for headers over 64 KiB; a map whose members use it loads."""
+    import io as _io
+
+    path = tmp_path / "v2.npz"
+    with zipfile.ZipFile(saved) as src, zipfile.ZipFile(path, "w") as dst:
+        for info in src.infolist():
+            data = src.read(info)
+            if info.filename == "episodic__S.npy":
+                buf = _io.BytesIO()
+                np.lib.format.write_array(buf, np.load(_io.BytesIO(data)), version=(2, 0))
+                data = buf.getvalue()
+                assert data[6:8] == b"\x02\x00"
+            dst.writestr(info.filename, data)
+    ref = DMARM.load(saved)
+    np.testing.assert_array_equal(DMARM.load(path).em.weights, ref.em.weights)
+
+
+def test_max_bytes_messages_and_a_map_without_labels(tmp_path: Path) -> None:
+    """A 600-D map without labels: the estimate counts one vote column for the semantic layer;
+    the messages give both sizes in MiB."""
+    mem = DMARM(600, seed=0)
+    for t in range(3):
+        mem.step(np.full(600, 0.3 * t))
+    mem.save(tmp_path / "wide.npz")
+    header, arrays = _arrays(tmp_path / "wide.npz")
+    assert header["labels"] == []
+    est = _estimate(header)
+    data = sum(a.nbytes for a in arrays.values())
+    assert est > 4 * 2**20
+    DMARM.load(tmp_path / "wide.npz", max_bytes=est + data)
+    with pytest.raises(MapFormatError, match=rf"would need about {est / 2**20:.0f} MiB .* more than "
+                                             rf"max_bytes={(est - 1) / 2**20:.0f} MiB"):
+        DMARM.load(tmp_path / "wide.npz", max_bytes=est - 1)
+    with pytest.raises(MapFormatError, match=rf"the map's arrays take {data / 2**20:.0f} MiB, more than "
+                                             rf"max_bytes={(est + data - 1) / 2**20:.0f} MiB allows"):
+        DMARM.load(tmp_path / "wide.npz", max_bytes=est + data - 1)
