@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import math
 import re
 from pathlib import Path
 
@@ -86,3 +87,95 @@ def test_idle_removal_boundaries() -> None:
     pair.clock = 100
     assert pair.prune_idle(max_idle=1) == [] and pair.n == 2
     assert _star(2).prune_idle() == []            # params.max_idle None, no probation
+
+
+# ---------------------------------------------------------------------- value ranges of a layer
+def _pair(K: int = 1, edge_rule: str = "bmu") -> SOARIN:
+    layer = SOARIN(2, LayerParams(K=K, a_T=0.5, threshold_rule="fixed", edge_rule=edge_rule), capacity=4)
+    a = layer.add_neuron(np.full((K + 1, 2), 0.25))
+    b = layer.add_neuron(np.full((K + 1, 2), 0.75))
+    layer.add_edge(a, b)
+    return layer
+
+
+def _errors_after(corrupt, **kw) -> list[str]:
+    layer = _pair(**kw)
+    assert layer.consistency_errors() == []
+    corrupt(layer)
+    return layer.consistency_errors()
+
+
+def _set(attr: str, value):
+    def fn(L):
+        setattr(L, attr, value)
+    return fn
+
+
+def _regularity(value: float):
+    def fn(L):
+        L._r[0] = value
+    return fn
+
+
+def test_threshold_range_ends() -> None:
+    for rho in (0.0, 1.0):
+        assert _errors_after(_set("rho", rho)) == []
+    for rho in (-1e-12, 1.0 + 1e-12):
+        assert _errors_after(_set("rho", rho)) == [f"rho (activation threshold) must be in [0, 1], got {rho!r}"]
+    assert "rho (activation threshold) must be in [0, 1], got nan" in _errors_after(_set("rho", math.nan))
+
+
+def test_regularity_range_ends() -> None:
+    assert _errors_after(_regularity(0.0)) == []
+    assert _errors_after(_regularity(1e300)) == []
+    for r in (-1e-12, -1.0, math.inf, math.nan):
+        assert "r (regularity) has negative or non-finite values" in _errors_after(_regularity(r)), r
+
+
+def test_weight_magnitude_and_cached_norms() -> None:
+    def big(L):
+        L._S[1, 0] = 1e13 * L._scale[0]
+        L._S32[1, 0] = L._S[1, 0]
+        L._set_norms(np.array([1]))
+    errs = _errors_after(big)
+    assert any(e.startswith("S (weights/contexts) has non-finite values or magnitudes beyond 1e+12") for e in errs)
+
+    def stale_inf(L):
+        L._sq[0] = math.inf
+    assert "cached squared norms are non-finite (weights too large)" in _errors_after(stale_inf)
+
+    def block_inf(L):
+        L._bn[1, 1] = math.inf
+    assert "cached squared norms are non-finite (weights too large)" in _errors_after(block_inf)
+
+
+def test_context_shape_and_magnitude() -> None:
+    assert _errors_after(_set("context", np.zeros((2, 2)))) == ["context must have shape (1, 2), got (2, 2)"]
+    assert _errors_after(_set("context", np.zeros((1, 3)))) == ["context must have shape (1, 2), got (1, 3)"]
+    assert _errors_after(_set("context", np.full((1, 2), 1e12))) == []
+    for v in (1.0001e12, -1e13):
+        assert _errors_after(_set("context", np.full((1, 2), v))) == [
+            "context has non-finite values or magnitudes beyond 1e+12"]
+    assert _errors_after(_set("context", np.zeros((0, 2))), K=0) == []
+
+
+def test_negative_edge_ages_under_both_edge_rules() -> None:
+    def age(v):
+        def fn(L):
+            L.adj[0][1] = L.adj[1][0] = v
+        return fn
+    assert _errors_after(age(0)) == []
+    assert "edges: negative edge age" in _errors_after(age(-1))
+    # "gwr" edges store the clock of their last reset: a stamp after the clock is negative
+    gw = dict(edge_rule="gwr")
+    assert _errors_after(lambda L: (setattr(L, "clock", 5), age(5)(L)), **gw) == []
+    assert "edges: negative edge age" in _errors_after(lambda L: (setattr(L, "clock", 5), age(6)(L)), **gw)
+
+
+def test_next_id_and_prev_id() -> None:
+    assert _errors_after(_set("next_id", 2)) == []
+    assert _errors_after(_set("next_id", 1)) == ["next_id 1 is not above every live id (max 1)"]
+    for prev in (-1, 0, 1):
+        assert _errors_after(_set("prev_id", prev)) == []
+    for prev in (-2, 2):
+        assert _errors_after(_set("prev_id", prev)) == [f"prev_id {prev} is neither -1 nor a live neuron"]
