@@ -179,3 +179,37 @@ def test_next_id_and_prev_id() -> None:
         assert _errors_after(_set("prev_id", prev)) == []
     for prev in (-2, 2):
         assert _errors_after(_set("prev_id", prev)) == [f"prev_id {prev} is neither -1 nor a live neuron"]
+
+
+# ---------------------------------------------------------------------- edge pruning on a 1-D line
+def _line(max_age: int = 2, **kw) -> SOARIN:
+    """Neurons 0 at 0.0, 1 at 1.0, 2 at 5.0; edges 0-1 and 0-2 (2 hangs on 0 only)."""
+    layer = SOARIN(1, LayerParams(K=0, a_T=0.9, threshold_rule="fixed", gamma_b=0.5, gamma_n=0.1,
+                                  max_age=max_age, **kw))
+    for v in (0.0, 1.0, 5.0):
+        layer.add_neuron(np.full((1, 1), v))
+    layer.add_edge(0, 1)
+    layer.add_edge(0, 2)
+    return layer
+
+
+def test_a_neuron_whose_last_edge_grows_too_old_goes_with_it() -> None:
+    layer = _line(max_age=2)
+    for _ in range(2):
+        assert layer.adapt(layer.match(np.array([0.0])))[2] == []     # 0-2 ages 1, 2
+    winner, inserted, removed = layer.adapt(layer.match(np.array([0.0])))   # age 3 > 2
+    assert (winner, inserted, removed) == (0, False, [2])
+    assert sorted(layer.ids.tolist()) == [0, 1] and layer.edges() == [(0, 1, 0)]
+    assert layer.consistency_errors() == []
+
+
+def test_end_epoch_only_acts_under_the_gwr_edge_rule() -> None:
+    layer = _line(max_age=1)
+    layer.adj[0][2] = layer.adj[2][0] = 50                     # far beyond max_age
+    assert layer.end_epoch() == [] and layer.n == 3 and layer.adj[0][2] == 50
+    gwr = _line(max_age=1, edge_rule="gwr")
+    gwr.clock = 10                                             # edges stamped at clock 0: age 10
+    gwr.add_edge(0, 1)                                         # 0-1 re-stamped now: age 0
+    assert gwr.end_epoch(remove_isolated=False) == [] and gwr.n == 3
+    assert gwr.edges() == [(0, 1, 0)]
+    assert gwr.end_epoch() == [2] and sorted(gwr.ids.tolist()) == [0, 1]
