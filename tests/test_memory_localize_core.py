@@ -672,3 +672,60 @@ def test_particle_update_checks_and_the_empty_layer() -> None:
         empty.update(np.zeros(0), odometry=(1.0, 2.0))
     mem = _Mem(_EM([[0.0, 0.0], [1.0, 1.0]], loc=[(0, 0), (1, 0)]))
     np.testing.assert_allclose(ParticleLocalizer(mem).distances(np.array([1.0, 0.0])), [0.5, 0.5])
+
+
+def test_a_long_odometry_move_is_split_into_hops_along_the_chain() -> None:
+    """4 m on a 1 m chain: two moves of d = 2 m (steps = ceil(4 / 2 hops)), each with weight
+    exp(-(G - 2)^2 / (2 * 0.5^2)) over the neurons at most 4 hops ahead (G = 0 .. 4 m)."""
+    n = 7
+    mem = _Mem(_EM(np.zeros((n, 1)), loc=[(float(i), 0.0) for i in range(n)],
+                   links=[(i, i + 1, 1) for i in range(n - 1)]))
+    loc = SequenceLocalizer(mem, jump=0.0)
+    loc.rebuild()
+    M = np.zeros((n, n))
+    for i in range(n):
+        for j in range(i, min(i + 4, n - 1) + 1):
+            M[i, j] = math.exp(-0.5 * ((j - i - 2.0) / 0.5) ** 2)
+        M[i] /= M[i].sum()
+    b = np.zeros(n)
+    b[0] = 1.0
+    np.testing.assert_allclose(loc.predict(b, 4.0), b @ M @ M, rtol=1e-9, atol=1e-15)
+
+
+def _facing(hdg_b) -> ParticleLocalizer:
+    """Neuron 4 at (0, 0) facing +x, neuron 8 at (0.3, 0) with mean heading ``hdg_b``."""
+    mem = _Mem(_EM(np.zeros((2, 1)), ids=[4, 8], loc=[(0.0, 0.0), (0.3, 0.0)], hdg=[(1.0, 0.0), hdg_b]))
+    return ParticleLocalizer(mem, particles=50, trans_noise=0.0, rot_noise=0.0, turn_per_m=0.0, diffusion=0.0,
+                             heading_tolerance=75.0, match_sigma=50.0)
+
+
+@pytest.mark.parametrize(("hdg_b", "theta", "neuron"), [
+    ((-1.0, 0.0), 0.0, 4),                 # 8 faces the other way: the particle takes 4
+    ((-1.0, 0.0), math.pi, 8),             # turned round: 8 again
+    ((-1.0, 0.0), 2 * math.pi, 4),         # headings are taken modulo 2 pi
+    ((-1.0, 0.0), -2 * math.pi, 4),
+    ((-0.2, 0.0), 0.0, 8),                 # a mean heading shorter than 0.3 is unknown: any bin
+    ((0.0, 1.0), 0.0, 8),                  # +y: 67.5 degrees from the heading bin's centre (22.5)
+    ((0.0, -1.0), 0.0, 4),                 # -y: 112.5 degrees from it
+])
+def test_particles_look_up_the_nearest_neuron_facing_their_way(hdg_b, theta: float, neuron: int) -> None:
+    loc = _facing(hdg_b)
+    loc.reset(pose=(0.2, 0.0, theta))      # nearer to neuron 8
+    r = loc.update(np.zeros(2))
+    assert r.neuron == neuron
+
+
+def test_particles_far_off_the_map_weigh_their_distance_to_it() -> None:
+    """Half the particles beside neuron 4, half 10 m beyond the map's lookup grid: the far ones
+    weigh exp(-gd^2 / (2 sigma^2)) with gd including their distance to the grid (about 9 m)."""
+    mem = three(loc=[(0.0, 0.0), (1.0, 0.0), (1.0, 0.5)])
+    loc = ParticleLocalizer(mem, particles=400, trans_noise=0.0, rot_noise=0.0, turn_per_m=0.0,
+                            diffusion=0.0, heading_tolerance=180.0, match_sigma=3.0, outlier=0.0, inject=0.0)
+    loc.reset(pose=(0.05, 0.05, 0.0))
+    loc.update(np.zeros(3))
+    loc._p[200:, :2] = [10.05, 0.05]
+    loc._w[:] = 1.0 / 400
+    r = loc.update(np.zeros(3))
+    assert r.neuron == 4
+    np.testing.assert_allclose(r.location, [0.05, 0.05])
+    assert r.confidence > 0.98             # without the off-grid distance it would be about 0.55
