@@ -184,8 +184,8 @@ def test_next_id_and_prev_id() -> None:
 # ---------------------------------------------------------------------- edge pruning on a 1-D line
 def _line(max_age: int = 2, **kw) -> SOARIN:
     """Neurons 0 at 0.0, 1 at 1.0, 2 at 5.0; edges 0-1 and 0-2 (2 hangs on 0 only)."""
-    layer = SOARIN(1, LayerParams(K=0, a_T=0.9, threshold_rule="fixed", gamma_b=0.5, gamma_n=0.1,
-                                  max_age=max_age, **kw))
+    params = dict(K=0, a_T=0.9, threshold_rule="fixed", gamma_b=0.5, gamma_n=0.1, max_age=max_age) | kw
+    layer = SOARIN(1, LayerParams(**params))
     for v in (0.0, 1.0, 5.0):
         layer.add_neuron(np.full((1, 1), v))
     layer.add_edge(0, 1)
@@ -213,3 +213,16 @@ def test_end_epoch_only_acts_under_the_gwr_edge_rule() -> None:
     assert gwr.end_epoch(remove_isolated=False) == [] and gwr.n == 3
     assert gwr.edges() == [(0, 1, 0)]
     assert gwr.end_epoch() == [2] and sorted(gwr.ids.tolist()) == [0, 1]
+
+
+def test_idle_removal_runs_every_64_learning_steps() -> None:
+    """docs/model.md: "every 64 learning steps" neurons idle for more than ``max_idle`` go.
+    Inputs alternate between neurons 0 and 1; neuron 2 never fires."""
+    doc = DOC.read_text(encoding="utf-8")
+    assert "Removal by inactivity (`max_idle`): every 64 learning steps" in doc
+    layer = _line(max_age=1000, max_idle=5, gamma_n=0.0)   # neuron 2 stays at 5.0, never second
+    for t in range(63):
+        assert layer.adapt(layer.match(np.array([float(t % 2)])))[2] == []
+    assert layer.n == 3 and layer.clock == 63
+    assert layer.adapt(layer.match(np.array([1.0])))[2] == [2]
+    assert sorted(layer.ids.tolist()) == [0, 1]
