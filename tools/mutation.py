@@ -77,6 +77,7 @@ MODULES: dict[str, tuple[str, ...]] = {
     "navigation/follow.py": ("tests/test_navigation_follow_core.py", "tests/test_navigation_follow.py"),
     "navigation/metrics.py": ("tests/test_navigation_metrics_core.py", "tests/test_navigation_metrics.py"),
     "memory/calibrate.py": ("tests/test_memory_calibrate.py", "tests/test_memory_localize.py"),
+    "memory/metrics.py": ("tests/test_memory_metrics_core.py", "tests/test_memory_metrics.py"),
     "world/scan_features.py": ("tests/test_scan_features_core.py", "tests/test_scan_features.py"),
     "envs/config.py": ("tests/test_env_config_core.py", "tests/test_env_config.py"),
     "envs/step.py": ("tests/test_env_config_core.py", "tests/test_env_step.py", "tests/test_env_scripted.py"),
