@@ -140,6 +140,16 @@ def test_weight_magnitude_and_cached_norms() -> None:
     errs = _errors_after(big)
     assert any(e.startswith("S (weights/contexts) has non-finite values or magnitudes beyond 1e+12") for e in errs)
 
+    def raw(v):   # the limit is on the raw weight, not on the scaled row (scale 0.60 here)
+        def fn(L):
+            assert L._scale[0] < 0.9
+            L._S[1, 0] = v * L._scale[0]
+            L._S32[1, 0] = L._S[1, 0]
+            L._set_norms(np.array([1]))
+        return fn
+    assert not any(e.startswith("S (weights") for e in _errors_after(raw(0.99e12)))
+    assert any(e.startswith("S (weights") for e in _errors_after(raw(1.05e12)))
+
     def stale_inf(L):
         L._sq[0] = math.inf
     assert "cached squared norms are non-finite (weights too large)" in _errors_after(stale_inf)
