@@ -8,6 +8,7 @@ and posterior below follows from the equations of the module docstring.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -716,16 +717,83 @@ def test_particles_look_up_the_nearest_neuron_facing_their_way(hdg_b, theta: flo
 
 
 def test_particles_far_off_the_map_weigh_their_distance_to_it() -> None:
-    """Half the particles beside neuron 4, half 10 m beyond the map's lookup grid: the far ones
-    weigh exp(-gd^2 / (2 sigma^2)) with gd including their distance to the grid (about 9 m)."""
-    mem = three(loc=[(0.0, 0.0), (1.0, 0.0), (1.0, 0.5)])
-    loc = ParticleLocalizer(mem, particles=400, trans_noise=0.0, rot_noise=0.0, turn_per_m=0.0,
-                            diffusion=0.0, heading_tolerance=180.0, match_sigma=3.0, outlier=0.0, inject=0.0)
-    loc.reset(pose=(0.05, 0.05, 0.0))
+    """Neurons at (0, 4), (1, 4), (1, 4.5): the lookup grid spans (-2, 2) .. (3, 6.5) in 0.5 m
+    cells. 200 particles at (0.25, 4.25) (a cell centre 0.354 m from neuron 4), 200 at
+    (0.25, 12.25), 6 m above the top cell (0.25, 6.25), whose nearest neuron (15, at (1, 4.5))
+    is 1.904 m away: they weigh exp(-(6 + 1.904)^2 / (2 * 3^2)) against exp(-0.354^2 / 18)."""
+    mem = three(loc=[(0.0, 4.0), (1.0, 4.0), (1.0, 4.5)])
+    loc = ParticleLocalizer(mem, particles=400, trans_noise=0.0, rot_noise=0.0, turn_per_m=0.0, diffusion=0.0,
+                            heading_tolerance=180.0, match_sigma=3.0, outlier=0.0, inject=0.0, cell=0.5)
+    loc.reset(pose=(0.25, 4.25, 0.0))
     loc.update(np.zeros(3))
-    loc._p[200:, :2] = [10.05, 0.05]
+    loc._p[200:, :2] = [0.25, 12.25]
     loc._w[:] = 1.0 / 400
-    r = loc.update(np.zeros(3))
+    r = loc.update(np.zeros(3))            # a flat view: only the distances weigh
+    w_a = math.exp(-0.5 * (math.hypot(0.25, 0.25) / 3.0) ** 2)
+    w_b = math.exp(-0.5 * ((6.0 + math.hypot(0.75, 1.75)) / 3.0) ** 2)
     assert r.neuron == 4
-    np.testing.assert_allclose(r.location, [0.05, 0.05])
-    assert r.confidence > 0.98             # without the off-grid distance it would be about 0.55
+    np.testing.assert_allclose(r.location, [0.25, 4.25])
+    assert r.confidence == pytest.approx(w_a / (w_a + w_b), rel=1e-9)
+
+
+def _groups(inject, n_good: int, start: bool, outlier: float = 0.0) -> ParticleLocalizer:
+    """``n_good`` of 100 particles on neuron 15's cell, the rest on neuron 4's; the view says
+    15 (the likelihood elsewhere is exp(-1 / 0.02) = 0, i.e. the outlier floor)."""
+    loc = still(particles=100, inject=inject, sharpness=0.02, outlier=outlier)
+    loc.reset(pose=(0.05, 0.05, 0.0) if start else None)
+    loc.update(np.array([0.0, 1.0, 1.0]))
+    loc._p[:, :2] = [0.05, 0.05]
+    loc._p[:n_good, :2] = [4.05, 0.05]
+    loc._w[:] = 1.0 / 100
+    loc.update(np.array([1.0, 1.0, 0.0]))
+    return loc
+
+
+def _on(loc: ParticleLocalizer, xy) -> int:
+    return int((loc.particles[:, :2] == xy).all(axis=1).sum())
+
+
+def test_injection_default_depends_on_the_start_pose() -> None:
+    """``inject=None``: none after ``reset(pose)``, 2 % after ``reset()``; a resample (40 of 100
+    explain the view: effective size 40 < 50) copies the good ones and draws the injected share
+    from the observation model (near neuron 15, not on the copies' cell)."""
+    loc = _groups(None, 40, start=True)
+    assert _on(loc, [4.05, 0.05]) == 100
+    loc = _groups(None, 40, start=False)
+    assert _on(loc, [4.05, 0.05]) == 98
+    drawn = loc.particles[~(loc.particles[:, :2] == [4.05, 0.05]).all(axis=1)]
+    assert drawn.shape == (2, 3) and np.all(np.hypot(drawn[:, 0] - 4.0, drawn[:, 1]) < 1.0)
+    loc = _groups(0.1, 40, start=True)     # an explicit share applies after reset(pose) too
+    assert _on(loc, [4.05, 0.05]) == 90
+
+
+def test_a_lost_filter_injects_although_the_weights_are_even() -> None:
+    """All particles on neuron 4 while the view says 15: every weight is the outlier floor,
+    even (no degeneracy), but the mean likelihood is under twice the floor: with injection
+    the filter resamples and draws a share near 15; without it nothing moves."""
+    loc = _groups(0.5, 0, start=False, outlier=0.02)
+    assert _on(loc, [0.05, 0.05]) == 50
+    assert np.all(np.hypot(loc.particles[50:, 0] - 4.0, loc.particles[50:, 1]) < 1.0)
+    loc = _groups(0.0, 0, start=False, outlier=0.02)
+    assert _on(loc, [0.05, 0.05]) == 100
+
+
+def test_the_documented_defaults() -> None:
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "model.md").read_text(encoding="utf-8")
+    flat = " ".join(doc.split())
+    for phrase in ("within 75 degrees of the particle's", "a lookup grid at 0.1 m x 8 heading bins",
+                   "times `exp(-d^2 / 2 (0.3 m)^2)`", "mixed with a 0.02 outlier floor",
+                   "`s = 0.3 * (median T - T_min)`", "effective sample size drops under half",
+                   "within 1 m of the neuron", "1,000 particles.", "noise s.d. 5 % of the distance and of the turn, plus 0.05 rad per metre",
+                   "`scale=\"median\"`, default, `sharpness = 0.1`", "`reverse_weight` (default 0)",
+                   "`edge_weight` (default 0)", "`jump` (default 0.001)", "posterior mass within `radius` (1 m)",
+                   "`inject=None`: 0 after `reset(pose)`, 0.02 after `reset()`"):
+        assert phrase in flat, phrase
+    p = ParticleLocalizer(three())
+    assert (p.n, p.sharpness, p.outlier, p.inject, p.trans_noise, p.rot_noise, p.turn_per_m) == \
+        (1000, 0.3, 0.02, None, 0.05, 0.05, 0.05)
+    assert (p.heading_tolerance, p.match_sigma, p.radius, p.cell, p.seed, p.diffusion) == (75.0, 0.3, 1.0, 0.1, 0, 0.05)
+    g = SequenceLocalizer(three())
+    assert (g.self_weight, g.temporal_weight, g.edge_weight, g.reverse_weight, g.jump) == (1.0, 1.0, 0.0, 0.0, 0.001)
+    assert (g.sharpness, g.outlier, g.observation, g.radius, g.scale) == (0.1, 0.0, "input", 1.0, "median")
+    assert Localizer(three()).method == "auto"
