@@ -133,3 +133,18 @@ def test_rest_pruning_counts_active_rests_only_on_a_real_replay() -> None:
     for bad in (-1, True, 1.0, None):
         with pytest.raises(ValueError, match="sweeps must be an integer >= 0"):
             mem.replay(sweeps=bad)
+
+
+@pytest.mark.parametrize(("labels", "width"), [((), 1), (("A",), 1), (("A", "B", "C"), 3)])
+def test_label_count_arrays_have_one_column_per_label(labels: tuple, width: int) -> None:
+    """Every layer keeps one vote column per label (one when there are none); a saved map
+    stores them with that width."""
+    mem = DMARM(1, labels=labels, seed=0)
+    for v in (0.0, 1.0, 0.5):
+        mem.step(np.array([v]), label=labels[0] if labels else None)
+    for layer in (mem.wm, mem.em, mem.sm):
+        assert layer.extra("votes").shape == (layer.n, width)
+    if labels:   # only label 0 was given: the other columns stay empty
+        for layer in (mem.wm, mem.em, mem.sm):
+            v = layer.extra("votes")
+            assert v[:, 0].sum() > 0 and not v[:, 1:].any()
