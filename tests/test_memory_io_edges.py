@@ -242,3 +242,21 @@ def test_max_bytes_messages_and_a_map_without_labels(tmp_path: Path) -> None:
     with pytest.raises(MapFormatError, match=rf"the map's arrays take {data / 2**20:.0f} MiB, more than "
                                              rf"max_bytes={(est + data - 1) / 2**20:.0f} MiB allows"):
         DMARM.load(tmp_path / "wide.npz", max_bytes=est + data - 1)
+
+
+def test_header_length_limit_to_the_character(saved: Path, tmp_path: Path) -> None:
+    """docs/model.md: "a 1 MiB size cap" on the JSON header, i.e. 2**20 characters."""
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "model.md").read_text(encoding="utf-8")
+    assert "a 1 MiB size cap" in doc
+    limit = 2**20
+    header, arrays = _arrays(saved)
+
+    def padded(total: int) -> Path:
+        h = dict(header, meta={"pad": ""})
+        h["meta"]["pad"] = "x" * (total - len(json.dumps(h)))
+        assert len(json.dumps(h)) == total
+        return _write(tmp_path / "long.npz", h, arrays)
+
+    assert len(DMARM.load(padded(limit)).meta["pad"]) > 10**6
+    with pytest.raises(MapFormatError, match=f"expected a JSON string of at most {limit} characters"):
+        DMARM.load(padded(limit + 1))
