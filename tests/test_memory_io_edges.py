@@ -260,3 +260,23 @@ def test_header_length_limit_to_the_character(saved: Path, tmp_path: Path) -> No
     assert len(DMARM.load(padded(limit)).meta["pad"]) > 10**6
     with pytest.raises(MapFormatError, match=f"expected a JSON string of at most {limit} characters"):
         DMARM.load(padded(limit + 1))
+
+
+def test_the_documented_caps(saved: Path, tmp_path: Path) -> None:
+    """docs/model.md: at most 2**20 input dimensions and 4,096 labels; max_bytes defaults to 4 GiB."""
+    import inspect
+
+    from dmarm_gym.memory import io
+
+    flat = " ".join((Path(__file__).resolve().parents[1] / "docs" / "model.md").read_text(encoding="utf-8").split())
+    assert "at most 2**20 input dimensions and 4,096 labels" in flat
+    assert "default `io.MAX_LOAD_BYTES` = 4 GiB" in flat
+    assert inspect.signature(io.load).parameters["max_bytes"].default == 4 * 2**30
+    with pytest.raises(MapFormatError, match=r"input_dim must be an integer in \[1, 1048576\], got 1048577"):
+        DMARM.load(_edit(saved, tmp_path, _set("input_dim", 2**20 + 1)))
+    # 4,096 labels pass the label check (and fail later, on the vote arrays' width)
+    with pytest.raises(MapFormatError) as exc:
+        DMARM.load(_edit(saved, tmp_path, _set("labels", [f"l{i}" for i in range(4096)])))
+    assert "labels must be a list" not in str(exc.value)
+    with pytest.raises(MapFormatError, match="labels must be a list of at most 4096 names"):
+        DMARM.load(_edit(saved, tmp_path, _set("labels", [f"l{i}" for i in range(4097)])))
