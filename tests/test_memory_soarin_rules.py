@@ -8,9 +8,10 @@ import re
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from dmarm_gym.memory import DMARM
-from dmarm_gym.memory.soarin import SOARIN, LayerParams
+from dmarm_gym.memory.soarin import F32_MIN_ROWS, SOARIN, LayerParams
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "model.md"
 
@@ -236,3 +237,23 @@ def test_idle_removal_runs_every_64_learning_steps() -> None:
     assert layer.n == 3 and layer.clock == 63
     assert layer.adapt(layer.match(np.array([1.0])))[2] == [2]
     assert sorted(layer.ids.tolist()) == [0, 1]
+
+
+@pytest.mark.parametrize(("dim", "K"), [(3, 0), (2, 1)])
+def test_the_float32_screen_keeps_the_exact_winners_of_large_near_ties(dim: int, K: int) -> None:
+    """300 rows within 1e-3 of one vector of norm ~1000: the float32 dots are off by ~1e-1,
+    far more than the distances differ (~1e-6). The screened search (``exact=False``) must
+    still return the BMU and second BMU of the exact distances ``||q - S_j||^2``."""
+    rng = np.random.default_rng(3)
+    layer = SOARIN(dim, LayerParams(K=K, a_T=0.5, threshold_rule="fixed"), capacity=512)
+    v = rng.uniform(-1000.0, 1000.0, (K + 1, dim))
+    for _ in range(300):
+        layer.add_neuron(v + rng.normal(0.0, 1e-3, (K + 1, dim)))
+    assert layer.n >= F32_MIN_ROWS
+    for _ in range(30):
+        layer.context = v[1:] + rng.normal(0.0, 1e-3, (K, dim))
+        m = layer.match(v[0] + rng.normal(0.0, 1e-3, dim), exact=False)
+        d = ((layer._S[: layer.n] - m.q) ** 2).sum(axis=1)
+        order = np.argsort(d, kind="stable")
+        assert (m.b, m.s) == (order[0], order[1])
+        assert m.T_b == d[order[0]]
