@@ -280,3 +280,40 @@ def test_the_documented_caps(saved: Path, tmp_path: Path) -> None:
     assert "labels must be a list" not in str(exc.value)
     with pytest.raises(MapFormatError, match="labels must be a list of at most 4096 names"):
         DMARM.load(_edit(saved, tmp_path, _set("labels", [f"l{i}" for i in range(4097)])))
+
+
+@pytest.mark.parametrize("refuse", ["open", "fsync"])
+def test_save_works_where_folders_cannot_be_opened_or_fsynced(tmp_path: Path, monkeypatch, refuse: str) -> None:
+    """Platforms without directory file descriptors, file systems that refuse a directory
+    fsync: the map is still written (the folder fsync is skipped)."""
+    import os
+
+    from dmarm_gym.memory import io
+
+    real_open, real_fsync = os.open, os.fsync
+    dir_fds: set[int] = set()
+
+    def fake_open(path, flags, *args):
+        if os.path.isdir(path):
+            if refuse == "open":
+                raise OSError("no directory fds here")
+            fd = real_open(path, flags, *args)
+            dir_fds.add(fd)
+            return fd
+        return real_open(path, flags, *args)
+
+    def fake_fsync(fd):
+        if fd in dir_fds:
+            raise OSError("this file system refuses directory fsync")
+        return real_fsync(fd)
+
+    monkeypatch.setattr(io.os, "open", fake_open)
+    monkeypatch.setattr(io.os, "fsync", fake_fsync)
+    mem = DMARM(2, seed=0)
+    mem.step(np.array([0.1, 0.2]))
+    mem.save(tmp_path / "m.npz")
+    monkeypatch.undo()
+    assert DMARM.load(tmp_path / "m.npz").n_neurons == mem.n_neurons
+    assert [p.name for p in tmp_path.iterdir()] == ["m.npz"]
+    if refuse == "fsync":
+        assert dir_fds                                  # the folder was opened and its fsync refused
