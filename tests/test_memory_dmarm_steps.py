@@ -148,3 +148,21 @@ def test_label_count_arrays_have_one_column_per_label(labels: tuple, width: int)
         for layer in (mem.wm, mem.em, mem.sm):
             v = layer.extra("votes")
             assert v[:, 0].sum() > 0 and not v[:, 1:].any()
+
+
+def test_rest_pruning_never_takes_a_layer_below_two_neurons() -> None:
+    # one neuron, fired on the first traverse only: still kept after the second rest
+    mem = _mem(rest_pruning=True, replay_length=2)
+    mem.step(X0)
+    assert mem.em.n == 1
+    mem.replay()
+    mem.replay()
+    assert mem.em.n == 1 and mem.em.extra("active_rests").tolist() == [1.0]
+    # three one-off neurons: removed oldest id first down to the two-neuron floor
+    mem = _mem(rest_pruning=True, replay_length=2)
+    for v in (0.0, 1.0, 3.0):              # the third: a working neuron at 2.0, novel to the EML
+        mem.step(np.array([v]))
+    assert mem.em.n == 3
+    mem.replay()
+    assert mem.prune_at_rest() == [0]
+    assert sorted(mem.em.ids.tolist()) == [1, 2] and mem.em.consistency_errors() == []

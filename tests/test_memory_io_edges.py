@@ -317,3 +317,25 @@ def test_save_works_where_folders_cannot_be_opened_or_fsynced(tmp_path: Path, mo
     assert [p.name for p in tmp_path.iterdir()] == ["m.npz"]
     if refuse == "fsync":
         assert dir_fds                                  # the folder was opened and its fsync refused
+
+
+def test_the_upper_ends_of_the_integer_header_fields(saved: Path, tmp_path: Path) -> None:
+    """Ids, clocks and step counts up to 2**62 are read; one more is refused naming the range."""
+    top = 2**62
+    mem = DMARM.load(_edit(saved, tmp_path, _set("layers", "working", "next_id", top)))
+    assert mem.wm.next_id == top
+    mem = DMARM.load(_edit(saved, tmp_path, _set("n_steps", top)))
+    assert mem.n_steps == top
+    mem = DMARM.load(_edit(saved, tmp_path, _set("layers", "semantic", "clock", top)))
+    assert mem.sm.clock == top
+    # prev_id 2**62 passes the range check and then fails the health check (no such neuron)
+    with pytest.raises(MapFormatError, match=f"prev_id {top} is neither -1 nor a live neuron"):
+        DMARM.load(_edit(saved, tmp_path, _set("layers", "working", "prev_id", top)))
+    for keys in (("layers", "working", "next_id"), ("layers", "working", "prev_id"), ("n_steps",),
+                 ("layers", "semantic", "clock")):
+        with pytest.raises(MapFormatError, match=rf"{keys[-1]} must be an integer in \[-?\d, {top}\], got {top + 1}"):
+            DMARM.load(_edit(saved, tmp_path, _set(*keys, top + 1)))
+    with pytest.raises(MapFormatError, match=rf"layers.episodic.n must be an integer in \[0, {2**40}\], got {2**40 + 1}"):
+        DMARM.load(_edit(saved, tmp_path, _set("layers", "episodic", "n", 2**40 + 1)))
+    with pytest.raises(MapFormatError, match="would need about"):
+        DMARM.load(_edit(saved, tmp_path, _set("layers", "episodic", "n", 2**40)))

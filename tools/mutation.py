@@ -55,6 +55,11 @@ MODULES: dict[str, tuple[str, ...]] = {
                          "tests/test_memory_bounded.py", "tests/test_memory_gwr.py"),
     "memory/dmarm.py": ("tests/test_memory_core.py", "tests/test_memory_dmarm_core.py", "tests/test_memory_dmarm_steps.py",
                         "tests/test_memory_dmarm.py",
+                        *(f"tests/test_memory_bounded.py::{t}" for t in (
+                            "test_replay_budget_bounds_sequences_and_starts_from_recent_neurons",
+                            "test_replay_does_not_count_as_firing", "test_unbounded_defaults_keep_every_neuron",
+                            "test_bounded_memory_continues_identically_after_save_load",
+                            "test_gamma_gwr_defaults_stay_unbounded")),
                         "tests/test_memory_io.py", "tests/test_memory_localize.py", "tests/test_memory_readout.py",
                         "tests/test_memory_gwr.py"),
     "memory/io.py": ("tests/test_memory_core.py", "tests/test_memory_io_core.py", "tests/test_memory_io_edges.py",
