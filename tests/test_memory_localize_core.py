@@ -716,24 +716,41 @@ def test_particles_look_up_the_nearest_neuron_facing_their_way(hdg_b, theta: flo
     assert r.neuron == neuron
 
 
-def test_particles_far_off_the_map_weigh_their_distance_to_it() -> None:
+@pytest.mark.parametrize(("far", "gd"), [
+    ((0.25, 12.25), 6.0 + math.hypot(0.75, 1.75)),     # above the top cell (0.25, 6.25), nearest: 15
+    ((-10.25, 4.25), 8.5 + math.hypot(1.75, 0.25)),    # left of the first cell (-1.75, 4.25), nearest: 4
+])
+def test_particles_far_off_the_map_weigh_their_distance_to_it(far, gd: float) -> None:
     """Neurons at (0, 4), (1, 4), (1, 4.5): the lookup grid spans (-2, 2) .. (3, 6.5) in 0.5 m
-    cells. 200 particles at (0.25, 4.25) (a cell centre 0.354 m from neuron 4), 200 at
-    (0.25, 12.25), 6 m above the top cell (0.25, 6.25), whose nearest neuron (15, at (1, 4.5))
-    is 1.904 m away: they weigh exp(-(6 + 1.904)^2 / (2 * 3^2)) against exp(-0.354^2 / 18)."""
+    cells. 200 particles at (0.25, 4.25) (a cell centre 0.354 m from neuron 4), 200 far off
+    the grid: those weigh exp(-gd^2 / (2 sigma^2)) with gd = their distance to the nearest cell
+    plus that cell's distance to its nearest neuron."""
     mem = three(loc=[(0.0, 4.0), (1.0, 4.0), (1.0, 4.5)])
     loc = ParticleLocalizer(mem, particles=400, trans_noise=0.0, rot_noise=0.0, turn_per_m=0.0, diffusion=0.0,
                             heading_tolerance=180.0, match_sigma=3.0, outlier=0.0, inject=0.0, cell=0.5)
     loc.reset(pose=(0.25, 4.25, 0.0))
     loc.update(np.zeros(3))
-    loc._p[200:, :2] = [0.25, 12.25]
+    loc._p[200:, :2] = far
     loc._w[:] = 1.0 / 400
     r = loc.update(np.zeros(3))            # a flat view: only the distances weigh
     w_a = math.exp(-0.5 * (math.hypot(0.25, 0.25) / 3.0) ** 2)
-    w_b = math.exp(-0.5 * ((6.0 + math.hypot(0.75, 1.75)) / 3.0) ** 2)
+    w_b = math.exp(-0.5 * (gd / 3.0) ** 2)
     assert r.neuron == 4
     np.testing.assert_allclose(r.location, [0.25, 4.25])
     assert r.confidence == pytest.approx(w_a / (w_a + w_b), rel=1e-9)
+
+
+def test_the_lookup_grid_is_coarsened_for_very_large_maps() -> None:
+    """At most about 250,000 cells: a 1 km map (1,004 m with the 2 m margins) gets
+    1004 / 500 m cells instead of 0.1 m."""
+    loc = ParticleLocalizer(three(loc=[(0.0, 0.0), (1000.0, 1000.0), (500.0, 0.0)]), particles=10)
+    loc.reset(pose=(0.0, 0.0, 0.0))
+    r = loc.update(np.zeros(3))
+    assert loc._c == pytest.approx(1004.0 / 500.0) and (loc._nx, loc._ny) == (500, 500)
+    assert r.neuron == 4
+    small = ParticleLocalizer(three(loc=[(0.0, 0.0), (10.0, 10.0), (5.0, 0.0)]), particles=10)
+    small.update(np.zeros(3))
+    assert small._c == 0.1
 
 
 def _groups(inject, n_good: int, start: bool, outlier: float = 0.0) -> ParticleLocalizer:
