@@ -257,3 +257,29 @@ def test_the_float32_screen_keeps_the_exact_winners_of_large_near_ties(dim: int,
         order = np.argsort(d, kind="stable")
         assert (m.b, m.s) == (order[0], order[1])
         assert m.T_b == d[order[0]]
+
+
+def _five(edges: list[tuple[int, int]], idle: tuple[int, ...]) -> SOARIN:
+    layer = SOARIN(1, LayerParams(K=0, a_T=0.9, max_age=1000))
+    for v in range(5):
+        layer.add_neuron(np.full((1, 1), float(v)))
+    for a, b in edges:
+        layer.add_edge(a, b)
+    layer.clock = 10
+    layer.extra("last_win")[:] = 10.0
+    layer.extra("last_win")[list(idle)] = 0.0
+    return layer
+
+
+def test_every_orphan_of_a_victim_is_looked_at() -> None:
+    # removing 1 leaves 0 (still on 4) and 2 (alone): 0 is looked at first and kept, 2 goes
+    layer = _five([(1, 2), (1, 0), (3, 4), (0, 4)], idle=(1, 3))
+    assert layer.prune_idle(max_idle=5) == [1, 2, 3]
+    assert sorted(layer.ids.tolist()) == [0, 4] and layer.edges() == [(0, 4, 0)]
+
+
+def test_a_victim_already_gone_as_an_orphan_does_not_stop_the_others() -> None:
+    # victims 1, 2, 3 (oldest first by row); 2 goes as 1's orphan, then 3 is still removed
+    layer = _five([(1, 0), (1, 2), (3, 4), (0, 4)], idle=(1, 2, 3))
+    assert layer.prune_idle(max_idle=5) == [1, 2, 3]
+    assert sorted(layer.ids.tolist()) == [0, 4] and layer.consistency_errors() == []
