@@ -23,11 +23,13 @@ from dmarm_gym.memory.localize import (
     SequenceLocalizer,
 )
 
+_A_T = math.exp(-2.0)   # novelty distance -ln(a_T) = 2
+
 
 class _EM:
     """The part of an episodic SOARIN layer the localizers read."""
 
-    def __init__(self, W, loc=None, ids=None, links=(), edges=(), hdg=None, a_T=math.exp(-2.0)) -> None:
+    def __init__(self, W, loc=None, ids=None, links=(), edges=(), hdg=None, a_T=_A_T) -> None:
         self.set(W, loc, ids, links, edges, hdg)
         self.version = 0
         self.params = SimpleNamespace(a_T=a_T)
