@@ -166,3 +166,20 @@ def test_rest_pruning_never_takes_a_layer_below_two_neurons() -> None:
     mem.replay()
     assert mem.prune_at_rest() == [0]
     assert sorted(mem.em.ids.tolist()) == [1, 2] and mem.em.consistency_errors() == []
+
+
+@pytest.mark.parametrize("label", ["A", "B"])
+def test_an_unlabelled_semantic_bmu_is_no_label_mismatch(label: str) -> None:
+    """A familiar input whose semantic BMU has no label yet: the BMU just takes the label (no
+    insertion, whatever the label's index, under the default ``label_insertion="always"``)."""
+    mem = _mem()
+    assert mem.config["label_insertion"] == "always"
+    mem.step(X0)
+    mem.step(X1)                                   # two unlabelled neurons per layer
+    r = mem.step(np.array([0.1]), label=label)
+    assert not r.sm_inserted and r.sm_bmu == 0 and mem.sm.n == 2
+    votes = mem.sm.extra("votes")[mem.sm.row_of(0)]
+    assert votes[("A", "B").index(label)] > 0 and votes.sum() == votes[("A", "B").index(label)]
+    # now labelled: the other label is a mismatch and inserts
+    other = "B" if label == "A" else "A"
+    assert mem.step(np.array([0.1]), label=other).sm_inserted
