@@ -339,3 +339,15 @@ def test_the_upper_ends_of_the_integer_header_fields(saved: Path, tmp_path: Path
         DMARM.load(_edit(saved, tmp_path, _set("layers", "episodic", "n", 2**40 + 1)))
     with pytest.raises(MapFormatError, match="would need about"):
         DMARM.load(_edit(saved, tmp_path, _set("layers", "episodic", "n", 2**40)))
+
+
+@pytest.mark.parametrize("version", [0, 2, "1", 1.5, None])
+def test_only_format_version_1_is_read(saved: Path, tmp_path: Path, version) -> None:
+    with pytest.raises(MapFormatError, match=f"unsupported dmarm-gym-memory version {version!r} "
+                                             r"\(this code reads version 1\)"):
+        DMARM.load(_edit(saved, tmp_path, _set("version", version)))
+    if version is None:
+        def drop(h, a):
+            del h["version"]
+        with pytest.raises(MapFormatError, match="unsupported dmarm-gym-memory version None"):
+            DMARM.load(_edit(saved, tmp_path, drop))
