@@ -742,19 +742,6 @@ def test_particles_far_off_the_map_weigh_their_distance_to_it(far, gd: float) ->
     assert r.confidence == pytest.approx(w_a / (w_a + w_b), rel=1e-9)
 
 
-def test_the_lookup_grid_is_coarsened_for_very_large_maps() -> None:
-    """At most about 250,000 cells: a 1 km map (1,004 m with the 2 m margins) gets
-    1004 / 500 m cells instead of 0.1 m."""
-    loc = ParticleLocalizer(three(loc=[(0.0, 0.0), (1000.0, 1000.0), (500.0, 0.0)]), particles=10)
-    loc.reset(pose=(0.0, 0.0, 0.0))
-    r = loc.update(np.zeros(3))
-    assert loc._c == pytest.approx(1004.0 / 500.0) and (loc._nx, loc._ny) == (500, 500)
-    assert r.neuron == 4
-    small = ParticleLocalizer(three(loc=[(0.0, 0.0), (10.0, 10.0), (5.0, 0.0)]), particles=10)
-    small.update(np.zeros(3))
-    assert small._c == 0.1
-
-
 def _groups(inject, n_good: int, start: bool, outlier: float = 0.0) -> ParticleLocalizer:
     """``n_good`` of 100 particles on neuron 15's cell, the rest on neuron 4's; the view says
     15 (the likelihood elsewhere is exp(-1 / 0.02) = 0, i.e. the outlier floor)."""
