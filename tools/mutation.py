@@ -50,15 +50,23 @@ EQUIVALENTS = ROOT / "tools" / "mutation_equivalents.tsv"
 
 #: core module (under dmarm_gym/) -> the test files that exercise it
 MODULES: dict[str, tuple[str, ...]] = {
-    "memory/soarin.py": ("tests/test_memory_core.py", "tests/test_memory_soarin_core.py", "tests/test_memory_soarin.py",
+    "memory/soarin.py": ("tests/test_memory_core.py", "tests/test_memory_soarin_core.py", "tests/test_memory_soarin_rules.py",
+                         "tests/test_memory_soarin.py",
                          "tests/test_memory_bounded.py", "tests/test_memory_gwr.py"),
-    "memory/dmarm.py": ("tests/test_memory_core.py", "tests/test_memory_dmarm_core.py", "tests/test_memory_dmarm.py",
+    "memory/dmarm.py": ("tests/test_memory_core.py", "tests/test_memory_dmarm_core.py", "tests/test_memory_dmarm_steps.py",
+                        "tests/test_memory_dmarm.py",
+                        *(f"tests/test_memory_bounded.py::{t}" for t in (
+                            "test_replay_budget_bounds_sequences_and_starts_from_recent_neurons",
+                            "test_replay_does_not_count_as_firing", "test_unbounded_defaults_keep_every_neuron",
+                            "test_bounded_memory_continues_identically_after_save_load",
+                            "test_gamma_gwr_defaults_stay_unbounded")),
                         "tests/test_memory_io.py", "tests/test_memory_localize.py", "tests/test_memory_readout.py",
                         "tests/test_memory_gwr.py"),
-    "memory/io.py": ("tests/test_memory_core.py", "tests/test_memory_io_core.py", "tests/test_memory_io.py",
+    "memory/io.py": ("tests/test_memory_core.py", "tests/test_memory_io_core.py", "tests/test_memory_io_edges.py",
+                     "tests/test_memory_io.py",
                      "tests/test_memory_hostile.py"),
-    "memory/localize.py": ("tests/test_memory_localize.py",),
-    "world/laser.py": ("tests/test_world_laser_core.py", "tests/test_world_laser.py"),
+    "memory/localize.py": ("tests/test_memory_localize_core.py", "tests/test_memory_localize.py"),
+    "world/laser.py": ("tests/test_world_laser_core.py", "tests/test_world_laser_edges.py", "tests/test_world_laser.py"),
     # test_env_core.py's slow end-to-end tests (fresh interpreter, env checkers, full traverses)
     # are left out: a surviving mutant would cost minutes each
     "envs/office.py": ("tests/test_env_scripted.py", "tests/test_env_office_core.py", "tests/test_env_configure.py",
@@ -74,6 +82,7 @@ MODULES: dict[str, tuple[str, ...]] = {
     "navigation/follow.py": ("tests/test_navigation_follow_core.py", "tests/test_navigation_follow.py"),
     "navigation/metrics.py": ("tests/test_navigation_metrics_core.py", "tests/test_navigation_metrics.py"),
     "memory/calibrate.py": ("tests/test_memory_calibrate.py", "tests/test_memory_localize.py"),
+    "memory/metrics.py": ("tests/test_memory_metrics_core.py", "tests/test_memory_metrics.py"),
     "world/scan_features.py": ("tests/test_scan_features_core.py", "tests/test_scan_features.py"),
     "envs/config.py": ("tests/test_env_config_core.py", "tests/test_env_config.py"),
     "envs/step.py": ("tests/test_env_config_core.py", "tests/test_env_step.py", "tests/test_env_scripted.py"),
