@@ -362,3 +362,79 @@ def test_bench_train_null_env_has_the_office_spaces_and_truncates() -> None:
     finally:
         venv.close()
         office.close()
+
+
+NAV_GOALS = ("west corridor", "south corridor", "meeting room 1")
+
+
+@pytest.fixture(scope="module")
+def nav_map(tmp_path_factory: pytest.TempPathFactory) -> str:
+    """A small office_loop map (the first 45 s of the tour, rules spoken on the same stretch)."""
+    from dmarm_gym.experiments import runner
+    from dmarm_gym.experiments.place_rules import learn_rules
+
+    res = runner.explore("office_loop", 1, seed=0, max_steps=450, record=False,
+                         memory_config={"location_mismatch": 0.5})
+    learn_rules(res.memory, "office_loop", seed=0, max_steps=450)
+    path = str(tmp_path_factory.mktemp("navmap") / "map.npz")
+    res.memory.save(path)
+    return path
+
+
+@pytest.mark.parametrize("memory_interval", [1, 4])
+def test_nav_vector_env_matches_single_nav_envs(nav_map: str, memory_interval: int) -> None:
+    from dmarm_gym.envs.nav import DMARMNavEnv
+    from dmarm_gym.envs.vector import DMARMNavVectorEnv
+
+    cfg = {"memory_path": nav_map, "goals": NAV_GOALS, "start": "random", "decision_interval": 3,
+           "max_episode_time": 8.0, "time_margin": 1.0, "time_factor": 0.3,
+           "memory_interval": memory_interval}
+    seeds = [3, 8, 21]
+    steps = 30   # 9 s of 0.3 s steps: every robot's episode ends at least once
+    actions = np.random.default_rng(0).integers(0, 3, (steps, len(seeds)))
+    venv = gym.make_vec("dmarm_gym:DMARMNav-v0", num_envs=len(seeds), vectorization_mode="vector_entry_point",
+                        config=cfg)
+    assert isinstance(venv, DMARMNavVectorEnv) and venv._batched() and venv.share_map
+    a, b = venv.envs[0], venv.envs[1]
+    assert b.memory.em._S is a.memory.em._S and b._tiers is a._tiers
+    singles = [DMARMNavEnv(config=cfg) for _ in seeds]
+    obs, _ = venv.reset(seed=seeds)
+    for i, (env, s) in enumerate(zip(singles, seeds, strict=True)):
+        _assert_obs_equal(_row(obs, i), env.reset(seed=s)[0])
+    assert len({env.goal for env in venv.envs}) > 1       # own goals and plans
+    assert venv.envs[0].follower is not venv.envs[1].follower
+    ends = 0
+    clocks_differ = False
+    for t in range(steps):
+        obs, rew, term, trunc, infos = venv.step(actions[t])
+        for i, env in enumerate(singles):
+            o, r, te, tr, info = env.step(int(actions[t, i]))
+            assert (rew[i], term[i], trunc[i]) == (r, te, tr)
+            if te or tr:
+                ends += 1
+                assert infos["_final_obs"][i] and infos["final_info"]["goal"][i] == info["goal"]
+                _assert_obs_equal(infos["final_obs"][i], o)
+                o, _ = env.reset()
+            _assert_obs_equal(_row(obs, i), o)
+            assert venv.envs[i].world.pose == env.world.pose
+            assert venv.envs[i].goal == env.goal and venv.envs[i]._memory_clock == env._memory_clock
+        clocks_differ |= len({env._memory_clock for env in venv.envs}) > 1
+    assert ends >= len(seeds)
+    assert clocks_differ is (memory_interval > 1)   # robots whose memory skips a step were mixed in
+    venv.close()
+
+
+def test_nav_wings_vector_entry_point_and_the_memory_argument(big_map: str) -> None:
+    from dmarm_gym.envs.nav import DMARMNavWingsEnv
+    from dmarm_gym.envs.vector import DMARMNavWingsVectorEnv
+
+    spec = gym.spec("DMARMNavWings-v0")
+    assert spec.vector_entry_point == "dmarm_gym.envs.vector:DMARMNavWingsVectorEnv"
+    assert DMARMNavWingsVectorEnv.env_class is DMARMNavWingsEnv
+    mem = DMARM.load(big_map)
+    env = DMARMOfficeEnv(config={"learn": False}, memory=mem)
+    assert env.memory is mem
+    with pytest.raises(TypeError, match="memory must be None or a DMARM"):
+        DMARMOfficeEnv(memory="map.npz")
+    with pytest.raises(ValueError, match="memory's labels"):
+        gym.make("dmarm_gym:DMARMOfficeB-v0", memory=mem)

@@ -535,22 +535,19 @@ class DMARMNavEnv(DMARMEnv):
             self._serious = True
         return self._is_terminated() or self._is_truncated()
 
-    def _control_step(self, mode: int, stats: StepStats) -> bool:
-        """One control step; the memory steps every ``memory_interval`` control steps."""
-        self._before_control_step()
-        world = self.world
-        x, y, _ = world.pose
+    def _before_control_step(self) -> None:
+        """The pose before the control step (for the distance driven)."""
+        x, y, _ = self.world.pose
         self._pose_before = (x, y)
-        v, omega = self._control_command(mode)
-        speed_before = world.velocity[0]
-        sinfo = world.step(v, omega)
-        self._after_world_step(stats, sinfo, speed_before)
+
+    def _memory_due(self) -> bool:
+        """The memory steps every ``memory_interval`` control steps (``DMARMEnv._control_step``
+        keeps the last result in between); the vector env asks this per robot too."""
         self._memory_clock += 1
-        r = self._last
         if self._memory_clock >= self.config["memory_interval"]:
             self._memory_clock = 0
-            r = self.memory.step(world.features(), pose=world.pose, learn=False)
-        return self._after_memory_step(stats, r)
+            return True
+        return False
 
     def _end_simulate(self, mode: int, stats: StepStats) -> None:
         self._mode = int(mode)

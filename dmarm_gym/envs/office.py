@@ -51,6 +51,8 @@ class DMARMEnv(gym.Env):
 
     :param config: dict merged over :meth:`default_config` (unknown keys raise ``ValueError``).
     :param render_mode: None, ``"rgb_array"`` or ``"human"``.
+    :param memory: a map to use instead of the one the config builds or loads (not copied;
+        the vector env gives each robot a view of its shared frozen map this way).
 
     Action: ``Discrete(3)``, a :class:`dmarm_gym.control.Mode` (0 obstacle avoidance,
     1 wall following, 2 fast speed) held for ``decision_interval`` control steps.
@@ -68,7 +70,8 @@ class DMARMEnv(gym.Env):
         :func:`dmarm_gym.envs.config.default_config` for :attr:`default_floor`."""
         return default_config(cls.default_floor)
 
-    def __init__(self, config: dict[str, Any] | None = None, render_mode: str | None = None) -> None:
+    def __init__(self, config: dict[str, Any] | None = None, render_mode: str | None = None, *,
+                 memory: Any = None) -> None:
         from dmarm_gym.control import Behaviours, Mode
 
         cfg = self._validated(config)
@@ -84,7 +87,15 @@ class DMARMEnv(gym.Env):
         self._video: Any = None     # a RecordVideo fed at the control rate (set_record_video_wrapper)
         self._frame_sink: Any = None  # a callable given every frame between decisions (dmarm_gym.viewer)
         self._clock: Any = None     # throttles the human view to render_fps
-        self._install(cfg, self._build(cfg))
+        if memory is not None:
+            from dmarm_gym.memory import DMARM
+
+            if not isinstance(memory, DMARM):
+                raise TypeError(f"memory must be None or a DMARM, got {type(memory).__name__}")
+        parts = self._build(cfg, memory=memory)
+        if memory is not None:
+            self._check_memory(memory, parts["world"], "memory")
+        self._install(cfg, parts)
         self.n_replays = 0
         self._last = None
         self._region: str | None = None
@@ -218,17 +229,27 @@ class DMARMEnv(gym.Env):
         if not os.path.isfile(path):
             raise ValueError(f"config['memory_path'] {os.fspath(path)!r} is not a file")
         memory = DMARM.load(path)
+        self._check_memory(memory, world, "config['memory_path']: the saved map")
+        return memory
+
+    @staticmethod
+    def _check_memory(memory: Any, world: Any, what: str) -> None:
+        """Raise if ``memory`` does not fit ``world``'s features and places (``what`` names it)."""
+        from dmarm_gym.memory import DMARM
+
+        if not isinstance(memory, DMARM):
+            raise TypeError(f"{what} must be a DMARM, got {type(memory).__name__}")
         if memory.input_dim != world.feature_dim:
             raise ValueError(
-                f"config['memory_path']: the saved map has input_dim={memory.input_dim} but floor "
+                f"{what} has input_dim={memory.input_dim} but floor "
                 f"{world.floor.name!r} produces {world.feature_dim} features"
             )
+        places = tuple(world.floor.place_names)
         if set(memory.labels) != set(places):
             raise ValueError(
-                f"config['memory_path']: the saved map's labels {list(memory.labels)} differ from "
+                f"{what}'s labels {list(memory.labels)} differ from "
                 f"the places of floor {world.floor.name!r}: {list(places)}"
             )
-        return memory
 
     def _reset_tallies(self) -> None:
         """The per-episode state every DM-ARM env keeps: flags, return, mode, counts."""
@@ -333,11 +354,20 @@ class DMARMEnv(gym.Env):
         speed_before = world.velocity[0]
         sinfo = world.step(v, omega)
         label = self._after_world_step(stats, sinfo, speed_before)
-        r = self.memory.step(world.features(), label=label, pose=world.pose, learn=self.config["learn"])
+        if self._memory_due():
+            r = self.memory.step(world.features(), label=label, pose=world.pose, learn=self.config["learn"])
+        else:
+            r = self._last
         return self._after_memory_step(stats, r)
 
     def _before_control_step(self) -> None:
         """Hook at the start of every control step (the vector env calls it too): nothing here."""
+
+    def _memory_due(self) -> bool:
+        """Whether the memory steps in this control step (called once per control step, after
+        the world step; the vector env calls it too). Here: always; when False the step's
+        memory result is the previous one (``_last``)."""
+        return True
 
     def _control_command(self, mode: int) -> tuple[float, float]:
         """The behaviour's (v, omega) for the current scan and goal."""

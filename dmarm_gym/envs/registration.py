@@ -17,6 +17,8 @@ ENV_IDS: dict[str, str] = {
 VECTOR_ENTRY_POINTS: dict[str, str] = {
     "DMARMOffice-v0": "dmarm_gym.envs.vector:DMARMOfficeVectorEnv",
     "DMARMOfficeB-v0": "dmarm_gym.envs.vector:DMARMOfficeBVectorEnv",
+    "DMARMNav-v0": "dmarm_gym.envs.vector:DMARMNavVectorEnv",
+    "DMARMNavWings-v0": "dmarm_gym.envs.vector:DMARMNavWingsVectorEnv",
 }
 
 

@@ -36,9 +36,11 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from dmarm_gym.envs.nav import DMARMNavEnv, DMARMNavWingsEnv
 from dmarm_gym.envs.office import DMARMEnv, DMARMOfficeBEnv, DMARMOfficeEnv
 
-__all__ = ["DMARMOfficeBVectorEnv", "DMARMOfficeVectorEnv", "DMARMVectorEnv"]
+__all__ = ["DMARMNavVectorEnv", "DMARMNavWingsVectorEnv", "DMARMOfficeBVectorEnv", "DMARMOfficeVectorEnv",
+           "DMARMVectorEnv"]
 
 
 class DMARMVectorEnv(VectorEnv):
@@ -94,13 +96,15 @@ class DMARMVectorEnv(VectorEnv):
         if self.share_map:
             from dmarm_gym.memory.batched import shared_views
 
-            # the other robots get views of the first robot's map: build them without loading
-            # the map file again (a small fresh map stands in until it is replaced)
-            light = {**(config or {}), "memory_path": None}
-            others = [self.env_class(config=light, render_mode=render_mode) for _ in range(int(num_envs) - 1)]
-            self.envs: list[DMARMEnv] = [first, *others]
-            for env, view in zip(self.envs, shared_views(first.memory, int(num_envs)), strict=True):
+            # the other robots are built on views of the first robot's map (the map file is
+            # not loaded again, nor the map built again)
+            views = shared_views(first.memory, int(num_envs))
+            self.envs: list[DMARMEnv] = [first]
+            self._share(first, first, views[0])
+            for view in views[1:]:
+                env = self.env_class(config=config, render_mode=render_mode, memory=view)
                 self._share(env, first, view)
+                self.envs.append(env)
         else:
             self.envs = [first] + [self.env_class(config=config, render_mode=render_mode)
                                    for _ in range(int(num_envs) - 1)]
@@ -237,16 +241,29 @@ class DMARMVectorEnv(VectorEnv):
             sinfos = [w.step(v, omega) for w, (v, omega) in zip(worlds, cmds, strict=True)]
         labels = [envs[i]._after_world_step(accs[i], si, sp)
                   for i, si, sp in zip(active, sinfos, speeds, strict=True)]
+        due = [j for j, i in enumerate(active) if envs[i]._memory_due()]
+        if len(due) == len(active):
+            results = self._memory_steps(active, worlds, labels)
+        else:   # robots whose memory does not step this control step keep their last result
+            results = [envs[i]._last for i in active]
+            if due:
+                stepped = self._memory_steps([active[j] for j in due], [worlds[j] for j in due],
+                                             [labels[j] for j in due])
+                for j, r in zip(due, stepped, strict=True):
+                    results[j] = r
+        return [i for i, r in zip(active, results, strict=True) if not envs[i]._after_memory_step(accs[i], r)]
+
+    def _memory_steps(self, ids: list[int], worlds: list[Any], labels: list[str | None]) -> list[Any]:
+        """The memory step of robots ``ids`` (one batched search per layer on a shared map)."""
+        envs = self.envs
         if self.share_map:
             from dmarm_gym.memory.batched import frozen_step_batch
 
             X = np.stack([w.features() for w in worlds])
-            results = frozen_step_batch([envs[i].memory for i in active], X, threads=self.threads)
-        else:
-            learn = bool(self.config["learn"])
-            results = [envs[i].memory.step(w.features(), label=lab, pose=w.pose, learn=learn)
-                       for i, w, lab in zip(active, worlds, labels, strict=True)]
-        return [i for i, r in zip(active, results, strict=True) if not envs[i]._after_memory_step(accs[i], r)]
+            return frozen_step_batch([envs[i].memory for i in ids], X, threads=self.threads)
+        learn = bool(self.config["learn"])
+        return [envs[i].memory.step(w.features(), label=lab, pose=w.pose, learn=learn)
+                for i, w, lab in zip(ids, worlds, labels, strict=True)]
 
     def _limit_blas(self) -> None:
         """Set the BLAS thread count once (threadpoolctl; re-entering it per step costs more
@@ -339,6 +356,30 @@ def _stack_infos(infos: list[dict[str, Any]], n: int) -> dict[str, Any] | None:
         out[key] = arr
         out[f"_{key}"] = mask.copy()
     return out
+
+
+class DMARMNavVectorEnv(DMARMVectorEnv):
+    """Vector entry point of ``DMARMNav-v0`` (a frozen map: always shared).
+
+    Each robot has its own goal, start, plan follower, planner tier and memory clock
+    (``memory_interval``: robots whose memory does not step in a control step keep their last
+    result, as the single env does); the map's planners (read-only graphs whose memoised
+    shortest-path trees depend only on the graph and the goal node) and the per-node rules are
+    shared, like the map itself.
+    """
+
+    env_class = DMARMNavEnv
+
+    def _share(self, env: DMARMEnv, first: DMARMEnv, view: Any) -> None:
+        super()._share(env, first, view)
+        for name in ("learned", "full_planner", "nav_planner", "_tiers", "_node_rules", "_node_corridor"):
+            setattr(env, name, getattr(first, name))
+
+
+class DMARMNavWingsVectorEnv(DMARMNavVectorEnv):
+    """Vector entry point of ``DMARMNavWings-v0``."""
+
+    env_class = DMARMNavWingsEnv
 
 
 class DMARMOfficeVectorEnv(DMARMVectorEnv):
