@@ -438,3 +438,24 @@ def test_nav_wings_vector_entry_point_and_the_memory_argument(big_map: str) -> N
         DMARMOfficeEnv(memory="map.npz")
     with pytest.raises(ValueError, match="memory's labels"):
         gym.make("dmarm_gym:DMARMOfficeB-v0", memory=mem)
+
+
+def test_screened_nearest_rows_give_the_exact_argmin_with_ties_and_near_ties() -> None:
+    from dmarm_gym.memory.batched import _argmin_distances
+
+    rng = np.random.default_rng(4)
+    S = rng.random((60, 24))
+    S[17] = S[5]            # an exact tie: the lower row must win, as np.argmin does
+    S[40] = S[33] * (1 + 1e-15)   # a near tie
+    hits = {"tie": 0}
+    for t in range(300):
+        q = S[[5, 33, int(rng.integers(60))][t % 3]] + 10.0 ** -rng.integers(1, 8) * rng.standard_normal(24)
+        d = S - q
+        exact = np.einsum("ij,ij->i", d, d)
+        E = 1e-3 * float(rng.random())
+        Ta = exact + rng.uniform(-E, E, exact.size)     # any screen within its bound
+        rows = np.arange(60)
+        got = _argmin_distances(np.ascontiguousarray(S), q, Ta, rows, E)
+        assert int(np.argmin(got)) == int(np.argmin(exact))
+        hits["tie"] += int(np.argmin(exact)) in (5, 33)
+    assert hits["tie"] > 100

@@ -79,6 +79,10 @@ class _FrozenDistances:
         self.layer = layer
         self.cache = cache
 
+    #: ``(q, T, E)`` from the batched screen of the current step (:func:`frozen_step_batch`
+    #: sets it around the readout when the readout only takes the argmin of these distances)
+    hint: tuple[np.ndarray, np.ndarray, float] | None = None
+
     def __call__(self, q: np.ndarray, rows: np.ndarray) -> np.ndarray:
         layer = self.layer
         rows = np.asarray(rows, dtype=np.int64)
@@ -87,12 +91,100 @@ class _FrozenDistances:
             return T
         key = (layer.version, layer.n, rows.size)
         got = self.cache.get("rows")
-        if got is None or got[0] != key or not (got[1] is rows or np.array_equal(got[1], rows)):
-            got = (key, rows, np.ascontiguousarray(layer._S[rows]))
+        if got is None or got[0] != key or not (got[1] is rows or any(r is rows for r in got[3])
+                                                 or np.array_equal(got[1], rows)):
+            got = (key, rows, np.ascontiguousarray(layer._S[rows]), [])
             self.cache["rows"] = got
+        elif got[1] is not rows and len(got[3]) < 64 and not any(r is rows for r in got[3]):
+            got[3].append(rows)   # an equal array another view holds (its readout's cache): known now
+        hint = self.hint
+        if hint is not None and hint[0] is q:
+            return _argmin_distances(got[2], q, hint[1], rows, hint[2])
         d = got[2] - q[None, :]
         T[:] = np.einsum("ij,ij->i", d, d)
         return T
+
+
+#: relative gap below which two candidate rows count as tied in :func:`_nearest_kernel` (the
+#: kernel's sequential sums and numpy's ``einsum`` differ by at most ~D * 1.1e-16 relative)
+_TIE_RTOL = 1e-12
+
+
+@njit(cache=True, nogil=True)
+def _nearest_kernel(S, q, T_all, rows, E, rtol, out):  # pragma: no cover - compiled
+    """``out[j] = T_all[rows[j]]`` (the screen's distances), then the exact squared distance of
+    ``q`` to ``S[j]`` for every ``j`` the bound ``E`` cannot rule out. Returns False if two of
+    those lie within ``rtol`` of each other (the argmin could then depend on the order of the
+    sums: the caller redoes them as ``SOARIN.distances`` does)."""
+    m = math.inf
+    for j in range(rows.shape[0]):
+        t = T_all[rows[j]]
+        out[j] = t
+        if t < m:
+            m = t
+    lim = m + 2.0 * E
+    best = math.inf
+    second = math.inf
+    D = q.shape[0]
+    for j in range(rows.shape[0]):
+        if out[j] <= lim:
+            t = 0.0
+            for i in range(D):
+                e = S[j, i] - q[i]
+                t += e * e
+            out[j] = t
+            if t < best:
+                second = best
+                best = t
+            elif t < second:
+                second = t
+    return not (second - best <= rtol * (1.0 + best))
+
+
+def _argmin_distances(S: np.ndarray, q: np.ndarray, Ta_all: np.ndarray, rows: np.ndarray, E: float) -> np.ndarray:
+    """Distances from ``q`` to the rows ``S`` (= ``layer._S[rows]``) whose argmin equals that of
+    the exact ones (``SOARIN.distances``): exact sums for the rows the screen's bound cannot
+    rule out, the screen's values ``Ta_all[rows]`` (``|Ta - T| <= E``) elsewhere. A row left out
+    has ``Ta_j > min(Ta) + 2E >= min(T) + E``, so it is strictly farther than the exact
+    minimum, which is always among the rows kept. Among those, the compiled sums decide unless
+    two are within :data:`_TIE_RTOL`; then the rows kept are summed with ``einsum`` as
+    ``SOARIN.distances`` sums them (bit for bit), so ties resolve as before: lowest first."""
+    out = np.empty(rows.size)
+    if _nearest_kernel(S, q, Ta_all, rows, E, _TIE_RTOL, out):
+        return out
+    Ta = Ta_all[rows]
+    cand = np.flatnonzero(Ta <= Ta.min() + 2.0 * E)
+    out = Ta.copy()
+    d = S[cand] - q[None, :]
+    out[cand] = np.einsum("ij,ij->i", d, d)
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _contexts(S, rows, K, d, scale, beta, gamma_rule, out):  # pragma: no cover - compiled
+    """``out[r] = layer._context_from(S[rows[r]])`` for every robot ``r`` (the same kernels)."""
+    for r in range(rows.shape[0]):
+        if gamma_rule:
+            _k.context_from_gamma(S[rows[r]], K, d, scale, beta, out[r])
+        else:
+            _k.context_from(S[rows[r]], K, d, scale, beta, out[r])
+
+
+def _observe_all(layers: Sequence[SOARIN], matches: Sequence[Match]) -> list[int]:
+    """``[layer.observe(m) for layer, m in zip(layers, matches)]`` for views of one layer, the
+    contexts of all robots in one compiled call."""
+    base = layers[0]
+    if base.K == 0 or any(m.b < 0 for m in matches):
+        return [layer.observe(m) for layer, m in zip(layers, matches, strict=True)]
+    rows = np.array([m.b for m in matches], dtype=np.int64)
+    out = np.empty((len(layers), base.K, base.dim))
+    _contexts(base._S, rows, base.K, base.dim, base._scale_block, float(base.params.beta),
+              base.params.context_rule == "gamma", out)
+    ids = base._ids[rows].tolist()
+    for r, layer in enumerate(layers):
+        layer.context = out[r]
+        layer.prev_id = ids[r]
+    return ids
 
 
 @njit(cache=True, nogil=True)
@@ -103,13 +195,14 @@ def _queries(X, contexts, scale, Q):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
-def _screened_bmus(S, S32, sq, n, Q, f32_err, out_b, out_s, out_tb, out_ok, out_T):  # pragma: no cover
+def _screened_bmus(S, S32, sq, n, Q, f32_err, out_b, out_s, out_tb, out_ok, out_T, out_E):  # pragma: no cover
     """:func:`_kernels.gamma_search` (``screen=True``) for every query row of ``Q`` at once.
 
     The float32 dots of all robots are one matrix product per block of ``CHUNK`` rows; the
     rows within the screen's bound are then re-ranked exactly per robot. ``out_T[r]`` gets the
-    distances as ``gamma_search`` writes them (exact for the re-ranked rows, float32-accurate for
-    the others). ``out_ok[r]`` is False where float32 could overflow (the caller falls back).
+    float32-accurate distances of every row, ``out_E[r]`` their error bound (``|out_T[r, j] -
+    T_j| <= out_E[r]`` for the exact distance ``T_j``). ``out_ok[r]`` is False where float32
+    could overflow (the caller falls back).
     """
     N, D = Q.shape
     sq_max = 0.0
@@ -134,6 +227,7 @@ def _screened_bmus(S, S32, sq, n, Q, f32_err, out_b, out_s, out_tb, out_ok, out_
         for j in range(n):
             T[j] = -2.0 * np.float64(dots[j, r]) + sq[j] + qq
         E = f32_err * math.sqrt(sq_max * qq) + 1e-12 * (1.0 + qq + sq_max)
+        out_E[r] = E
         b0, s0 = _k._two_smallest(T, n)
         lim = T[s0] + 2.0 * E
         b = -1
@@ -206,10 +300,12 @@ def _batchable(layer: SOARIN) -> bool:
     return not getattr(layer, "_gwr", False) and layer.params.distance == "gamma" and layer.n >= F32_MIN_ROWS
 
 
-def _match_all(layers: Sequence[SOARIN], X: np.ndarray) -> list[Match]:
+def _match_all(layers: Sequence[SOARIN], X: np.ndarray, hints: list | None = None) -> list[Match]:
     """``[layer.match(x, exact=False) for layer, x in zip(layers, X)]`` with one batched screen.
 
-    All ``layers`` are views of one layer (same rows, own contexts).
+    All ``layers`` are views of one layer (same rows, own contexts). ``hints`` (if a list) gets,
+    per layer, ``(q, T, E)``: the query, the screen's distances of every row and their error
+    bound (None where the layer searched on its own), for :class:`_FrozenDistances`.
     """
     base = layers[0]
     N = len(layers)
@@ -226,15 +322,28 @@ def _match_all(layers: Sequence[SOARIN], X: np.ndarray) -> list[Match]:
     ok = np.empty(N, dtype=np.bool_)
     n = base.n
     T = np.empty((N, n))
-    _screened_bmus(base._S, base._S32, base._sq, n, Q, base._f32_err, b, s, tb, ok, T)
+    E = np.empty(N)
+    _screened_bmus(base._S, base._S32, base._sq, n, Q, base._f32_err, b, s, tb, ok, T, E)
     out = []
     for r, layer in enumerate(layers):
         if ok[r]:
             t = float(tb[r])
-            out.append(Match(int(b[r]), int(s[r]), t, math.exp(-t), Q[r], layer.context, T[r]))
+            q = Q[r]
+            out.append(Match(int(b[r]), int(s[r]), t, math.exp(-t), q, layer.context, T[r]))
+            if hints is not None:
+                hints.append((q, T[r], float(E[r])))
         else:  # float32 could overflow: the layer's own (float64) search, as match() does
             out.append(layer.match(X[r], exact=False))
+            if hints is not None:
+                hints.append(None)
     return out
+
+
+#: readouts (``DMARM.config["readout"]``) that use a working or episodic layer's distances to
+#: its labelled rows only through their argmin (``DMARM._own_or_nearest``), so the screen's
+#: distances may stand in for rows that cannot be the nearest (:func:`_argmin_distances`)
+_ARGMIN_READOUTS = frozenset({"working", "working-episodic", "working-and-episodic", "episodic-nearest",
+                              "episodic-neighbourhood", "layers"})
 
 
 def frozen_step_batch(views: Sequence[DMARM], X: np.ndarray, threads: bool = False) -> list[StepResult]:
@@ -261,16 +370,19 @@ def frozen_step_batch(views: Sequence[DMARM], X: np.ndarray, threads: bool = Fal
         return [v.step(X[r], learn=False) for r, v in enumerate(views)]
     for r in range(N):
         _check_dim(X[r], base.input_dim)
+    argmin_only = base.config["readout"] in _ARGMIN_READOUTS
+    w_hints: list | None = [] if argmin_only else None
+    e_hints: list | None = [] if argmin_only else None
     wm_layers = [v.wm for v in views]
-    mw = _match_all(wm_layers, X)
-    w_ids = [layer.observe(m) for layer, m in zip(wm_layers, mw, strict=True)]
+    mw = _match_all(wm_layers, X, w_hints)
+    w_ids = _observe_all(wm_layers, mw)
     wm = base.wm
     X_em = wm._S[[m.b for m in mw], : wm.dim] / wm._scale_block[0]   # rows of the winners' weights
     em_layers = [v.em for v in views]
-    me = _match_all(em_layers, X_em)
+    me = _match_all(em_layers, X_em, e_hints)
     em = base.em
     loc, loc_n = em.extra("loc"), em.extra("loc_n")
-    e_ids = [layer.observe(m) for layer, m in zip(em_layers, me, strict=True)]
+    e_ids = _observe_all(em_layers, me)
     for v, m in zip(views, me, strict=True):
         v.last_em_distances = m.T   # as DMARM.step (float32-accurate off the winners)
     e_rows = [m.b for m in me]
@@ -280,7 +392,7 @@ def frozen_step_batch(views: Sequence[DMARM], X: np.ndarray, threads: bool = Fal
         mss = _match_all_cosine(sm_layers, X_sm, threads)
     else:
         mss = [layer.match(X_sm[r]) for r, layer in enumerate(sm_layers)]
-    out = []
+    parts = []
     for r, v in enumerate(views):
         e_id, e_row = e_ids[r], e_rows[r]
         x_sm = X_sm[r]
@@ -288,9 +400,23 @@ def frozen_step_batch(views: Sequence[DMARM], X: np.ndarray, threads: bool = Fal
         qe = math.sqrt(float(diff @ diff))
         location = loc[e_row].copy() if loc_n[e_row] > 0 else None
         ms = mss[r]
-        belief = v._belief(ms.T, ms.b, e_row, me[r].q, wm.row_of(w_ids[r]), mw[r].q)
-        s_id = v.sm.observe(ms)
-        lab_out, conf = label_of(v.labels, belief)
-        out.append(StepResult(w_ids[r], e_id, s_id, mw[r].a_b, me[r].a_b, ms.a_b, False, False, False,
+        if argmin_only:
+            wd, ed = v.wm.distances, v.em.distances
+            if isinstance(wd, _FrozenDistances) and isinstance(ed, _FrozenDistances):
+                wd.hint, ed.hint = w_hints[r], e_hints[r]   # type: ignore[index]
+                try:
+                    belief = v._belief(ms.T, ms.b, e_row, me[r].q, wm.row_of(w_ids[r]), mw[r].q)
+                finally:
+                    wd.hint = ed.hint = None
+            else:
+                belief = v._belief(ms.T, ms.b, e_row, me[r].q, wm.row_of(w_ids[r]), mw[r].q)
+        else:
+            belief = v._belief(ms.T, ms.b, e_row, me[r].q, wm.row_of(w_ids[r]), mw[r].q)
+        parts.append((belief, location, qe))
+    s_ids = _observe_all(sm_layers, mss)   # after the readouts, as in DMARM.step (they read no context)
+    out = []
+    for r, (belief, location, qe) in enumerate(parts):
+        lab_out, conf = label_of(views[r].labels, belief)
+        out.append(StepResult(w_ids[r], e_ids[r], s_ids[r], mw[r].a_b, me[r].a_b, mss[r].a_b, False, False, False,
                               lab_out, conf, belief, location, qe, {}))
     return out
