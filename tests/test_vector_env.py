@@ -459,3 +459,17 @@ def test_screened_nearest_rows_give_the_exact_argmin_with_ties_and_near_ties() -
         assert int(np.argmin(got)) == int(np.argmin(exact))
         hits["tie"] += int(np.argmin(exact)) in (5, 33)
     assert hits["tie"] > 100
+
+
+def test_bench_phases_time_the_parts_and_restore_them() -> None:
+    import dmarm_gym.memory.batched as mb
+    import dmarm_gym.world.batched as wb
+    from dmarm_gym.bench.vector import phases
+    from dmarm_gym.envs.office import DMARMEnv
+
+    before = (mb.frozen_step_batch, wb.cast_worlds, DMARMEnv.__dict__["_step_result"])
+    got = phases({"learn": False, "decision_interval": 1, "observation": "flat"}, n=2, robot_steps=20)
+    assert (mb.frozen_step_batch, wb.cast_worlds, DMARMEnv.__dict__["_step_result"]) == before
+    assert got["total"] > 0 and got["world: laser"] > 0 and got["env: observation, rewards, info"] > 0
+    top = [k for k in got if k != "total" and not (k.startswith("memory: ") and k != "memory: total")]
+    assert sum(got[k] for k in top) <= got["total"]

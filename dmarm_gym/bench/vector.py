@@ -6,7 +6,9 @@ three traverses of ``office`` explored first (not timed, about a minute). Every 
 steps = env steps. Rates are summed over the robots, in process CPU time (best of repeats) and
 wall-clock time. Two references are measured in the same run: one single env, and 16 single
 envs with a map each stepped in turn (what DummyVecEnv does; slower per robot than one env,
-as 16 maps do not stay in the caches).
+as 16 maps do not stay in the caches). Also: the per-robot compiled floor (:func:`floors`),
+the split of a 16-robot step into its parts (:func:`phases`) and, with ``$DMARM_BENCH_NAV_MAP``
+(a ``DMARMNav-v0`` map), the nav vector env against single nav envs (:func:`nav_pair`).
 """
 
 from __future__ import annotations
@@ -176,6 +178,119 @@ def floors(cfg: dict[str, Any], n: int = 16, repeats: int = 200) -> dict[str, fl
     return us
 
 
+#: (module or class path, attribute, phase name) timed by :func:`phases`
+_PHASES: tuple[tuple[str, str, str], ...] = (
+    ("dmarm_gym.memory.batched", "frozen_step_batch", "memory: total"),
+    ("dmarm_gym.memory.batched", "_match_all", "memory: working + episodic screens"),
+    ("dmarm_gym.memory.batched", "_match_all_cosine", "memory: semantic search"),
+    ("dmarm_gym.memory.dmarm:DMARM", "_belief", "memory: label readout"),
+    ("dmarm_gym.world.batched", "advance_world", "world: people, motors, pymunk"),
+    ("dmarm_gym.world.batched", "cast_worlds", "world: laser"),
+    ("dmarm_gym.world.world:World", "features", "world: features"),
+    ("dmarm_gym.world.world:World", "_step_info", "world: step info"),
+    ("dmarm_gym.envs.office:DMARMEnv", "_step_result", "env: observation, rewards, info"),
+    ("dmarm_gym.envs.office:DMARMEnv", "_control_command", "env: behaviour command"),
+    ("dmarm_gym.envs.office:DMARMEnv", "_after_world_step", "env: contacts, utterance"),
+    ("dmarm_gym.envs.office:DMARMEnv", "_after_memory_step", "env: route"),
+    ("dmarm_gym.envs.office:DMARMEnv", "_end_simulate", "env: end of step (plan, tallies)"),
+    ("dmarm_gym.envs.vector:DMARMVectorEnv", "_batch_infos", "vector: batch infos"),
+    ("dmarm_gym.envs.vector:DMARMVectorEnv", "_batch_obs", "vector: batch observations"),
+)
+
+
+def phases(cfg: dict[str, Any], n: int = 16, robot_steps: int = 1600) -> dict[str, Any]:
+    """CPU time (us per robot control step) of the parts of an ``n``-robot vector env step,
+    from process-time counters wrapped around each part of :data:`_PHASES` (restored after;
+    nested parts: ``memory: total`` holds the other memory rows). ``total`` is the whole
+    ``step`` with the counters on (they add about 1 us per call)."""
+    import importlib
+
+    from dmarm_gym.envs.vector import DMARMOfficeVectorEnv
+
+    pc = time.process_time
+    acc: dict[str, float] = {}
+    saved = []
+    for where, attr, key in _PHASES:
+        mod, _, cls = where.partition(":")
+        owner: Any = importlib.import_module(mod)
+        if cls:
+            owner = getattr(owner, cls)
+        fn = owner.__dict__[attr] if cls else getattr(owner, attr)
+        saved.append((owner, attr, fn))
+        acc[key] = 0.0
+
+        def timed(*args: Any, _fn: Any = fn, _key: str = key, **kwargs: Any) -> Any:
+            t = pc()
+            try:
+                return _fn(*args, **kwargs)
+            finally:
+                acc[_key] += pc() - t
+
+        setattr(owner, attr, timed)
+    try:
+        venv = DMARMOfficeVectorEnv(n, config=cfg)
+        venv.reset(seed=0)
+        for _ in range(10):
+            venv.step(_modes(venv))
+        for k in acc:
+            acc[k] = 0.0
+        steps = max(robot_steps // n, 10)
+        t = pc()
+        for _ in range(steps):
+            venv.step(_modes(venv))
+        total = pc() - t
+        venv.close()
+    finally:
+        for owner, attr, fn in saved:
+            setattr(owner, attr, fn)
+    scale = 1e6 / (steps * n)
+    out = {k: v * scale for k, v in acc.items()}
+    out["total"] = total * scale
+    return out
+
+
+def nav_pair(path: str, n: int = 16, memory_interval: int = 1, steps: int = 25, repeats: int = 6) -> dict[str, Any]:
+    """``DMARMNav-v0`` on the map ``path``: control steps/s (CPU) of its vector env of ``n``
+    robots against ``n`` single nav envs stepped in turn, rounds interleaved, best of ``repeats``
+    (``decision_interval=1``, random starts, random modes)."""
+    import numpy as np
+
+    from dmarm_gym.envs.nav import DMARMNavEnv
+    from dmarm_gym.envs.vector import DMARMNavVectorEnv
+
+    cfg = {"memory_path": path, "decision_interval": 1, "memory_interval": memory_interval,
+           "observation": "flat", "start": "random"}
+    venv = DMARMNavVectorEnv(n, config=cfg)
+    venv.reset(seed=0)
+    singles = [DMARMNavEnv(config=cfg) for _ in range(n)]
+    for i, env in enumerate(singles):
+        env.reset(seed=i)
+    rng = np.random.default_rng(0)
+
+    def vector() -> None:
+        for _ in range(steps):
+            venv.step(rng.integers(0, 3, n))
+
+    def single() -> None:
+        for _ in range(steps):
+            for env in singles:
+                _, _, te, tr, _ = env.step(int(rng.integers(0, 3)))
+                if te or tr:
+                    env.reset()
+
+    best = {"vector": math.inf, "singles": math.inf}
+    for r in range(repeats):
+        order = (("vector", vector), ("singles", single)) if r % 2 else (("singles", single), ("vector", vector))
+        for name, fn in order:
+            t = time.process_time()
+            fn()
+            best[name] = min(best[name], time.process_time() - t)
+    venv.close()
+    rate = {k: steps * n / v for k, v in best.items()}
+    return {"robots": n, "memory_interval": memory_interval, "vector_steps_per_s": rate["vector"],
+            "singles_steps_per_s": rate["singles"], "ratio": rate["vector"] / rate["singles"]}
+
+
 _MEMORY_SCRIPT = """
 import gc, json, os, sys
 from dmarm_gym.envs.vector import DMARMOfficeVectorEnv
@@ -243,6 +358,10 @@ def run(quick: bool = False, ns: tuple[int, ...] | None = None) -> dict[str, Any
                 b[0], b[1], b[2] = min(b[0], cpu), min(b[1], wall), steps
         mem = _memory_per_robot(cfg, 4 if quick else 16)
         floor_us = floors(cfg, 4 if quick else 16, repeats=20 if quick else 200)
+        phase_us = phases(cfg, 4 if quick else 16, robot_steps=200 if quick else 1600)
+        nav_path = os.environ.get("DMARM_BENCH_NAV_MAP")
+        nav = [nav_pair(nav_path, 4 if quick else 16, mi, steps=5 if quick else 25, repeats=1 if quick else 6)
+               for mi in (1, 5)] if nav_path else []
     rows = []
     for name, case in cases:
         cpu, wall, steps = best[name]
@@ -255,6 +374,7 @@ def run(quick: bool = False, ns: tuple[int, ...] | None = None) -> dict[str, Any
     return {
         "single": single, "rows": rows[1:], "map_neurons": neurons, "memory": mem,
         "floor_us_per_robot_step": floor_us, "floor_robots": 4 if quick else 16,
+        "phases_us_per_robot_step": phase_us, "nav": nav,
         "target_16_steps_per_s": TARGET_16,
         "meets_target_16": None if at16 is None else bool(at16["steps_per_s"] >= TARGET_16),
         "loadavg": list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
@@ -285,6 +405,17 @@ def table(results: dict[str, Any]) -> str:
         lines.append(f"per-robot floor ({results['floor_robots']} robots, us per control step, CPU): "
                      + ", ".join(f"{k} {v:.1f}" for k, v in f.items())
                      + f" -> at most {1e6 / f['sum']:.0f} steps/s per core from these alone")
+    ph = results.get("phases_us_per_robot_step")
+    if ph:
+        tot = ph["total"]
+        lines.append(f"phases ({results['floor_robots']} robots, us per robot control step, CPU, {tot:.0f} in all):")
+        for k, v in sorted(ph.items(), key=lambda kv: -kv[1]):
+            if k != "total":
+                lines.append(f"  {k:<38s} {v:7.1f}  {100 * v / tot:5.1f} %")
+    for nv in results.get("nav") or []:
+        lines.append(f"DMARMNav-v0, {nv['robots']} robots, memory every {nv['memory_interval']}: vector "
+                     f"{nv['vector_steps_per_s']:.0f} vs single envs in turn {nv['singles_steps_per_s']:.0f} "
+                     f"control steps/s ({nv['ratio']:.2f}x)")
     if results["meets_target_16"] is not None:
         verdict = "met" if results["meets_target_16"] else "NOT met"
         lines.append(f"target: >= {results['target_16_steps_per_s']:.0f} control steps/s at 16 robots ({verdict})")
