@@ -394,7 +394,7 @@ def frozen_step_batch(views: Sequence[DMARM], X: np.ndarray, threads: bool = Fal
         mss = [layer.match(X_sm[r]) for r, layer in enumerate(sm_layers)]
     parts = []
     for r, v in enumerate(views):
-        e_id, e_row = e_ids[r], e_rows[r]
+        e_row = e_rows[r]
         x_sm = X_sm[r]
         diff = X[r] - x_sm
         qe = math.sqrt(float(diff @ diff))
