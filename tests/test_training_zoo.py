@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -48,3 +49,20 @@ def test_rl_zoo3_trains_an_office_env_from_the_shipped_file(tmp_path, monkeypatc
     assert (run / "DMARMOffice-v0.zip").is_file()
     header = (run / "0.monitor.csv").read_text(encoding="utf-8").splitlines()[1]
     assert header.split(",")[-1] == "is_success"
+
+
+def test_rl_zoo3_refuses_the_module_prefixed_id_so_the_docs_give_the_plain_one(tmp_path, monkeypatch) -> None:
+    """rl-zoo3 checks --env against the registry's keys as given (its train.py), before any
+    hyperparameter lookup: ``dmarm_gym:DMARMOffice-v0``, which gym.make accepts, is refused.
+    docs/training.md says so; if a zoo release accepts the form, this fails and the docs change."""
+    zoo_train = pytest.importorskip("rl_zoo3.train")
+    monkeypatch.setattr(sys, "argv", [
+        "rl_zoo3.train", "--algo", "ppo", "--env", "dmarm_gym:DMARMOffice-v0",
+        "--gym-packages", "dmarm_gym", "--conf-file", "dmarm_gym.training.zoo.ppo",
+        "-n", "64", "--log-folder", str(tmp_path)])
+    with pytest.raises(ValueError, match="not found in gym registry"):
+        zoo_train.train()
+    assert not any(tmp_path.iterdir())                    # refused before a run folder is made
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "training.md").read_text(encoding="utf-8")
+    assert "--env DMARMOffice-v0 --gym-packages dmarm_gym" in doc
+    assert "--env dmarm_gym:DMARMOffice-v0" not in doc
