@@ -54,12 +54,15 @@ def read_monitor_success(run_dir: str | os.PathLike) -> np.ndarray | None:
 
 
 def plot_learning_curves(runs: Mapping[str, str | os.PathLike], path: str | os.PathLike,
-                         window: int = 20, reference: Mapping[str, float] | None = None) -> Path:
+                         window: int = 20, reference: Mapping[str, float] | None = None,
+                         max_steps: Mapping[str, int] | None = None) -> Path:
     """Plot the moving-average episode return of each run against env steps.
 
     :param runs: label -> run directory.
     :param window: moving-average window in episodes.
     :param reference: label -> a constant return to draw as a dashed line (e.g. the fuzzy switcher).
+    :param max_steps: label -> last env step to draw (episodes ending after it are left out, e.g.
+        those after the checkpoint that was evaluated).
     """
     import matplotlib
 
@@ -71,6 +74,12 @@ def plot_learning_curves(runs: Mapping[str, str | os.PathLike], path: str | os.P
     fig, ax = plt.subplots(figsize=(7, 4), constrained_layout=True)
     for label, run in runs.items():
         steps, ret, _ = read_monitor(run)
+        limit = (max_steps or {}).get(label)
+        if limit is not None:
+            keep = steps <= limit
+            steps, ret = steps[keep], ret[keep]
+        if len(ret) == 0:
+            raise ValueError(f"run {label!r} has no finished episode to plot")
         w = min(window, len(ret))
         smooth = np.convolve(ret, np.ones(w) / w, mode="valid")
         ax.plot(steps[w - 1:], smooth, label=f"{label} ({len(ret)} episodes)")
