@@ -66,3 +66,26 @@ def test_bound_space_tells_batches_from_single_observations() -> None:
     assert policy.predict(np.zeros((1, 28), np.float32))[0].shape == (1,)
     with pytest.raises(ValueError, match="matches neither"):
         policy.predict(np.zeros(27, np.float32))
+
+
+@pytest.mark.parametrize("observation", ["dict", "flat"])
+def test_load_policy_reads_the_native_vector_env(observation) -> None:
+    """gym.make_vec gives the native DMARMVectorEnv; load_policy(spec, venv) reads its layout and
+    single observation space (it raised TypeError "not a DM-ARM office env" for the fuzzy rule)."""
+    cfg = {**SHORT, "observation": observation}
+    venv = gym.make_vec("DMARMOffice-v0", num_envs=3, config=cfg)
+    obs, _ = venv.reset(seed=4)
+    for _ in range(3):
+        obs, *_ = venv.step(np.array([2, 0, 1]))
+    single = gym.make("DMARMOffice-v0", config=cfg)
+    rows = [{k: v[i] for k, v in obs.items()} if isinstance(obs, dict) else obs[i] for i in range(3)]
+    for spec in ("fuzzy", "fixed:wall", "random"):
+        policy = load_policy(spec, venv, seed=0)
+        assert policy.observation_space == venv.single_observation_space
+        actions, _ = policy.predict(obs)
+        assert actions.shape == (3,)
+        assert policy.predict(rows[0])[0].shape == ()          # one row: one mode
+        if spec == "fuzzy":
+            reference = load_policy("fuzzy", single)
+            assert policy.layout.sector_angles == reference.layout.sector_angles
+            assert actions.tolist() == [reference.act(row) for row in rows]

@@ -221,8 +221,9 @@ class ObsLayout:
 
     @classmethod
     def from_env(cls, env: Any) -> ObsLayout:
-        """The layout of a (possibly wrapped) ``DMARMEnv``: labels, sectors, laser range."""
-        base = getattr(env, "unwrapped", env)
+        """The layout of a (possibly wrapped) ``DMARMEnv``, or of the first copy of a vector env:
+        labels, sectors, laser range."""
+        base = getattr(_first_env(env), "unwrapped", env)
         try:
             labels = tuple(base.memory.labels)
             angles = np.asarray(base.world.laser.angles, dtype=np.float64)
@@ -299,8 +300,11 @@ class FuzzySwitcher(Policy):
 
     @classmethod
     def from_env(cls, env: Any, **kwargs: Any) -> FuzzySwitcher:
-        """A switcher reading the observation layout of ``env`` (see :meth:`ObsLayout.from_env`)."""
-        return cls(layout=ObsLayout.from_env(env), **kwargs)
+        """A switcher reading the observation layout of ``env`` (see :meth:`ObsLayout.from_env`)
+        and bound to its (single) observation space; ``env`` may be a vector env."""
+        policy = cls(layout=ObsLayout.from_env(env), **kwargs)
+        Policy.bind(policy, env)
+        return policy
 
     def bind(self, env: Any) -> FuzzySwitcher:
         """Read the observation layout of ``env`` unless a layout was given explicitly.
@@ -332,9 +336,9 @@ class FuzzySwitcher(Policy):
 
 
 def _first_env(env: Any) -> Any:
-    """The first copy of a vector env (SB3 ``DummyVecEnv.envs`` / gymnasium ``SyncVectorEnv.envs``),
-    or ``env`` itself."""
-    envs = getattr(env, "envs", None)
+    """The first copy of a vector env (SB3 ``DummyVecEnv.envs``, gymnasium ``SyncVectorEnv.envs``,
+    the native ``DMARMVectorEnv.envs``, also under gymnasium vector wrappers), or ``env`` itself."""
+    envs = getattr(env, "envs", None) or getattr(getattr(env, "unwrapped", None), "envs", None)
     if envs:
         return envs[0]
     return env

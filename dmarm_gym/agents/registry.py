@@ -57,6 +57,8 @@ def load_policy(spec: str, env: Any = None, seed: int | None = None) -> Policy:
         policy = SB3Policy.load(kind, arg.strip())
     else:
         raise ValueError(f"unknown policy {spec!r}; known: {', '.join(POLICY_SPECS)}")
+    if env is not None and isinstance(policy, (RandomPolicy, FixedModePolicy)):
+        policy.bind(env)                  # its observation space tells a batch from one observation
     if rename.strip():
         policy.name = rename.strip()
     return policy
