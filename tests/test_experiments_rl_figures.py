@@ -82,3 +82,27 @@ def test_bad_arguments_exit_2_in_one_line(tmp_path, capsys, argv, needle) -> Non
     err = capsys.readouterr().err
     assert exc.value.code == 2 and needle in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "fig").exists()
+
+
+def test_reference_label_sits_inside_the_axes_even_above_every_curve(tmp_path, monkeypatch) -> None:
+    """The fuzzy rule's line above all curves: its label was drawn above the axes' top edge."""
+    import matplotlib.figure
+
+    _write_monitor(tmp_path / "r", [100] * 40, np.linspace(18.0, 29.8, 40).round(2).tolist())
+    saved: list = []
+    real = matplotlib.figure.Figure.savefig
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig",
+                        lambda self, *a, **k: (saved.append(self), real(self, *a, **k))[1])
+    plot_learning_curves({"r": tmp_path / "r"}, tmp_path / "a.png", window=2, reference={"fuzzy": 30.2})
+    fig = saved[0]
+    ax = fig.axes[0]
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    renderer = FigureCanvasAgg(fig).get_renderer()
+    fig.draw(renderer)
+    box = ax.get_window_extent(renderer)
+    label = next(t for t in ax.texts if t.get_text() == "fuzzy")
+    ext = label.get_window_extent(renderer)
+    assert box.y0 <= ext.y0 and ext.y1 <= box.y1 and box.x0 <= ext.x0 and ext.x1 <= box.x1
+    legend = ax.get_legend().get_window_extent(renderer)
+    assert not legend.overlaps(ext)

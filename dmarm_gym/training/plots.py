@@ -83,12 +83,20 @@ def plot_learning_curves(runs: Mapping[str, str | os.PathLike], path: str | os.P
         w = min(window, len(ret))
         smooth = np.convolve(ret, np.ones(w) / w, mode="valid")
         ax.plot(steps[w - 1:], smooth, label=f"{label} ({len(ret)} episodes)")
-    for label, value in (reference or {}).items():
+    refs = dict(reference or {})
+    if refs:
+        # room above the highest reference line for its label (it sat on the axes' top edge)
+        lo, hi = ax.get_ylim()
+        lo, hi = min(lo, *refs.values()), max(hi, *refs.values())
+        pad = 0.08 * (hi - lo if hi > lo else 1.0)
+        ax.set_ylim(lo - pad, hi + pad)
+    for label, value in refs.items():
         ax.axhline(value, ls="--", lw=1, color="grey")
-        ax.annotate(label, (ax.get_xlim()[0], value), fontsize=8, va="bottom")
+        ax.annotate(label, (0.01, value), xycoords=("axes fraction", "data"), fontsize=8,
+                    va="bottom", ha="left")
     ax.set_xlabel("env steps (decisions)")
     ax.set_ylabel(f"episode return ({window}-episode mean)")
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="lower right")
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.stem + ".tmp.png")
