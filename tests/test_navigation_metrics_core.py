@@ -88,3 +88,61 @@ def test_grid_settings_at_their_limits() -> None:
     assert FloorDistances(_two_rooms(), cell=0.02, clearance=0.0).cell == 0.02
     fine = FloorDistances(_two_rooms(), cell=0.5, clearance=0)
     assert fine.distance((2.25, 0.25), "right") == pytest.approx(4.0)
+
+
+def _three_rooms() -> Floor:
+    # left [0, 4], mid [4, 6], right [6, 10] (all y in [0, 2]) in a row, doors across the walls
+    layout = {"name": "three", "places": [{"name": "left", "rect": [0, 0, 4, 2]},
+                                          {"name": "mid", "rect": [4, 0, 6, 2]},
+                                          {"name": "right", "rect": [6, 0, 10, 2]}],
+              "doors": [{"places": ["left", "mid"], "width": None}, {"places": ["mid", "right"], "width": None}],
+              "dock": {"pose": [1.0, 1.0, 0.0]}, "tour": ["right"]}
+    return Floor.from_dict(build_floor(layout), source="three")
+
+
+def test_travel_time_is_length_times_the_mean_slowness_of_each_step() -> None:
+    fd = FloorDistances(_two_rooms(), cell=0.1, clearance=0.0)
+    start = (2.05, 0.45)
+    # 40 steps of 0.1 m from x = 2.05 to the first right cell, 6.05, at 0.5 m/s: 8 s
+    assert fd.travel_time(start, "right", {}, 0.5) == pytest.approx(8.0)
+    # left at 0.25 m/s (slowness 4): 39 steps inside it (0.4 s each), the step across the door
+    # at the mean slowness (4 + 2) / 2 (0.3 s); the answer of the first call is not reused
+    assert fd.travel_time(start, "right", {"left": 0.25}, 0.5) == pytest.approx(39 * 0.4 + 0.3)
+    assert fd.travel_time(start, "right", {"right": 0.25}, 0.5) == pytest.approx(39 * 0.2 + 0.3)
+    assert fd.travel_time(start, "right", {}, 0.5) == pytest.approx(8.0)
+    assert fd.travel_time(start, "left", {"left": 0.25}, 0.5) == 0.0          # already there
+    # to a point, either way along the grid (cell indices rise with x)
+    assert fd.travel_time(start, (8.05, 0.45), {}, 0.5) == pytest.approx(12.0)
+    assert fd.travel_time((8.05, 0.45), start, {}, 0.5) == pytest.approx(12.0)
+    assert fd.travel_time(start, (2.07, 0.43), {}, 0.5) == 0.0               # the same cell
+    assert fd.travel_time(start, (2.05, 0.55), {}, 1.0) == pytest.approx(0.1)
+
+
+def test_travel_time_blocked_places_except_the_start_and_the_goal() -> None:
+    fd = FloorDistances(_three_rooms(), cell=0.1, clearance=0.0)
+    start = (2.05, 0.45)
+    assert fd.travel_time(start, "right", {}, 0.5) == pytest.approx(8.0)
+    assert fd.travel_time(start, "right", {}, 0.5, blocked=("mid",)) == math.inf   # its only way
+    assert fd.travel_time(start, (8.05, 0.45), {}, 0.5, blocked=("mid",)) == math.inf
+    # the start's place and the goal's place (a place or the place of a point) are never blocked
+    assert fd.travel_time(start, "right", {}, 0.5, blocked=("left", "right")) == pytest.approx(8.0)
+    assert fd.travel_time(start, (8.05, 0.45), {}, 0.5, blocked=("right",)) == pytest.approx(12.0)
+    assert fd.travel_time((5.05, 0.45), "right", {}, 0.5, blocked=("mid",)) == pytest.approx(2.0)
+
+
+@pytest.mark.parametrize("speeds, default", [({}, 0.0), ({}, -1.0), ({}, math.inf), ({}, math.nan),
+                                             ({"left": 0.0}, 0.5), ({"left": math.nan}, 0.5),
+                                             ({"left": "fast"}, 0.5)])
+def test_travel_time_speeds_are_checked(speeds: dict, default: float) -> None:
+    fd = FloorDistances(_two_rooms(), cell=0.5, clearance=0.0)
+    with pytest.raises(ValueError, match="speeds must be finite and > 0"):
+        fd.travel_time((1.25, 0.25), "right", speeds, default)
+
+
+def test_travel_time_names_unknown_places() -> None:
+    fd = FloorDistances(_two_rooms(), cell=0.5, clearance=0.0)
+    for kw in ({"region": "attic"}, {"speeds": {"attic": 1.0}}, {"blocked": ("attic",)}):
+        args = {"region": "right", "speeds": {}, "blocked": (), **kw}
+        with pytest.raises(ValueError, match="unknown place 'attic'"):
+            fd.travel_time((1.25, 0.25), args["region"], args["speeds"], 0.5, blocked=args["blocked"])
+    assert fd.travel_time((1.25, 0.25), "right", {"left": 1}, 1) == pytest.approx(5.0)   # ints are numbers
