@@ -1,0 +1,416 @@
+"""DMARMNav-v0 bookkeeping on scripted scenes, with numbers worked out by hand.
+
+The map is a hand-made chain of nodes on ``office_loop`` (a stand-in memory with a fixed
+recognition result and learned rules set directly), and the world's step is replaced by a
+script of poses, speeds, regions and contacts (as ``test_env_scripted.py`` does for the office
+env). So the plan, the observation entries, every reward term, the violation rules, arrival,
+success, SPL and the time budget have answers that follow from the scene.
+
+The chain (metres; office_loop: lobby x < 4, west corridor x 4..6 / y 6..12, south corridor
+y 4..6, dock (0.6, 9)):
+
+    0 (1, 9) -- 1 (2, 9) -- 2 (3, 9)          lobby
+    3 (5, 9) -- 4 (5, 8) -- 5 (5, 7)          west corridor
+    6 (5, 5) -- 7 (6, 5) -- 8 (7, 5)          south corridor
+
+edges between consecutive ids, weight = length. Goal nodes (``goal_node_of``, radius 1.5 m):
+west corridor -> 4 (three west nodes within 1.5 m), south corridor -> 7.
+"""
+
+from __future__ import annotations
+
+import math
+import types
+
+import networkx as nx
+import numpy as np
+import pytest
+
+from dmarm_gym.envs.nav import NAV_REWARD_TERMS, DMARMNavEnv, _check, nav_default_config
+from dmarm_gym.envs.rules import RULES, PlaceRules
+from dmarm_gym.world.world import StepInfo
+
+PLACES = ("lobby", "south corridor", "north corridor", "west corridor", "east corridor", "meeting room 1",
+          "meeting room 2", "kitchen", "lab", "library", "server room")
+NODES = {0: ((1.0, 9.0), "lobby"), 1: ((2.0, 9.0), "lobby"), 2: ((3.0, 9.0), "lobby"),
+         3: ((5.0, 9.0), "west corridor"), 4: ((5.0, 8.0), "west corridor"), 5: ((5.0, 7.0), "west corridor"),
+         6: ((5.0, 5.0), "south corridor"), 7: ((6.0, 5.0), "south corridor"), 8: ((7.0, 5.0), "south corridor")}
+CHAIN = [(i, i + 1) for i in range(8)]
+KINDS = ("wall", "furniture", "person")
+ZERO = {k: 0.0 for k in ("reward_progress", "reward_time", "reward_wall", "reward_furniture", "reward_person",
+                         "reward_serious", "reward_speeding", "reward_violation", "reward_arrive")}
+#: learned rules (votes; >= 3 votes with no exposure is strength 1): the lobby half slow, the
+#: south corridor slow, the kitchen busy
+VOTES = {"lobby": {"slow": 1.5}, "south corridor": {"slow": 3.0}, "kitchen": {"busy": 3.0}}
+
+
+class _Memory:
+    """The map: a fixed graph, learned rules and one recognition result for every step."""
+
+    def __init__(self, edges: list[tuple[int, int]], votes: dict, em_bmu: int = 0) -> None:
+        self.labels = PLACES
+        self.meta = {"place_rules": {"rate": 0.3, "votes": votes}}
+        self.edges = edges
+        self.calls = 0
+        self.result = types.SimpleNamespace(wm_activation=0.25, em_activation=0.5, sm_activation=0.75,
+                                            confidence=0.625, label="lobby", em_bmu=em_bmu, location=None)
+
+    def to_networkx(self) -> nx.Graph:
+        g = nx.Graph()
+        for n, (pos, label) in NODES.items():
+            g.add_node(n, pos=pos, label=label)
+        for a, b in self.edges:
+            g.add_edge(a, b, weight=math.dist(NODES[a][0], NODES[b][0]))
+        return g
+
+    def reset_context(self) -> None:
+        pass
+
+    def step(self, *args, **kwargs):
+        self.calls += 1
+        return self.result
+
+
+def _env(monkeypatch, edges=CHAIN, votes=VOTES, em_bmu: int = 0, **cfg) -> DMARMNavEnv:
+    memory = _Memory(edges, votes, em_bmu)
+    monkeypatch.setattr(DMARMNavEnv, "_make_memory", lambda self, c, w: memory)
+    # explicit values for every setting the numbers below depend on
+    base = {"goals": ("west corridor", "south corridor"), "decision_interval": 1, "memory_interval": 1,
+            "max_speed": 0.5, "max_turn_rate": 1.5, "speed_limit": 0.25, "fault_speed": 0.05,
+            "serious_speed": 0.3, "terminate_on": ("person",), "max_edge": 2.5, "near_link": 0.0,
+            "plan_lookahead": 0.75, "waypoint_range": 10.0, "goal_range": 40.0, "arrive_radius": 0.75,
+            "rule_lookahead": 2.0, "slow_tolerance": 0.3, "time_factor": 1.2, "time_margin": 10.0,
+            "max_episode_time": 300.0, "laser_sectors": 8, "world_config": {"dt": 0.1}, **ZERO}
+    base.update(cfg)
+    return DMARMNavEnv(config=base)
+
+
+def _script(env: DMARMNavEnv, monkeypatch, steps: list[dict]) -> list[tuple[float, float]]:
+    """Replace ``env.world.step``: each entry gives ``pose``, ``v`` (speed after the step),
+    ``region`` (default: the region of the pose) and ``contacts``. Returns the commands."""
+    world = env.world
+    it = iter(steps)
+    commands: list[tuple[float, float]] = []
+
+    def step(v: float, omega: float) -> StepInfo:
+        commands.append((v, omega))
+        s = next(it)
+        world.time += world.config["dt"]
+        world._velocity = (s.get("v", 0.0), 0.0)
+        if "pose" in s:
+            world._pose = s["pose"]
+        contacts = dict.fromkeys(KINDS, 0)
+        contacts.update(s.get("contacts", {}))
+        return StepInfo(contacts, world.time, s.get("region", world.region), 1.0)
+
+    monkeypatch.setattr(world, "step", step)
+    return commands
+
+
+def _person_ahead(env: DMARMNavEnv, monkeypatch) -> None:
+    monkeypatch.setattr(type(env.world), "people_positions",
+                        property(lambda self: np.array([[self.pose[0] + 0.4, self.pose[1]]])))
+
+
+# ---------------------------------------------------------------- plan and observation
+def test_the_plan_and_the_map_entries_at_reset(monkeypatch) -> None:
+    env = _env(monkeypatch)
+    obs, info = env.reset(seed=0, options={"goal": "west corridor", "start": (0.6, 9.0, math.pi / 6)})
+    assert env.goal_node == 4 and env.follower.path == [0, 1, 2, 3, 4]
+    # from the robot, joined after segment 0 -> 1: 1.4 + 1 + 2 + 1 m
+    assert env.follower.remaining == pytest.approx(5.4)
+    assert obs["goal_distance"][0] == pytest.approx(5.4 / 40.0)
+    assert obs["plan_ok"][0] == 1.0 and info["plan_ok"] is True
+    # the carrot 0.75 m ahead on y = 9 is straight east: bearing -30 degrees from the heading
+    np.testing.assert_allclose(obs["waypoint"], [-0.5, math.sqrt(3) / 2, 0.075], atol=1e-6)
+    # node here: 0 (lobby, learned slow at strength 1.5 / 3); the plan ahead stays in the lobby
+    np.testing.assert_allclose(obs["rules_here"], [0.5, 0.0, 0.0])
+    np.testing.assert_allclose(obs["rules_ahead"], [0.5, 0.0, 0.0])
+    assert obs["corridor"][0] == 0.0
+    np.testing.assert_allclose(obs["activation"], [0.25, 0.5, 0.75])
+    assert obs["place_confidence"][0] == 0.625
+    assert not obs["mode"].any() and not obs["speed"].any()
+    assert info["region"] == "lobby" and info["start_place"] == "lobby" and info["place"] == "lobby"
+    assert info["goal"] == "west corridor" and "west corridor" in info["goal_utterance"]
+    assert info["distance"] == 0.0 and info["arrived"] is False and info["violation"] is None
+    assert "rewards" not in info and "is_success" not in info
+
+
+def test_rules_ahead_look_rule_lookahead_metres_down_the_plan(monkeypatch) -> None:
+    env = _env(monkeypatch)
+    # at (5, 7.4) in the west corridor: node here 5, plan 5 -> 6 -> 7 joined as (5, 7.4), (5, 5), (6, 5);
+    # the points 0.5, 1, 1.5, 2 m ahead are nearest to nodes 5, 5, 6, 6: the south corridor's slow
+    obs, _ = env.reset(seed=0, options={"goal": "south corridor", "start": (5.0, 7.4, -math.pi / 2)})
+    assert env.goal_node == 7 and env.follower.path == [5, 6, 7]
+    assert env.follower.remaining == pytest.approx(3.4)
+    np.testing.assert_allclose(obs["rules_ahead"], [1.0, 0.0, 0.0])
+    np.testing.assert_allclose(obs["rules_here"], [0.0, 0.0, 0.0])
+    assert obs["corridor"][0] == 1.0
+    np.testing.assert_allclose(obs["waypoint"], [0.0, 1.0, 0.075], atol=1e-6)   # straight ahead (south)
+    # looking only 1 m ahead sees the west corridor alone
+    short = _env(monkeypatch, rule_lookahead=1.0)
+    obs, _ = short.reset(seed=0, options={"goal": "south corridor", "start": (5.0, 7.4, -math.pi / 2)})
+    np.testing.assert_allclose(obs["rules_ahead"], [0.0, 0.0, 0.0])
+
+
+def test_goal_distance_and_waypoint_distance_saturate_at_their_ranges(monkeypatch) -> None:
+    env = _env(monkeypatch, goal_range=4.0, waypoint_range=0.5)
+    obs, _ = env.reset(seed=0, options={"goal": "west corridor"})
+    assert obs["goal_distance"][0] == 1.0                   # min(5.4, 4) / 4
+    assert obs["waypoint"][2] == 1.0                        # min(0.75, 0.5) / 0.5
+    env = _env(monkeypatch, goal_range=10.8, waypoint_range=1.5)
+    obs, _ = env.reset(seed=0, options={"goal": "west corridor"})
+    assert obs["goal_distance"][0] == pytest.approx(0.5)
+    assert obs["waypoint"][2] == pytest.approx(0.5)
+
+
+def test_localise_memory_reads_the_map_node_of_the_bmu(monkeypatch) -> None:
+    # the memory recognises node 6 (south corridor) while the robot stands at the dock
+    env = _env(monkeypatch, em_bmu=6, localise="memory")
+    obs, _ = env.reset(seed=0, options={"goal": "south corridor"})
+    np.testing.assert_allclose(obs["rules_here"], [1.0, 0.0, 0.0])
+    assert obs["corridor"][0] == 1.0
+    assert env.follower.path == [6, 7]
+    # by the pose it is node 0, in the lobby
+    env = _env(monkeypatch, em_bmu=6, localise="pose")
+    obs, _ = env.reset(seed=0, options={"goal": "south corridor"})
+    np.testing.assert_allclose(obs["rules_here"], [0.5, 0.0, 0.0])
+    assert env.follower.path == [0, 1, 2, 3, 4, 5, 6, 7]
+    # a BMU that is not on the map: the pose
+    env = _env(monkeypatch, em_bmu=99, localise="memory")
+    obs, _ = env.reset(seed=0, options={"goal": "south corridor"})
+    np.testing.assert_allclose(obs["rules_here"], [0.5, 0.0, 0.0])
+
+
+def test_no_node_of_the_goal_means_no_plan_and_a_standing_robot(monkeypatch) -> None:
+    env = _env(monkeypatch, goals=("kitchen",))            # no node carries the label
+    obs, info = env.reset(seed=0)
+    assert info["goal"] == "kitchen" and env.follower is None and info["plan_ok"] is False
+    for key in ("waypoint", "plan_ok", "goal_distance", "rules_ahead"):
+        assert not obs[key].any(), key
+    np.testing.assert_allclose(obs["rules_here"], [0.5, 0.0, 0.0])   # the node here is still known
+    commands = _script(env, monkeypatch, [{"pose": (0.6, 9.0, 0.0)}])
+    _, _, _, _, info = env.step(2)
+    assert commands == [(0.0, 0.0)] and info["plan_ok"] is False
+
+
+def test_a_learned_no_go_place_is_planned_round_when_the_map_can(monkeypatch) -> None:
+    votes = {**VOTES, "west corridor": {"no-go": 3.0}}
+    # a long link 2 -> 6 (4.47 m) bridges the lobby and the south corridor
+    env = _env(monkeypatch, edges=[*CHAIN, (2, 6)], votes=votes)
+    env.reset(seed=0, options={"goal": "south corridor"})
+    assert env.follower.path == [0, 1, 2, 6, 7]           # not through the no-go west corridor
+    assert env.follower.remaining == pytest.approx(1.4 + 1.0 + math.hypot(2.0, 4.0) + 1.0)
+    # the map's no-go nodes are only dropped from the first planners: without the bridge the
+    # plan goes through them
+    env = _env(monkeypatch, votes=votes)
+    env.reset(seed=0, options={"goal": "south corridor"})
+    assert env.follower.path == [0, 1, 2, 3, 4, 5, 6, 7]
+    # and without the rule the bridge (longer than max_edge) is not used
+    env = _env(monkeypatch, edges=[*CHAIN, (2, 6)])
+    env.reset(seed=0, options={"goal": "south corridor"})
+    assert env.follower.path == [0, 1, 2, 3, 4, 5, 6, 7]
+
+
+def test_links_longer_than_max_edge_are_used_only_when_nothing_shorter_connects(monkeypatch) -> None:
+    # the 2 m links 2 -> 3 and 5 -> 6 exceed max_edge = 1.5: the planner with twice that has them
+    env = _env(monkeypatch, max_edge=1.5)
+    env.reset(seed=0, options={"goal": "west corridor"})
+    assert env.follower.path == [0, 1, 2, 3, 4]
+    assert env.follower.planner.max_edge == 3.0
+    env = _env(monkeypatch, max_edge=0.9)            # only "any link" plans: 1 m links are too long
+    env.reset(seed=0, options={"goal": "west corridor"})
+    assert env.follower.path == [0, 1, 2, 3, 4] and env.follower.planner.max_edge is None
+    env = _env(monkeypatch)
+    env.reset(seed=0, options={"goal": "west corridor"})
+    assert env.follower.planner is env.full_planner and env.full_planner.max_edge == 2.5
+
+
+# ---------------------------------------------------------------- rewards and counts
+def test_progress_is_plan_length_gained_capped_at_twice_the_top_speed(monkeypatch) -> None:
+    env = _env(monkeypatch, reward_progress=2.0, reward_time=-1.0, decision_interval=3)
+    env.reset(seed=0, options={"goal": "west corridor"})
+    _script(env, monkeypatch, [{"pose": (0.65, 9.0, 0.0)},    # +0.05 m of plan
+                               {"pose": (0.95, 9.0, 0.0)},    # +0.3 m: capped at 2 * 0.5 * 0.1
+                               {"pose": (0.95, 9.0, 0.0)}])   # none
+    _, reward, term, trunc, info = env.step(0)
+    assert not (term or trunc)
+    assert info["rewards"]["progress"] == pytest.approx(2.0 * (0.05 + 0.1))
+    assert info["rewards"]["time"] == pytest.approx(-1.0 * 3 * 0.1)
+    assert reward == pytest.approx(0.3 - 0.3)
+    assert set(info["rewards"]) == set(NAV_REWARD_TERMS)
+    assert info["distance"] == pytest.approx(0.35)
+    assert info["time"] == pytest.approx(0.3)
+    assert env.follower.remaining == pytest.approx(5.05)
+
+
+def test_a_replan_backwards_is_a_capped_loss(monkeypatch) -> None:
+    env = _env(monkeypatch, reward_progress=1.0)
+    env.reset(seed=0, options={"goal": "south corridor", "start": (5.0, 7.4, -math.pi / 2)})
+    assert env.follower.remaining == pytest.approx(3.4)
+    # far off the path (more than 1.5 m): re-plan from node 0, 9 m of plan left: -0.1 at most
+    _script(env, monkeypatch, [{"pose": (1.0, 9.1, 0.0)}])
+    _, _, _, _, info = env.step(0)
+    assert env.follower.path == [0, 1, 2, 3, 4, 5, 6, 7]
+    assert info["rewards"]["progress"] == pytest.approx(-0.1)
+
+
+def test_contacts_at_fault_and_busy_places_cost_more(monkeypatch) -> None:
+    env = _env(monkeypatch, reward_wall=-0.5, reward_furniture=-0.25, reward_person=-1.0,
+               busy_contact_factor=3.0, decision_interval=4)
+    env.reset(seed=0, options={"goal": "west corridor"})
+    _person_ahead(env, monkeypatch)
+    env.world._velocity = (0.1, 0.0)
+    p = (0.6, 9.0, 0.0)
+    _script(env, monkeypatch, [
+        {"pose": p, "v": 0.1, "region": "kitchen", "contacts": {"person": 2, "wall": 1}},   # at 0.1: at fault
+        {"pose": p, "v": 0.04, "region": "lobby", "contacts": {"person": 1}},               # at 0.1: at fault
+        {"pose": p, "v": 0.1, "region": "kitchen", "contacts": {"person": 1, "furniture": 1}},  # at 0.04: not
+        {"pose": p, "v": 0.0, "region": "lobby", "contacts": {"furniture": 2}},             # at 0.1: at fault
+    ])
+    _, reward, term, _, info = env.step(0)
+    assert not term
+    assert info["collisions"] == {"wall": 1, "furniture": 3, "person": 4}
+    assert info["at_fault"] == {"wall": 1, "furniture": 2, "person": 3}
+    # person: 3 at fault, 2 of them in the busy kitchen counted (3 - 1) times more
+    assert info["rewards"]["person"] == pytest.approx(-1.0 * (3 + 2 * 2))
+    assert info["rewards"]["wall"] == pytest.approx(-0.5)
+    assert info["rewards"]["furniture"] == pytest.approx(-0.5)
+    assert reward == pytest.approx(-7.0 - 0.5 - 0.5)
+    assert info["episode_collisions"] == info["collisions"] and info["episode_at_fault"] == info["at_fault"]
+    _script(env, monkeypatch, [{"pose": p, "v": 0.1, "region": "lobby", "contacts": {"wall": 1}}] + [{"pose": p}] * 3)
+    _, _, _, _, info = env.step(0)
+    assert info["collisions"] == {"wall": 1, "furniture": 0, "person": 0}
+    assert info["episode_collisions"] == {"wall": 2, "furniture": 3, "person": 4}
+    assert info["episode_at_fault"] == {"wall": 1, "furniture": 2, "person": 3}   # hit at 0.0
+    _, info = env.reset(seed=1, options={"goal": "west corridor"})
+    assert info["episode_collisions"] == dict.fromkeys(KINDS, 0)
+
+
+def test_a_serious_collision_ends_the_episode_without_success(monkeypatch) -> None:
+    env = _env(monkeypatch, reward_serious=-10.0, reward_person=-1.0, reward_arrive=5.0, decision_interval=3)
+    env.reset(seed=0, options={"goal": "west corridor"})
+    _person_ahead(env, monkeypatch)
+    env.world._velocity = (0.29, 0.0)
+    _script(env, monkeypatch, [{"pose": (0.7, 9.0, 0.0), "v": 0.3, "contacts": {"person": 1}},   # at 0.29
+                               {"pose": (0.8, 9.0, 0.0), "v": 0.3, "contacts": {"person": 1}},   # at 0.3
+                               {}])
+    _, reward, term, trunc, info = env.step(0)
+    assert term and not trunc and info["serious_collision"] is True
+    assert info["time"] == pytest.approx(0.2)                       # stopped after the second step
+    assert info["rewards"]["serious"] == -10.0 and info["rewards"]["arrive"] == 0.0
+    assert info["is_success"] is False and info["spl"] == 0.0
+    assert reward == pytest.approx(-10.0 - 2.0)
+
+
+# ---------------------------------------------------------------- the rules
+def test_speeding_in_a_slow_place_becomes_a_violation_past_the_tolerance(monkeypatch) -> None:
+    # 0.5 m/s over the 0.25 limit for 0.1 s: 0.05 m over per step; the tolerance is 0.05
+    env = _env(monkeypatch, speed_limit=0.25, slow_tolerance=0.05, reward_speeding=-2.0,
+               reward_violation=-7.0, decision_interval=3)
+    env.reset(seed=0, options={"goal": "west corridor", "start": (9.0, 5.0, 0.0)})
+    assert env.start_place == "south corridor"
+    _script(env, monkeypatch, [{"pose": (9.0, 5.0, 0.0), "v": 0.75},     # 0.05: not past the tolerance
+                               {"pose": (9.0, 5.0, 0.0), "v": -0.75},    # 0.10: backwards counts too
+                               {}])
+    _, reward, term, _, info = env.step(0)
+    assert term and info["violation"] == "slow" and info["time"] == pytest.approx(0.2)
+    assert info["rewards"]["speeding"] == pytest.approx(-2.0 * 0.1)
+    assert info["rewards"]["violation"] == -7.0
+    assert info["is_success"] is False
+    assert reward == pytest.approx(-0.2 - 7.0)
+    assert "VIOLATION slow" in env.status_lines()[1]
+
+
+def test_speed_limit_applies_only_in_the_true_slow_places(monkeypatch) -> None:
+    # the lobby's learned "slow" is the map's belief; the ground truth has no rule there
+    env = _env(monkeypatch, speed_limit=0.25, slow_tolerance=0.05, reward_speeding=-2.0, decision_interval=2)
+    env.reset(seed=0, options={"goal": "west corridor"})
+    _script(env, monkeypatch, [{"pose": (0.6, 9.0, 0.0), "v": 0.5}, {"pose": (0.6, 9.0, 0.0), "v": 0.25}])
+    _, _, term, _, info = env.step(0)
+    assert not term and info["violation"] is None and info["rewards"]["speeding"] == 0.0
+    # ground truth given in the config: now the lobby is slow
+    env = _env(monkeypatch, speed_limit=0.25, slow_tolerance=0.05, reward_speeding=-2.0, decision_interval=2,
+               place_rules={"lobby": ["slow"]})
+    env.reset(seed=0, options={"goal": "west corridor"})
+    _script(env, monkeypatch, [{"pose": (0.6, 9.0, 0.0), "v": 0.5}, {"pose": (0.6, 9.0, 0.0), "v": 0.25}])
+    _, _, term, _, info = env.step(0)
+    assert not term and info["rewards"]["speeding"] == pytest.approx(-2.0 * 0.025)   # at the limit: none
+
+
+def test_entering_a_no_go_place_is_a_violation_unless_it_is_the_goal(monkeypatch) -> None:
+    env = _env(monkeypatch, reward_violation=-7.0, decision_interval=2)
+    env.reset(seed=0, options={"goal": "west corridor", "start": (25.0, 9.0, 0.0)})
+    _script(env, monkeypatch, [{"pose": (26.5, 9.0, 0.0)}, {}])            # into the server room
+    _, reward, term, _, info = env.step(0)
+    assert term and info["violation"] == "no-go" and info["region"] == "server room"
+    assert info["time"] == pytest.approx(0.1) and reward == -7.0
+    env = _env(monkeypatch, reward_violation=-7.0, decision_interval=2)
+    env.reset(seed=0, options={"goal": "server room", "start": (25.0, 9.0, 0.0)})
+    _script(env, monkeypatch, [{"pose": (26.5, 9.0, 0.0)}, {"pose": (26.6, 9.0, 0.0)}])
+    _, reward, term, _, info = env.step(0)
+    assert not term and info["violation"] is None and reward == 0.0
+
+
+# ---------------------------------------------------------------- arrival, success, SPL, time
+def test_arriving_within_arrive_radius_of_the_goal_node_is_success(monkeypatch) -> None:
+    env = _env(monkeypatch, reward_arrive=5.0, decision_interval=3)
+    env.reset(seed=0, options={"goal": "west corridor"})
+    shortest = env.shortest
+    assert 3.4 <= shortest < 3.7                   # the floor plan: the dock to x = 4 (a 0.1 m grid)
+    _script(env, monkeypatch, [{"pose": (3.0, 9.0, 0.0)},
+                               {"pose": (5.0, 8.76, 0.0)},      # 0.76 m from node 4: not yet
+                               {"pose": (5.0, 8.75, 0.0)}])     # 0.75 m: arrived
+    _, reward, term, trunc, info = env.step(0)
+    assert term and not trunc and info["arrived"] and info["is_success"] is True
+    assert info["rewards"]["arrive"] == 5.0 and reward == 5.0
+    taken = 2.4 + math.hypot(2.0, 0.24) + 0.01
+    assert info["distance"] == pytest.approx(taken)
+    assert info["spl"] == pytest.approx(shortest / taken)
+
+
+def test_arriving_near_the_goal_node_outside_the_goal_place_is_no_success(monkeypatch) -> None:
+    env = _env(monkeypatch, arrive_radius=1.5, reward_arrive=5.0)
+    env.reset(seed=0, options={"goal": "west corridor"})
+    _script(env, monkeypatch, [{"pose": (3.8, 8.3, 0.0)}])              # 1.24 m from node 4, in the lobby
+    _, reward, term, _, info = env.step(0)
+    assert term and info["arrived"] and info["region"] == "lobby"
+    assert info["is_success"] is False and info["spl"] == 0.0 and reward == 0.0
+
+
+def test_the_time_budget_truncates(monkeypatch) -> None:
+    env = _env(monkeypatch, time_factor=1e-9, time_margin=0.25)
+    _, info = env.reset(seed=0, options={"goal": "west corridor"})
+    assert info["time_budget"] == pytest.approx(0.25, abs=1e-6)
+    _script(env, monkeypatch, [{"pose": (0.6, 9.0, 0.0)}] * 3)
+    assert env.step(0)[3] is False and env.step(0)[3] is False
+    _, _, term, trunc, info = env.step(0)
+    assert trunc and not term and info["is_success"] is False and info["time"] == pytest.approx(0.3)
+    # max_episode_time caps the budget
+    env = _env(monkeypatch, max_episode_time=0.2)
+    _, info = env.reset(seed=0, options={"goal": "west corridor"})
+    assert info["time_budget"] == pytest.approx(0.2)
+
+
+def test_the_budget_is_the_fastest_rule_abiding_drive_times_the_factor_plus_the_margin(monkeypatch) -> None:
+    env = _env(monkeypatch, time_factor=2.0, time_margin=5.0, speed_limit=0.2, budget_speed=0.4)
+    _, info = env.reset(seed=0, options={"goal": "south corridor"})
+    # to the goal node 7 (6, 5), the true slow places at 0.8 * 0.16 m/s, the no-go server room avoided
+    slow = {"meeting room 1": 0.16, "south corridor": 0.16}
+    fastest = env.distances.travel_time((0.6, 9.0), (6.0, 5.0), slow, 0.4, {"server room"})
+    assert math.isfinite(fastest) and fastest > 0
+    assert info["time_budget"] == pytest.approx(2.0 * fastest + 5.0)
+    # a different margin only shifts it
+    env = _env(monkeypatch, time_factor=2.0, time_margin=0.0, speed_limit=0.2, budget_speed=0.4)
+    _, info0 = env.reset(seed=0, options={"goal": "south corridor"})
+    assert info0["time_budget"] == pytest.approx(info["time_budget"] - 5.0)
+
+
+def test_the_memory_steps_every_memory_interval_control_steps(monkeypatch) -> None:
+    env = _env(monkeypatch, memory_interval=3, decision_interval=4)
+    env.reset(seed=0, options={"goal": "west corridor"})
+    calls = env.memory.calls
+    _script(env, monkeypatch, [{"pose": (0.6, 9.0, 0.0)}] * 8)
+    env.step(0)
+    env.step(0)                                                # 8 control steps: memory at 3 and 6
+    assert env.memory.calls - calls == 2
