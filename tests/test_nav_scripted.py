@@ -414,3 +414,15 @@ def test_the_memory_steps_every_memory_interval_control_steps(monkeypatch) -> No
     env.step(0)
     env.step(0)                                                # 8 control steps: memory at 3 and 6
     assert env.memory.calls - calls == 2
+
+
+def test_a_map_whose_rules_were_all_named_needs_no_new_tour(monkeypatch, recwarn) -> None:
+    # "the south corridor is a quiet zone": firm evidence, stored under "named", no votes
+    named = {"rate": 0.3, "named": {"south corridor": {"slow": 1.0}}}
+    memory = _Memory(CHAIN, {})
+    memory.meta = {"place_rules": named}
+    monkeypatch.setattr(DMARMNavEnv, "_make_memory", lambda self, c, w: memory)
+    env = DMARMNavEnv(config={"goals": ("south corridor",), "max_edge": 2.5, "near_link": 0.0})
+    assert not [w for w in recwarn if "holds no place rules" in str(w.message)]
+    assert memory.meta["place_rules"] == named                       # the map is not changed
+    assert env.learned.known() == {"south corridor": ("slow",)}

@@ -271,7 +271,7 @@ class DMARMNavEnv(DMARMEnv):
         if memory is None:
             memory = self._make_memory(cfg, world)
         learned = PlaceRules.from_meta(memory.labels, memory.meta.get("place_rules"))
-        if truth and not learned.votes.any():
+        if truth and not (learned.votes.any() or learned.named.any()):
             from dmarm_gym.experiments.place_rules import learn_rules
 
             gym.logger.warn("the map holds no place rules: the user speaks them on one frozen tour now "
