@@ -131,3 +131,35 @@ def test_replay_only_when_docked_learning_and_enabled(env: DMARMOfficeEnv) -> No
             assert e.n_replays == expect
         finally:
             e.close()
+
+
+def test_action_checks_name_the_range_and_accept_each_integer_form(env: DMARMOfficeEnv) -> None:
+    import numpy as np
+
+    env.reset(seed=0)
+    for bad in (3, -1, np.int64(3), np.array([-1])):
+        with pytest.raises(ValueError, match=r"action must be in \[0, 2\], got -?\d"):
+            env.step(bad)
+    for bad in (1.0, True, np.bool_(False), "1", None, np.array([0.5])):
+        with pytest.raises(TypeError, match=r"action must be an int in \[0, 2\], got"):
+            env.step(bad)
+    with pytest.raises(ValueError, match=r"action must be a single mode, got array of shape \(2, 1\)"):
+        env.step(np.zeros((2, 1), dtype=np.int64))
+    for good, mode in ((0, 0), (2, 2), (np.int32(1), 1), (np.array(2), 2), (np.array([[0]]), 0)):
+        env.step(good)
+        assert env._mode == mode
+
+
+def test_the_old_world_is_closed_only_when_a_new_one_replaces_it() -> None:
+    e = DMARMOfficeEnv(config={"learn": False, "label_rate": 0.0, "decision_interval": 2})
+    try:
+        e.reset(seed=0)
+        old = e.world
+        closed: list[object] = []
+        old.close = lambda: closed.append(old)
+        e.reset(seed=0, options={"config": {"decision_interval": 3}})      # same world
+        assert e.world is old and closed == []
+        e.reset(seed=0, options={"config": {"world_config": {"dt": 0.1, "people": {"count": {}}}}})
+        assert e.world is not old and closed == [old]
+    finally:
+        e.close()

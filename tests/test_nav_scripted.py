@@ -426,3 +426,63 @@ def test_a_map_whose_rules_were_all_named_needs_no_new_tour(monkeypatch, recwarn
     assert not [w for w in recwarn if "holds no place rules" in str(w.message)]
     assert memory.meta["place_rules"] == named                       # the map is not changed
     assert env.learned.known() == {"south corridor": ("slow",)}
+
+
+# ---------------------------------------------------------------- the observation layout
+def test_nav_observation_layout_bounds_and_flat_order() -> None:
+    from dmarm_gym.envs.nav_observation import NAV_MEMORY_KEYS, NavObservationSpec
+
+    spec = NavObservationSpec(5)
+    sizes = {"activation": 3, "corridor": 1, "goal_distance": 1, "laser": 5, "mode": 3, "place_confidence": 1,
+             "plan_ok": 1, "rules_ahead": len(RULES), "rules_here": len(RULES), "speed": 2, "waypoint": 3}
+    assert spec.keys == tuple(sorted(sizes))
+    start = 0
+    for k in spec.keys:                                # the flat vector: entries in sorted key order
+        assert spec.slices[k] == slice(start, start + sizes[k]), k
+        start += sizes[k]
+    assert spec.size == start == 26 and spec.flat_space.shape == (26,)
+    low, high = spec.flat_space.low, spec.flat_space.high
+    for k, sl in spec.slices.items():
+        box = spec.dict_space[k]
+        assert box.dtype == np.float32 and box.shape == (sizes[k],)
+        np.testing.assert_array_equal(low[sl], box.low)
+        np.testing.assert_array_equal(high[sl], box.high)
+        assert (box.high == 1.0).all(), k
+        if k not in ("speed", "waypoint"):
+            assert (box.low == 0.0).all(), k
+    np.testing.assert_array_equal(spec.dict_space["speed"].low, [-1.0, -1.0])
+    np.testing.assert_array_equal(spec.dict_space["waypoint"].low, [-1.0, -1.0, 0.0])   # sin, cos, distance
+    assert NavObservationSpec(1).size == 22
+    for bad in (0, -1):
+        with pytest.raises(ValueError, match="n_sectors must be >= 1"):
+            NavObservationSpec(bad)
+    assert set(NAV_MEMORY_KEYS) == set(sizes) - {"laser", "mode", "speed"}
+
+
+def test_flat_observation_and_the_no_map_ablation(monkeypatch) -> None:
+    env = _env(monkeypatch, observation="flat", laser_sectors=4)
+    obs, _ = env.reset(seed=0, options={"goal": "west corridor"})
+    sl = env.spec_obs.slices
+    assert obs.dtype == np.float32 and obs.shape == (25,) and env.observation_space.contains(obs)
+    np.testing.assert_allclose(obs[sl["rules_here"]], [0.5, 0.0, 0.0])
+    np.testing.assert_allclose(obs[sl["goal_distance"]], [5.4 / 40.0])
+    _script(env, monkeypatch, [{"pose": (0.6, 9.0, 0.0), "v": 0.25}])
+    obs, *_ = env.step(1)
+    np.testing.assert_allclose(obs[sl["mode"]], [0.0, 1.0, 0.0])
+    np.testing.assert_allclose(obs[sl["speed"]], [0.5, 0.0])                  # 0.25 / max_speed
+    blind = _env(monkeypatch, use_memory_obs=False)
+    obs, _ = blind.reset(seed=0, options={"goal": "west corridor"})
+    for key in blind.memory_obs_keys:
+        assert not obs[key].any(), key
+    assert obs["laser"].any() and blind.follower.path == [0, 1, 2, 3, 4]      # still driven by the plan
+
+
+def test_status_lines_show_the_rules_here_from_strength_one_half(monkeypatch) -> None:
+    env = _env(monkeypatch)
+    env.reset(seed=0, options={"goal": "west corridor"})
+    top, bottom = env.status_lines()
+    assert top.endswith("rules here: slow") and "place: lobby (0.62)" in top and "mode: -" in top
+    assert "goal: west corridor" in bottom and "region: lobby" in bottom and "VIOLATION" not in bottom
+    env = _env(monkeypatch, votes={"lobby": {"slow": 1.4, "busy": 3.0}})
+    env.reset(seed=0, options={"goal": "west corridor"})
+    assert env.status_lines()[0].endswith("rules here: busy")            # slow at 1.4 / 3 < 0.5

@@ -66,7 +66,10 @@ MODULES: dict[str, tuple[str, ...]] = {
                            "test_bad_actions_and_step_before_reset", "test_observation_layout_and_bounds",
                            "test_ablation_zeroes_map_entries_only", "test_reward_terms",
                            "test_step_determinism_with_frozen_memory",
-                           "test_impact_speed_blames_the_robot_only_when_it_drives_into_someone"))),
+                           "test_impact_speed_blames_the_robot_only_when_it_drives_into_someone")),
+                       "tests/test_env_step.py::test_is_success_is_set_at_episode_end_only",
+                       "tests/test_env_viewer.py::test_render_fps_is_the_control_rate_on_class_and_instance",
+                       "tests/test_env_viewer.py::test_human_view_is_throttled_to_the_control_rate"),
     # test_training_loop.py imports stable-baselines3/torch and trains: its evaluation tests
     # are end-to-end versions of test_training_stats.py's
     "training/evaluate.py": ("tests/test_training_stats.py",),
@@ -77,6 +80,11 @@ MODULES: dict[str, tuple[str, ...]] = {
     "world/scan_features.py": ("tests/test_scan_features_core.py", "tests/test_scan_features.py"),
     "envs/config.py": ("tests/test_env_config_core.py", "tests/test_env_config.py"),
     "envs/step.py": ("tests/test_env_config_core.py", "tests/test_env_step.py", "tests/test_env_scripted.py"),
+    # the navigation env on scripted scenes with a hand-made map; test_nav_env.py builds a real
+    # map first (minutes per mutant on this machine): left out
+    "envs/nav.py": ("tests/test_nav_scripted.py", "tests/test_nav_rules.py::test_goal_node_is_the_heart_of_the_label"),
+    "envs/nav_observation.py": ("tests/test_nav_scripted.py",),
+    "envs/rules.py": ("tests/test_nav_rules.py", "tests/test_nav_scripted.py"),
     # the PPO comparison trains: left out (minutes per surviving mutant)
     "envs/vector.py": tuple(f"tests/test_vector_env.py::{t}" for t in (
         "test_frozen_shared_map_matches_single_envs", "test_learning_robots_have_own_maps_and_match_single_envs",
