@@ -486,3 +486,152 @@ def test_status_lines_show_the_rules_here_from_strength_one_half(monkeypatch) ->
     env = _env(monkeypatch, votes={"lobby": {"slow": 1.4, "busy": 3.0}})
     env.reset(seed=0, options={"goal": "west corridor"})
     assert env.status_lines()[0].endswith("rules here: busy")            # slow at 1.4 / 3 < 0.5
+
+
+# ---------------------------------------------------------------- setup: config, start, goal, map
+POSITIVE = ("arrive_radius", "time_factor", "budget_speed", "slow_tolerance", "goal_range", "rule_lookahead",
+            "busy_contact_factor", "max_edge")
+
+
+@pytest.mark.parametrize("key", POSITIVE)
+def test_positive_settings_are_checked_at_zero(key: str) -> None:
+    cfg = nav_default_config()
+    for bad in (0, 0.0, -1.0, math.inf, math.nan, "1", True, None):
+        with pytest.raises(ValueError, match=rf"config\['{key}'\] must be a finite number > 0, got"):
+            _check({**cfg, key: bad})
+    out = _check({**cfg, key: np.int64(1)})
+    assert out[key] == 1.0 and type(out[key]) is float
+    assert _check({**cfg, key: 1e-9})[key] == 1e-9
+
+
+def test_non_negative_finite_and_integer_settings_are_checked() -> None:
+    cfg = nav_default_config()
+    for key in ("time_margin", "near_link"):
+        for bad in (-1e-9, math.inf, math.nan, "0", False):
+            with pytest.raises(ValueError, match=rf"config\['{key}'\] must be a finite number >= 0, got"):
+                _check({**cfg, key: bad})
+        out = _check({**cfg, key: 0})
+        assert out[key] == 0.0 and type(out[key]) is float
+    for key in ("reward_violation", "reward_arrive"):
+        for bad in (math.inf, -math.inf, math.nan, "1", None):
+            with pytest.raises(ValueError, match=rf"config\['{key}'\] must be a finite number, got"):
+                _check({**cfg, key: bad})
+        assert _check({**cfg, key: -3})[key] == -3.0 and type(_check({**cfg, key: 0})[key]) is float
+    for key, low in (("busy_people", 0), ("map_traverses", 1), ("memory_interval", 1)):
+        for bad in (low - 1, 1.0, True, "2", None):
+            with pytest.raises(ValueError, match=rf"config\['{key}'\] must be an int >= {low}, got"):
+                _check({**cfg, key: bad})
+        out = _check({**cfg, key: np.int32(low)})
+        assert out[key] == low and type(out[key]) is int
+
+
+def test_choices_goals_and_learn_are_checked() -> None:
+    cfg = nav_default_config()
+    with pytest.raises(ValueError, match="config\\['learn'\\]=True is not supported"):
+        _check({**cfg, "learn": True})
+    for key in ("start", "localise"):
+        with pytest.raises(ValueError, match=rf"config\['{key}'\] must be"):
+            _check({**cfg, key: "somewhere"})
+    assert _check({**cfg, "start": "random", "localise": "memory"})["start"] == "random"
+    for bad in ("kitchen", 3):
+        with pytest.raises(TypeError, match="config\\['goals'\\] must be None or a list of place names"):
+            _check({**cfg, "goals": bad})
+    with pytest.raises(ValueError, match="config\\['goals'\\] must not be empty"):
+        _check({**cfg, "goals": []})
+    assert _check({**cfg, "goals": ["lab", "kitchen"]})["goals"] == ("lab", "kitchen")
+    assert _check(dict(cfg))["goals"] is None
+
+
+def test_goals_must_be_known_places_without_no_go(monkeypatch) -> None:
+    for goals in (("attic",), ("lab", "server room")):
+        with pytest.raises(ValueError, match=r"config\['goals'\] has unknown or no-go place\(s\)"):
+            _env(monkeypatch, goals=goals)
+    env = _env(monkeypatch, goals=None)
+    assert "server room" not in env.goal_places and set(env.goal_places) == set(PLACES) - {"server room"}
+    # with other ground-truth rules the server room is a goal like any other
+    assert "server room" in _env(monkeypatch, goals=None, place_rules={"lab": ["busy"]}).goal_places
+
+
+def test_busy_places_get_busy_people_unless_the_world_config_says(monkeypatch) -> None:
+    env = _env(monkeypatch, busy_people=6)
+    assert env.world.config["people"]["count"] == {"kitchen": 6}
+    env = _env(monkeypatch, busy_people=6, world_config={"dt": 0.1, "people": {"count": {"kitchen": 1, "lab": 2}}})
+    assert env.world.config["people"]["count"] == {"kitchen": 1, "lab": 2}
+    env = _env(monkeypatch, place_rules={"lab": ["busy"], "lobby": ["slow"]}, busy_people=0)
+    assert env.world.config["people"]["count"] == {"lab": 0}
+
+
+def test_random_starts_are_free_poses_in_places_without_no_go_and_goals_elsewhere(monkeypatch) -> None:
+    env = _env(monkeypatch, start="random", goals=("west corridor", "lobby", "kitchen"))
+    starts = set()
+    for seed in range(12):
+        _, info = env.reset(seed=seed)
+        x, y, th = env.world.pose
+        place = info["start_place"]
+        starts.add(place)
+        assert place != "server room" and env.floor.region_at(x, y) == place
+        assert -math.pi <= th <= math.pi
+        assert info["goal"] != place                       # another goal when the start is one
+        # at least 0.45 m from every wall: a cell of the start grid
+        cells = env._starts.free_cells(place)
+        assert np.hypot(cells[:, 0] - x, cells[:, 1] - y).min() < 1e-9
+    assert len(starts) >= 5
+    a, b = _env(monkeypatch, start="random"), _env(monkeypatch, start="random")
+    assert a.reset(seed=5)[1]["start_place"] == b.reset(seed=5)[1]["start_place"]
+    assert a.world.pose == b.world.pose
+
+
+def test_a_single_goal_that_is_the_start_place_is_still_the_goal(monkeypatch) -> None:
+    env = _env(monkeypatch, goals=("lobby",))
+    _, info = env.reset(seed=0)
+    assert info["start_place"] == "lobby" and info["goal"] == "lobby"
+
+
+def test_reset_options_are_checked(monkeypatch) -> None:
+    env = _env(monkeypatch)
+    with pytest.raises(TypeError, match="options must be None or a dict, got list"):
+        env.reset(seed=0, options=["goal"])
+    with pytest.raises(TypeError, match="options\\['utterance'\\] must be a str, got int"):
+        env.reset(seed=0, options={"utterance": 5})
+    with pytest.raises(ValueError, match="options\\['goal'\\] 'attic' is not a place of floor 'office_loop'"):
+        env.reset(seed=0, options={"goal": "attic"})
+    _, info = env.reset(seed=0, options={"utterance": "bring me to the west corridor please"})
+    assert info["goal"] == "west corridor" and info["goal_utterance"] == "bring me to the west corridor please"
+    _, info = env.reset(seed=0, options={"config": {"goals": ["south corridor"]}})
+    assert info["goal"] == "south corridor" and env.config["goals"] == ("south corridor",)
+
+
+def test_the_map_is_built_once_per_process_as_dmarm_map_builds_it(monkeypatch) -> None:
+    from dmarm_gym.envs import nav
+    from dmarm_gym.experiments import place_rules, runner
+    from dmarm_gym.experiments.mapping import MAP_EPISODIC
+
+    calls: list[dict] = []
+
+    def explore(floor, traverses, seed, variant, memory_config, record):
+        calls.append({"floor": floor.name, "traverses": traverses, "seed": seed, "variant": variant,
+                      "memory_config": memory_config, "record": record})
+        return types.SimpleNamespace(memory=_Memory(CHAIN, {}))
+
+    def learn(memory, floor, truth, seed):
+        memory.meta["place_rules"] = {"rate": 0.3, "votes": VOTES}
+        calls[-1]["truth"], calls[-1]["rule_seed"] = truth, seed
+        return PlaceRules.from_meta(memory.labels, memory.meta["place_rules"])
+
+    monkeypatch.setattr(runner, "explore", explore)
+    monkeypatch.setattr(place_rules, "learn_rules", learn)
+    monkeypatch.setattr(nav, "_MAP_CACHE", {})
+    cfg = {"goals": ("west corridor",), "max_edge": 2.5, "near_link": 0.0, "map_traverses": 2, "memory_seed": 7,
+           "memory_config": {"location_mismatch": 0.3}}
+    a, b = DMARMNavEnv(config=cfg), DMARMNavEnv(config=cfg)
+    assert len(calls) == 1                                   # built once, then copied
+    assert a.memory is not b.memory and a.memory.meta == b.memory.meta
+    assert a.memory.meta["floor"] == "office_loop"
+    c = calls[0]
+    assert (c["floor"], c["traverses"], c["seed"], c["variant"], c["record"]) == ("office_loop", 2, 7, "soarin", False)
+    assert c["memory_config"] == {"location_mismatch": 0.3, "episodic": dict(MAP_EPISODIC)}   # the user's value wins
+    assert c["truth"] == {"meeting room 1": ("slow",), "south corridor": ("slow",), "server room": ("no-go",),
+                          "kitchen": ("busy",)} and c["rule_seed"] == 7
+    DMARMNavEnv(config={**cfg, "memory_seed": None, "memory_config": None})
+    assert len(calls) == 2 and calls[1]["seed"] == 0 and calls[1]["rule_seed"] == 0
+    assert calls[1]["memory_config"] == {"location_mismatch": 0.5, "episodic": dict(MAP_EPISODIC)}
