@@ -191,3 +191,27 @@ def test_place_centre_is_the_medoid_in_two_dimensions() -> None:
         g.add_node(n, pos=pos, label="x")
     # sums of distances: 1 + 5 + 3.16 = 9.16, 1 + 4 + 3 = 8, 5 + 4 + 5 = 14, 3.16 + 3 + 5 = 11.2
     assert TopoPlanner(g).place_centre("x") == 1
+
+
+def test_polyline_carrot_on_segments_shorter_than_a_metre() -> None:
+    # 0.5 m segments: the projection of (0.25, 0.1) is half way along the first, s = 0.25
+    line = Polyline(np.array([[0.0, 0.0], [0.5, 0.0], [1.0, 0.0], [1.0, 0.25]]))
+    np.testing.assert_allclose(line.carrot(0.25, 0.1, 0.1), [0.35, 0.0])
+    np.testing.assert_allclose(line.carrot(0.75, -0.2, 0.3), [1.0, 0.05])      # s = 0.75 + 0.3, round the corner
+    np.testing.assert_allclose(line.carrot(1.1, 0.125, 0.05), [1.0, 0.175])   # on the 0.25 m segment
+    assert line.length == pytest.approx(1.25)
+
+
+def test_plain_float_pairs_lists_and_arrays_give_the_same_nearest_node() -> None:
+    from dmarm_gym.navigation.planner import TopoPlanner
+
+    g = nx.Graph()
+    g.add_node("a", pos=(0.0, 0.0))
+    g.add_node("b", pos=(2.0, 1.0))
+    planner = TopoPlanner(g)
+    for p in ((1.6, 0.9), [1.6, 0.9], np.array([1.6, 0.9]), np.array([1.6, 0.9], dtype=np.float32), (1, 1),
+              (1.6, 0.9, 3.0)):
+        assert planner.nearest_node(p) == "b", p
+    for bad in ((math.nan, 0.0), [0.0, math.inf], (1.0,)):
+        with pytest.raises(ValueError, match="position must"):
+            planner.nearest_node(bad)
