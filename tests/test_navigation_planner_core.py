@@ -215,3 +215,86 @@ def test_plain_float_pairs_lists_and_arrays_give_the_same_nearest_node() -> None
     for bad in ((math.nan, 0.0), [0.0, math.inf], (1.0,)):
         with pytest.raises(ValueError, match="position must"):
             planner.nearest_node(bad)
+
+
+def test_link_radius_and_depth_share_checks() -> None:
+    g = _line()
+    for bad in (0, 0.0, -1.0, math.inf, math.nan, True, "1"):
+        with pytest.raises(ValueError, match="link_radius must be None or a finite number > 0"):
+            TopoPlanner(g, link_radius=bad)
+    assert TopoPlanner(g, link_radius=1).link_radius == 1.0 and TopoPlanner(g).link_radius is None
+    planner = TopoPlanner(_rooms())
+    for bad in (-0.01, 1.01, math.nan, True, "0.5", None):
+        with pytest.raises(ValueError, match=r"depth_share must be a number in \[0, 1\]"):
+            planner.place_goal("room", depth_share=bad)
+    assert planner.place_goal("room", depth_share=0) in planner.nodes_of("room")
+    assert planner.place_goal("room", depth_share=1) == "r3"
+
+
+def _rooms() -> nx.Graph:
+    # a corridor c0..c2 along y = 0 and a room r0..r3 going up from c2: r3 is deepest
+    g = nx.Graph()
+    pts = {"c0": (0.0, 0.0), "c1": (1.0, 0.0), "c2": (2.0, 0.0),
+           "r0": (2.0, 1.0), "r1": (2.0, 2.0), "r2": (2.0, 3.0), "r3": (2.0, 4.0)}
+    for n, p in pts.items():
+        g.add_node(n, pos=p, label="room" if n[0] == "r" else "corridor")
+    for a, b in (("c0", "c1"), ("c1", "c2"), ("c2", "r0"), ("r0", "r1"), ("r1", "r2"), ("r2", "r3")):
+        g.add_edge(a, b, weight=1.0)
+    return g
+
+
+def test_place_goal_is_the_cheapest_node_deep_enough() -> None:
+    planner = TopoPlanner(_rooms())
+    # depths (to the nearest corridor node c2): r0 1, r1 2, r2 3, r3 4
+    assert planner.place_goal("room") == "r3"                               # no start: the deepest
+    assert planner.place_goal("room", start="c0") == "r1"                   # depth >= 2, nearest to c0
+    assert planner.place_goal("room", start="c0", depth_share=0.76) == "r3"
+    assert planner.place_goal("room", start="c0", depth_share=0.75) == "r2"  # depth 3 >= 0.75 * 4
+    assert planner.place_goal("room", start="nowhere") == "r3"
+    # evidence: only r1 was told "room", and c1 "corridor": only evidence counts
+    assert planner.place_goal("room", start="c0", evidence={"r1": "room", "c1": "corridor"}) == "r1"
+    # corridor depths (to r0): c2 1, c1 1.41, c0 2.24: c1 and c0 are deep enough, c1 is nearer r3
+    assert planner.place_goal("corridor", start="r3") == "c1"
+    g = _rooms()
+    g.add_node("island", pos=(9.0, 9.0), label="room")                      # unreachable, deepest
+    planner = TopoPlanner(g)
+    assert planner.place_goal("room", start="c0", depth_share=1.0) == "island"
+    assert planner.place_goal("room", start="c0", depth_share=0.5) == "island"   # depth 11.4: the only deep one
+    assert planner.place_goal("room", start="c0", depth_share=0.1) == "r1"       # >= 1.14: r1 is the nearest
+    g = nx.Graph()
+    g.add_node("a", pos=None, label="room")
+    g.add_node("b", pos=None, label="room")
+    assert TopoPlanner(g).place_goal("room") == "a"                          # none located: the first
+
+
+def test_proximity_links_join_close_nodes_the_map_leaves_apart() -> None:
+    g = nx.Graph()
+    for n, p in {"a": (0.0, 0.0), "b": (0.5, 0.0), "c": (0.5, 0.59), "d": (3.0, 0.0), "e": (3.0, 0.6)}.items():
+        g.add_node(n, pos=p)
+    g.add_node("none", pos=None)
+    g.add_edge("a", "d", weight=3.0, kind="topology")
+    planner = TopoPlanner(g, link_radius=0.6)
+    links = {frozenset(e): d for *e, d in planner.graph.edges(data=True) if d.get("kind") == "proximity"}
+    # closer than 0.6: a-b (0.5), b-c (0.59); a-c is 0.77, d-e exactly 0.6 (not closer)
+    assert set(links) == {frozenset("ab"), frozenset("bc")}
+    assert links[frozenset("ab")]["weight"] == pytest.approx(0.5) and links[frozenset("ab")]["count"] == 0
+    assert planner.graph.edges["a", "d"]["kind"] == "topology"               # the map's edge kept
+    assert g.number_of_edges() == 1                                         # the input is not changed
+    assert planner.plan_to_node("c", "d") == ["c", "b", "a", "d"]
+    assert planner.path_length(["c", "b", "a", "d"]) == pytest.approx(0.59 + 0.5 + 3.0)
+
+
+def test_waypoint_along_a_path_in_y() -> None:
+    pts = np.array([[1.0, 0.0], [1.0, 4.0]])
+    np.testing.assert_allclose(waypoint_along(pts, (1.5, 2.0), 0.5), [1.0, 2.5])
+    np.testing.assert_allclose(waypoint_along(pts, [0.0, 3.8], 1.0), [1.0, 4.0])
+    planner = TopoPlanner(_rooms())
+    np.testing.assert_allclose(planner.next_waypoint(["c2", "r0", "r1"], (2.2, 0.5), 1.0), [2.0, 1.5])
+    with pytest.raises(ValueError, match="node 'x' not in the map"):
+        planner.position("x")
+    with pytest.raises(ValueError, match="goal node 'x' not in the map"):
+        planner.plan_to_node("c0", "x")
+    with pytest.raises(ValueError, match="start node 'x' not in the map"):
+        planner.plan_to_node("x", "c0")
+    with pytest.raises(TypeError, match="place must be a str, got int"):
+        planner.nodes_of(3)
