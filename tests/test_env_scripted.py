@@ -494,3 +494,17 @@ def test_world_seeds_come_from_the_31_bit_range(monkeypatch) -> None:
     for s in range(12):
         env.reset(seed=s)
     assert len(set(seeds)) == 12 and max(seeds) > 2**24 and all(0 <= v < 2**31 - 1 for v in seeds)
+
+
+def test_a_rebuilt_graph_is_not_rebuilt_again_at_reset(monkeypatch) -> None:
+    env = _env(learn=True, replay_on_dock=False, memory_config=_k0_memory())
+    env.reset(seed=0)
+    _script(env, monkeypatch, [{}] * 4)
+    v0 = env._graph_version
+    env.step(0)                     # learning: the map changed; the first rebuild is due at once
+    assert env._graph_version == v0 + 1
+    calls: list[int] = []
+    real = env.memory.to_networkx
+    monkeypatch.setattr(env.memory, "to_networkx", lambda: calls.append(1) or real())
+    env.reset(seed=1)               # nothing changed since that rebuild
+    assert calls == [] and env._graph_version == v0 + 1
