@@ -84,7 +84,7 @@ MODULES: dict[str, tuple[str, ...]] = {
     # map first (minutes per mutant on this machine): left out
     "envs/nav.py": ("tests/test_nav_scripted.py", "tests/test_nav_rules.py::test_goal_node_is_the_heart_of_the_label"),
     "envs/nav_observation.py": ("tests/test_nav_scripted.py",),
-    "envs/rules.py": ("tests/test_nav_rules.py", "tests/test_nav_scripted.py"),
+    "envs/rules.py": ("tests/test_nav_rules_core.py", "tests/test_nav_rules.py", "tests/test_nav_scripted.py"),
     # the PPO comparison trains: left out (minutes per surviving mutant)
     "envs/vector.py": tuple(f"tests/test_vector_env.py::{t}" for t in (
         "test_frozen_shared_map_matches_single_envs", "test_learning_robots_have_own_maps_and_match_single_envs",
