@@ -635,3 +635,32 @@ def test_the_map_is_built_once_per_process_as_dmarm_map_builds_it(monkeypatch) -
     DMARMNavEnv(config={**cfg, "memory_seed": None, "memory_config": None})
     assert len(calls) == 2 and calls[1]["seed"] == 0 and calls[1]["rule_seed"] == 0
     assert calls[1]["memory_config"] == {"location_mismatch": 0.5, "episodic": dict(MAP_EPISODIC)}
+
+
+def test_defaults_are_the_ones_docs_nav_md_lists() -> None:
+    import ast
+    import re
+    from pathlib import Path
+
+    cfg = nav_default_config()
+    text = (Path(__file__).resolve().parents[1] / "docs" / "nav.md").read_text(encoding="utf-8")
+    table = text[text.index("## Configuration"):text.index("## The drivable graph")]
+    seen: dict = {}
+    for line in table.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) < 2 or not cells[0].startswith("`"):
+            continue
+        names = re.findall(r"`([a-z_]+)`", cells[0])
+        values = []
+        for v in cells[1].split(", "):
+            try:
+                values.append(ast.literal_eval(v))
+            except (ValueError, SyntaxError):
+                values.append(v)                                 # a bare word: a string
+        assert len(values) == len(names), line
+        seen.update(zip(names, values, strict=True))
+    assert len(seen) == 18
+    for key, value in seen.items():
+        assert cfg[key] == value, key
+    # and the ones the text names: "`busy_people` (4)", "`map_traverses`, default 5"
+    assert cfg["map_traverses"] == 5 and cfg["learn"] is False

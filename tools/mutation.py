@@ -86,10 +86,10 @@ MODULES: dict[str, tuple[str, ...]] = {
     "envs/nav_observation.py": ("tests/test_nav_scripted.py",),
     "envs/rules.py": ("tests/test_nav_rules_core.py", "tests/test_nav_rules.py", "tests/test_nav_scripted.py"),
     # the PPO comparison trains: left out (minutes per surviving mutant)
-    "envs/vector.py": tuple(f"tests/test_vector_env.py::{t}" for t in (
+    "envs/vector.py": ("tests/test_vector_env_core.py", *(f"tests/test_vector_env.py::{t}" for t in (
         "test_frozen_shared_map_matches_single_envs", "test_learning_robots_have_own_maps_and_match_single_envs",
         "test_make_vec_returns_the_native_env_with_same_step_autoreset", "test_shared_map_is_held_once",
-        "test_sb3_adapter_gives_dummy_vec_env_episodes")),
+        "test_sb3_adapter_gives_dummy_vec_env_episodes"))),
 }
 
 _ARITH = ("Add", "Sub", "Mul", "Div", "FloorDiv", "Mod", "Pow")
