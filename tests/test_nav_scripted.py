@@ -664,3 +664,50 @@ def test_defaults_are_the_ones_docs_nav_md_lists() -> None:
         assert cfg[key] == value, key
     # and the ones the text names: "`busy_people` (4)", "`map_traverses`, default 5"
     assert cfg["map_traverses"] == 5 and cfg["learn"] is False
+
+
+def test_config_errors_name_the_key(monkeypatch, tmp_path) -> None:
+    from dmarm_gym.envs.nav import DMARMNavWingsEnv
+
+    assert DMARMNavEnv.default_config()["floor"] == "office_loop"
+    assert DMARMNavWingsEnv.default_config()["floor"] == "office_wings"
+    assert DMARMNavEnv.default_config() is not DMARMNavEnv.default_config()        # a fresh dict
+    with pytest.raises(TypeError, match="config must be"):
+        _env(monkeypatch, **{}).configure(["goals"])
+    with pytest.raises(ValueError, match="did you mean 'arrive_radius'"):
+        _env(monkeypatch, arive_radius=1.0)
+    with pytest.raises(ValueError, match="unknown config key"):
+        _env(monkeypatch, replay_on_dock=True)                                    # an office-only key
+    with pytest.raises(ValueError, match="max_speed"):
+        _env(monkeypatch, max_speed=-1.0)                                         # an office key, checked
+    with pytest.raises(ValueError, match="must be a finite number > 0"):
+        _env(monkeypatch, arrive_radius=0.0)
+    monkeypatch.undo()
+    with pytest.raises(ValueError, match=r"config\['memory_path'\] .* is not a file"):
+        DMARMNavEnv(config={"memory_path": str(tmp_path / "none.npz")})
+
+
+def test_a_map_without_rules_hears_them_on_one_frozen_tour(monkeypatch) -> None:
+    from dmarm_gym.experiments import place_rules
+
+    heard: list = []
+
+    def learn(memory, floor, truth, seed):
+        heard.append((floor.name, truth, seed))
+        return PlaceRules.from_meta(memory.labels, {"votes": VOTES})
+
+    monkeypatch.setattr(place_rules, "learn_rules", learn)
+    with pytest.warns(UserWarning, match="the map holds no place rules"):
+        env = _env(monkeypatch, votes={}, memory_seed=3)
+    assert heard == [("office_loop", {"meeting room 1": ("slow",), "south corridor": ("slow",),
+                                      "server room": ("no-go",), "kitchen": ("busy",)}, 3)]
+    assert env.learned.known() == {"lobby": ("slow",), "south corridor": ("slow",), "kitchen": ("busy",)}
+    heard.clear()
+    _env(monkeypatch, votes={}, place_rules={})                 # no rules to hear: no tour
+    assert heard == []
+
+
+def test_an_utterance_that_names_no_place_is_refused(monkeypatch) -> None:
+    env = _env(monkeypatch)
+    with pytest.raises(ValueError, match="the goal utterance 'take me home' names no place of floor 'office_loop'"):
+        env.reset(seed=0, options={"utterance": "take me home"})
