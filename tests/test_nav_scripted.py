@@ -705,9 +705,19 @@ def test_a_map_without_rules_hears_them_on_one_frozen_tour(monkeypatch) -> None:
     heard.clear()
     _env(monkeypatch, votes={}, place_rules={})                 # no rules to hear: no tour
     assert heard == []
+    with pytest.warns(UserWarning, match="the map holds no place rules"):
+        _env(monkeypatch, votes={}, memory_seed=None)
+    assert heard[0][2] == 0                                     # no map seed: the tour's seed is 0
 
 
 def test_an_utterance_that_names_no_place_is_refused(monkeypatch) -> None:
     env = _env(monkeypatch)
     with pytest.raises(ValueError, match="the goal utterance 'take me home' names no place of floor 'office_loop'"):
         env.reset(seed=0, options={"utterance": "take me home"})
+
+
+def test_render_fps_is_the_control_rate(monkeypatch) -> None:
+    assert _env(monkeypatch).metadata["render_fps"] == 10
+    assert _env(monkeypatch, world_config={"dt": 0.25}).metadata["render_fps"] == 4
+    assert _env(monkeypatch, world_config={"dt": 0.05}).metadata["render_fps"] == 20
+    assert DMARMNavEnv.metadata["render_modes"] == ["human", "rgb_array"]
