@@ -711,9 +711,16 @@ def test_a_map_without_rules_hears_them_on_one_frozen_tour(monkeypatch) -> None:
 
 
 def test_an_utterance_that_names_no_place_is_refused(monkeypatch) -> None:
+    import warnings
+
     env = _env(monkeypatch)
-    with pytest.raises(ValueError, match="the goal utterance 'take me home' names no place of floor 'office_loop'"):
-        env.reset(seed=0, options={"utterance": "take me home"})
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        with pytest.raises(ValueError, match="the goal utterance 'take me home' names no place of floor 'office_loop'"):
+            env.reset(seed=0, options={"utterance": "take me home"})
+        with pytest.raises(ValueError, match="names no place"):
+            env.reset(seed=0, options={"utterance": "drive to the h17e attic"})
+    assert [str(w.message) for w in caught] == []          # the error says it: no parser warning too
 
 
 def test_render_fps_is_the_control_rate(monkeypatch) -> None:
@@ -721,3 +728,15 @@ def test_render_fps_is_the_control_rate(monkeypatch) -> None:
     assert _env(monkeypatch, world_config={"dt": 0.25}).metadata["render_fps"] == 4
     assert _env(monkeypatch, world_config={"dt": 0.05}).metadata["render_fps"] == 20
     assert DMARMNavEnv.metadata["render_modes"] == ["human", "rgb_array"]
+
+
+def test_random_starts_spread_over_the_free_cells_of_a_place(monkeypatch) -> None:
+    # every place but the lobby and the west corridor is no-go: starts are drawn in those two
+    rules = {p: ["no-go"] for p in PLACES if p not in ("lobby", "west corridor")}
+    env = _env(monkeypatch, start="random", goals=("west corridor",), place_rules=rules)
+    poses = {}
+    for seed in range(12):
+        _, info = env.reset(seed=seed)
+        poses.setdefault(info["start_place"], set()).add(env.world.pose[:2])
+    assert set(poses) <= {"lobby", "west corridor"}
+    assert sum(len(p) for p in poses.values()) == 12            # twelve different cells
