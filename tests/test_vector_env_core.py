@@ -168,3 +168,25 @@ def test_a_subclass_that_steps_itself_is_not_batched() -> None:
     assert v._batched() is False
     assert DMARMOfficeVectorEnv(1, config=CFG)._batched() is True
     v.close()
+
+
+def test_worlds_stepped_one_by_one_give_the_batched_steps_and_flat_obs_stack() -> None:
+    cfg = {**CFG, "observation": "flat"}
+    a = DMARMOfficeVectorEnv(2, config=cfg, batch_world=False, render_mode="rgb_array")
+    b = DMARMOfficeVectorEnv(2, config=cfg)
+    try:
+        oa, _ = a.reset(seed=3)
+        ob, _ = b.reset(seed=3)
+        assert oa.shape == (2, a.single_observation_space.shape[0]) and oa.dtype == np.float32
+        np.testing.assert_array_equal(oa, ob)
+        for act in ([2, 0], [1, 2]):
+            oa, ra, *_ = a.step(np.array(act))
+            ob, rb, *_ = b.step(np.array(act))
+            np.testing.assert_array_equal(oa, ob)
+            np.testing.assert_array_equal(ra, rb)
+        frames = a.render()
+        assert isinstance(frames, tuple) and len(frames) == 2
+        assert frames[0].ndim == 3 and frames[0].shape[2] == 3 and frames[0].dtype == np.uint8
+    finally:
+        a.close()
+        b.close()
