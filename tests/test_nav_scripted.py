@@ -740,3 +740,13 @@ def test_random_starts_spread_over_the_free_cells_of_a_place(monkeypatch) -> Non
         poses.setdefault(info["start_place"], set()).add(env.world.pose[:2])
     assert set(poses) <= {"lobby", "west corridor"}
     assert sum(len(p) for p in poses.values()) == 12            # twelve different cells
+
+
+def test_a_goal_in_the_start_place_has_spl_one_on_success(monkeypatch) -> None:
+    env = _env(monkeypatch, goals=("lobby",), time_factor=1e-9, time_margin=0.1)
+    _, info = env.reset(seed=0)
+    assert info["goal"] == "lobby" and info["shortest"] == 0.0 and env.goal_node == 1
+    _script(env, monkeypatch, [{"pose": (1.5, 9.0, 0.0)}])     # 0.5 m from node 1, at the budget's end
+    _, _, term, trunc, info = env.step(0)
+    assert term and not trunc                                   # arriving wins over running out of time
+    assert info["is_success"] is True and info["spl"] == 1.0 and info["distance"] == pytest.approx(0.9)
