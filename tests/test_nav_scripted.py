@@ -750,3 +750,17 @@ def test_a_goal_in_the_start_place_has_spl_one_on_success(monkeypatch) -> None:
     _, _, term, trunc, info = env.step(0)
     assert term and not trunc                                   # arriving wins over running out of time
     assert info["is_success"] is True and info["spl"] == 1.0 and info["distance"] == pytest.approx(0.9)
+
+
+def test_a_lost_path_moves_on_to_the_next_planner(monkeypatch) -> None:
+    # node 9 in the lobby's corner, joined to node 0 only by a 2.8 m link (longer than max_edge 2.5)
+    monkeypatch.setitem(NODES, 9, ((1.0, 11.8), "lobby"))
+    env = _env(monkeypatch, edges=[*CHAIN, (9, 0)], em_bmu=0, localise="memory")
+    env.reset(seed=0, options={"goal": "south corridor"})
+    assert env.follower.planner is env.full_planner and env.follower.path[0] == 0
+    # 2.7 m off the path: the follower re-plans from the nearest node, 9, which the first
+    # planner cannot leave; the next planner (links up to 5 m) plans from the map's node, 0
+    _script(env, monkeypatch, [{"pose": (1.0, 11.7, 0.0)}])
+    _, _, _, _, info = env.step(0)
+    assert info["plan_ok"] is True and env.follower.planner.max_edge == 5.0
+    assert env.follower.path == [0, 1, 2, 3, 4, 5, 6, 7]
