@@ -486,6 +486,9 @@ def test_status_lines_show_the_rules_here_from_strength_one_half(monkeypatch) ->
     env = _env(monkeypatch, votes={"lobby": {"slow": 1.4, "busy": 3.0}})
     env.reset(seed=0, options={"goal": "west corridor"})
     assert env.status_lines()[0].endswith("rules here: busy")            # slow at 1.4 / 3 < 0.5
+    env.memory.result.label = None                                          # the map has no belief
+    env.reset(seed=0, options={"goal": "west corridor"})
+    assert "place: unknown" in env.status_lines()[0]
 
 
 # ---------------------------------------------------------------- setup: config, start, goal, map
