@@ -146,3 +146,20 @@ def test_travel_time_names_unknown_places() -> None:
         with pytest.raises(ValueError, match="unknown place 'attic'"):
             fd.travel_time((1.25, 0.25), args["region"], args["speeds"], 0.5, blocked=args["blocked"])
     assert fd.travel_time((1.25, 0.25), "right", {"left": 1}, 1) == pytest.approx(5.0)   # ints are numbers
+
+
+def test_positions_past_the_top_and_right_edges_and_a_one_cell_high_floor() -> None:
+    fd = FloorDistances(_two_rooms(), cell=0.1, clearance=0.0)
+    # clamped to the top row (y = 1.95) and to the last column (x = 9.95)
+    assert fd.distance((2.05, 50.0), "right") == pytest.approx(4.0)
+    assert fd.distance((50.0, 50.0), "left") == pytest.approx(4.0)
+    assert fd.travel_time((2.05, 2.0), "right", {}, 1.0) == pytest.approx(4.0)
+    for bad in ((math.nan, 1.0), (1.0, math.inf)):
+        with pytest.raises(ValueError, match="position must be finite"):
+            fd.distance(bad, "right")
+    layout = {"name": "strip", "places": [{"name": "a", "rect": [0, 0, 5, 1]}, {"name": "b", "rect": [5, 0, 10, 1]}],
+              "doors": [{"places": ["a", "b"], "width": None}], "dock": {"pose": [0.5, 0.5, 0.0]}, "tour": ["b"]}
+    strip = FloorDistances(Floor.from_dict(build_floor(layout), source="strip"), cell=1.0, clearance=0.0)
+    assert strip.field("b").shape == (10,)                     # one row of ten 1 m cells
+    assert strip.distance((0.5, 0.5), "b") == pytest.approx(5.0)
+    assert strip.distance((0.5, 9.0), "b") == pytest.approx(5.0)
