@@ -163,3 +163,8 @@ def test_positions_past_the_top_and_right_edges_and_a_one_cell_high_floor() -> N
     assert strip.field("b").shape == (10,)                     # one row of ten 1 m cells
     assert strip.distance((0.5, 0.5), "b") == pytest.approx(5.0)
     assert strip.distance((0.5, 9.0), "b") == pytest.approx(5.0)
+    layout = {"name": "column", "places": [{"name": "a", "rect": [0, 0, 1, 5]}, {"name": "b", "rect": [0, 5, 1, 10]}],
+              "doors": [{"places": ["a", "b"], "width": None}], "dock": {"pose": [0.5, 0.5, 0.0]}, "tour": ["b"]}
+    column = FloorDistances(Floor.from_dict(build_floor(layout), source="column"), cell=1.0, clearance=0.0)
+    assert column.field("b").shape == (10,)                    # one column of ten 1 m cells
+    assert column.distance((7.0, 0.5), "b") == pytest.approx(5.0)
