@@ -83,8 +83,17 @@ MODULES: dict[str, tuple[str, ...]] = {
     # the navigation env on scripted scenes with a hand-made map; test_nav_env.py builds a real
     # map first (minutes per mutant on this machine): left out
     "envs/nav.py": ("tests/test_nav_scripted.py", "tests/test_nav_rules.py::test_goal_node_is_the_heart_of_the_label"),
-    "envs/nav_observation.py": ("tests/test_nav_scripted.py",),
-    "envs/rules.py": ("tests/test_nav_rules_core.py", "tests/test_nav_rules.py", "tests/test_nav_scripted.py"),
+    "envs/nav_observation.py": tuple(f"tests/test_nav_scripted.py::{t}" for t in (
+        "test_nav_observation_layout_bounds_and_flat_order", "test_flat_observation_and_the_no_map_ablation",
+        "test_the_plan_and_the_map_entries_at_reset")),
+    "envs/rules.py": ("tests/test_nav_rules_core.py", "tests/test_nav_rules.py",
+                      *(f"tests/test_nav_scripted.py::{t}" for t in (
+                          "test_the_plan_and_the_map_entries_at_reset", "test_contacts_at_fault_and_busy_places_cost_more",
+                          "test_speeding_in_a_slow_place_becomes_a_violation_past_the_tolerance",
+                          "test_entering_a_no_go_place_is_a_violation_unless_it_is_the_goal",
+                          "test_a_learned_no_go_place_is_planned_round_when_the_map_can",
+                          "test_a_map_whose_rules_were_all_named_needs_no_new_tour",
+                          "test_a_map_without_rules_hears_them_on_one_frozen_tour"))),
     # the PPO comparison trains: left out (minutes per surviving mutant)
     "envs/vector.py": ("tests/test_vector_env_core.py", *(f"tests/test_vector_env.py::{t}" for t in (
         "test_frozen_shared_map_matches_single_envs", "test_learning_robots_have_own_maps_and_match_single_envs",
