@@ -96,7 +96,7 @@ def _script(env: DMARMNavEnv, monkeypatch, steps: list[dict]) -> list[tuple[floa
         commands.append((v, omega))
         s = next(it)
         world.time += world.config["dt"]
-        world._velocity = (s.get("v", 0.0), 0.0)
+        world._velocity = (s.get("v", 0.0), s.get("omega", 0.0))
         if "pose" in s:
             world._pose = s["pose"]
         contacts = dict.fromkeys(KINDS, 0)
@@ -767,3 +767,41 @@ def test_a_lost_path_moves_on_to_the_next_planner(monkeypatch) -> None:
     _, _, _, _, info = env.step(0)
     assert info["plan_ok"] is True and env.follower.planner.max_edge == 5.0
     assert env.follower.path == [0, 1, 2, 3, 4, 5, 6, 7]
+
+
+def test_laser_sectors_speed_entries_and_what_the_behaviours_steer_to(monkeypatch) -> None:
+    env = _env(monkeypatch, laser_sectors=10_000)               # more sectors than beams: one per beam
+    obs, _ = env.reset(seed=0, options={"goal": "west corridor", "start": (0.6, 9.0, math.pi / 6)})
+    scan, top = env.world.scan(), env.world.laser.max_range
+    assert obs["laser"].shape == scan.shape
+    np.testing.assert_allclose(obs["laser"], np.minimum(scan / top, 1.0), rtol=1e-6)
+    one = _env(monkeypatch, laser_sectors=1, max_turn_rate=2.0)
+    obs, _ = one.reset(seed=0, options={"goal": "west corridor", "start": (0.6, 9.0, math.pi / 6)})
+    assert obs["laser"][0] == pytest.approx(one.world.scan().min() / top, rel=1e-6)
+    seen: list[tuple[float, float]] = []
+    real = one.behaviours.command
+    monkeypatch.setattr(one.behaviours, "command",
+                        lambda mode, ranges, angles, b, d: seen.append((b, d)) or real(mode, ranges, angles, b, d))
+    _script(one, monkeypatch, [{"pose": (0.6, 9.0, math.pi / 6), "v": -0.25, "omega": 1.0}])
+    obs, *_ = one.step(0)
+    assert seen[0] == pytest.approx((-math.pi / 6, 0.75))      # the carrot, in the robot's frame
+    np.testing.assert_allclose(obs["speed"], [-0.5, 0.5])       # v / max_speed, omega / max_turn_rate
+
+
+def test_the_episode_is_truncated_on_the_step_that_reaches_the_budget(monkeypatch) -> None:
+    env = _env(monkeypatch, max_episode_time=0.2)
+    env.reset(seed=0, options={"goal": "west corridor"})
+    _script(env, monkeypatch, [{"pose": (0.6, 9.0, 0.0)}] * 2)
+    assert env.step(0)[3] is False
+    _, _, term, trunc, info = env.step(0)                       # world time 0.1 + 0.1 == 0.2
+    assert trunc and not term and info["time"] == 0.2
+
+
+def test_the_world_is_rebuilt_only_when_its_config_changes(monkeypatch) -> None:
+    env = _env(monkeypatch, place_rules={"library": ["busy"], "kitchen": ["busy"]})
+    assert env.world.config["people"]["count"] == {"kitchen": 4}    # the library has no group of people
+    world = env.world
+    env.reset(seed=0, options={"config": {"arrive_radius": 1.0}})
+    assert env.world is world
+    env.reset(seed=0, options={"config": {"busy_people": 2}})
+    assert env.world is not world and env.world.config["people"]["count"] == {"kitchen": 2}
