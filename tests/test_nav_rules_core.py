@@ -10,7 +10,14 @@ import types
 import numpy as np
 import pytest
 
-from dmarm_gym.envs.rules import RULES, PlaceRules, RuleSpeaker, check_rules, default_rules, parse_rule
+from dmarm_gym.envs.rules import (
+    RULES,
+    PlaceRules,
+    RuleSpeaker,
+    check_rules,
+    default_rules,
+    parse_rule,
+)
 
 PLACES = ("lobby", "kitchen", "meeting room 1", "south corridor")
 
