@@ -508,3 +508,17 @@ def test_a_rebuilt_graph_is_not_rebuilt_again_at_reset(monkeypatch) -> None:
     monkeypatch.setattr(env.memory, "to_networkx", lambda: calls.append(1) or real())
     env.reset(seed=1)               # nothing changed since that rebuild
     assert calls == [] and env._graph_version == v0 + 1
+
+
+def test_a_dock_replay_that_finds_nothing_leaves_the_rebuild_to_the_next_reset(monkeypatch) -> None:
+    env = _env(learn=True, memory_config=_k0_memory(), replan_interval=100.0, graph_refresh=100.0)
+    env.reset(seed=0)
+    _script(env, monkeypatch, [{}] * 8)
+    env.step(0)                                   # the first rebuild is due at once
+    version = env._graph_version
+    env.route.done = True                         # docked: replay, which finds no sequence here
+    monkeypatch.setattr(env.memory, "replay", lambda sweeps: 0)
+    _, _, terminated, _, info = env.step(0)
+    assert terminated and info["replayed"] == 0 and env._graph_version == version   # not due yet
+    env.reset(seed=1)                             # the map changed while learning: rebuilt now
+    assert env._graph_version == version + 1
