@@ -163,3 +163,28 @@ def test_the_old_world_is_closed_only_when_a_new_one_replaces_it() -> None:
         assert e.world is not old and closed == [old]
     finally:
         e.close()
+
+
+def test_frames_between_decisions_go_to_a_recording_video_or_the_frame_sink() -> None:
+    import types
+
+    e = DMARMOfficeEnv(config={"learn": False, "label_rate": 0.0, "decision_interval": 4}, render_mode="rgb_array")
+    try:
+        e.reset(seed=0)
+        captured: list[int] = []
+        video = types.SimpleNamespace(recording=False, frames_per_sec=None,
+                                      _capture_frame=lambda: captured.append(1))
+        e.set_record_video_wrapper(video)
+        assert video.frames_per_sec == e.metadata["render_fps"] == 10
+        e.step(0)
+        assert captured == []                               # not recording: nothing
+        video.recording = True
+        e.step(0)
+        assert len(captured) == 3                           # the 3 control steps between decisions
+        e._video = None
+        sink: list = []
+        e._frame_sink = sink.append
+        e.step(0)
+        assert len(sink) == 3 and sink[0].ndim == 3 and len(captured) == 3
+    finally:
+        e.close()
