@@ -74,7 +74,10 @@ MODULES: dict[str, tuple[str, ...]] = {
                            "test_bad_actions_and_step_before_reset", "test_observation_layout_and_bounds",
                            "test_ablation_zeroes_map_entries_only", "test_reward_terms",
                            "test_step_determinism_with_frozen_memory",
-                           "test_impact_speed_blames_the_robot_only_when_it_drives_into_someone"))),
+                           "test_impact_speed_blames_the_robot_only_when_it_drives_into_someone")),
+                       "tests/test_env_step.py::test_is_success_is_set_at_episode_end_only",
+                       "tests/test_env_viewer.py::test_render_fps_is_the_control_rate_on_class_and_instance",
+                       "tests/test_env_viewer.py::test_human_view_is_throttled_to_the_control_rate"),
     # test_training_loop.py imports stable-baselines3/torch and trains: its evaluation tests
     # are end-to-end versions of test_training_stats.py's
     "training/evaluate.py": ("tests/test_training_stats.py",),
@@ -86,11 +89,25 @@ MODULES: dict[str, tuple[str, ...]] = {
     "world/scan_features.py": ("tests/test_scan_features_core.py", "tests/test_scan_features.py"),
     "envs/config.py": ("tests/test_env_config_core.py", "tests/test_env_config.py"),
     "envs/step.py": ("tests/test_env_config_core.py", "tests/test_env_step.py", "tests/test_env_scripted.py"),
+    # the navigation env on scripted scenes with a hand-made map; test_nav_env.py builds a real
+    # map first (minutes per mutant on this machine): left out
+    "envs/nav.py": ("tests/test_nav_scripted.py", "tests/test_nav_rules.py::test_goal_node_is_the_heart_of_the_label"),
+    "envs/nav_observation.py": tuple(f"tests/test_nav_scripted.py::{t}" for t in (
+        "test_nav_observation_layout_bounds_and_flat_order", "test_flat_observation_and_the_no_map_ablation",
+        "test_the_plan_and_the_map_entries_at_reset")),
+    "envs/rules.py": ("tests/test_nav_rules_core.py", "tests/test_nav_rules.py",
+                      *(f"tests/test_nav_scripted.py::{t}" for t in (
+                          "test_the_plan_and_the_map_entries_at_reset", "test_contacts_at_fault_and_busy_places_cost_more",
+                          "test_speeding_in_a_slow_place_becomes_a_violation_past_the_tolerance",
+                          "test_entering_a_no_go_place_is_a_violation_unless_it_is_the_goal",
+                          "test_a_learned_no_go_place_is_planned_round_when_the_map_can",
+                          "test_a_map_whose_rules_were_all_named_needs_no_new_tour",
+                          "test_a_map_without_rules_hears_them_on_one_frozen_tour"))),
     # the PPO comparison trains: left out (minutes per surviving mutant)
-    "envs/vector.py": tuple(f"tests/test_vector_env.py::{t}" for t in (
+    "envs/vector.py": ("tests/test_vector_env_core.py", *(f"tests/test_vector_env.py::{t}" for t in (
         "test_frozen_shared_map_matches_single_envs", "test_learning_robots_have_own_maps_and_match_single_envs",
         "test_make_vec_returns_the_native_env_with_same_step_autoreset", "test_shared_map_is_held_once",
-        "test_sb3_adapter_gives_dummy_vec_env_episodes")),
+        "test_sb3_adapter_gives_dummy_vec_env_episodes"))),
 }
 
 _ARITH = ("Add", "Sub", "Mul", "Div", "FloorDiv", "Mod", "Pow")
