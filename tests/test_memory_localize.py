@@ -205,7 +205,8 @@ def test_graph_localizer_is_the_sequence_filter_with_odometry_distances() -> Non
     F, P = corridor(0)
     mem = learn(F, P, location_mismatch=0.25)
     Ft, Pt = corridor(1)
-    first, = run_localizer(mem, Ft, Pt, start=False, episodes=1, graph_options={"scale": "novelty", "sharpness": 1.0})
+    first, = run_localizer(mem, Ft, Pt, start=False, episodes=1, method="graph",
+                           graph_options={"scale": "novelty", "sharpness": 1.0})
     disp = np.r_[0.0, np.hypot(*np.diff(Pt[:, :2], axis=0).T)]
     mem.reset_context()
     seq = SequenceLocalizer(mem, scale="novelty", sharpness=1.0)

@@ -107,14 +107,25 @@ def run(quick: bool = False) -> dict[str, Any]:
         fz = idx[: max(n_steps // 2, 100)]
         for i in fz[:10]:  # warm-up: builds the transition model once
             loc.step(X[i], 0.05)
-        t_fz, t_fl = [], []
+        # the particle filter (memory.localize.Localizer, the env's default) from the first
+        # frozen sample's stored location, odometry along the stored locations (0.05 m apart)
+        from dmarm_gym.memory.localize import Localizer
+
+        ploc = Localizer(mem, method="particles")
+        ploc.reset(pose=(fz[0] * 0.05, 0.0, 0.0))
+        for i in fz[:10]:
+            ploc.update(mem.step(X[i], learn=False), x=X[i], odometry=(i * 0.05, 0.0, 0.0))
+        t_fz, t_fl, t_pf = [], [], []
         for i in fz:
             t0 = pc()
-            mem.step(X[i], learn=False)
+            r = mem.step(X[i], learn=False)
             t1 = pc()
+            ploc.update(r, x=X[i], odometry=(i * 0.05, 0.0, 0.0))
+            t2 = pc()
             loc.step(X[i], 0.05)
             t_fz.append(t1 - t0)
-            t_fl.append(pc() - t1)
+            t_pf.append(t2 - t0)
+            t_fl.append(pc() - t2)
         em_bytes = em.nbytes()
         # float64 rows + float32 search mirror + block norms, row norm, regularity, id, location
         exact = em.n * ((em._S.shape[1] + em._bn.shape[1] + 2) * 8 + em._S.shape[1] * 4) + em.n * 8 + em.n * 3 * 8
@@ -124,6 +135,9 @@ def run(quick: bool = False) -> dict[str, Any]:
             "step_cpu_us": _median_us(c_step),
             "bmu_us": _median_us(t_bmu),
             "frozen_step_us": _median_us(t_fz), "frozen_filter_step_us": _median_us(t_fl),
+            "frozen_particle_step_us": _median_us(t_pf),
+            "frozen_particle_step_mean_us": float(np.mean(t_pf)) / 1e3,
+            "frozen_step_mean_us": float(np.mean(t_fz)) / 1e3,
             "bytes_per_episodic_neuron": em_bytes / em.n,
             "array_bytes_per_episodic_neuron_exact": exact / em.n,
             "steps": n_steps,
@@ -132,7 +146,10 @@ def run(quick: bool = False) -> dict[str, Any]:
     return {"dim": DIM, "K": 2, "rows": rows, "target_step_us_at_1000": 200.0,
             "meets_target": bool(r1000["step_us"] <= 200.0),
             "filter_ratio_at_1000": r1000["frozen_filter_step_us"] / r1000["frozen_step_us"],
-            "filter_meets_target": bool(r1000["frozen_filter_step_us"] <= 2.0 * r1000["frozen_step_us"])}
+            "filter_meets_target": bool(r1000["frozen_filter_step_us"] <= 2.0 * r1000["frozen_step_us"]),
+            "particle_ratio_at_1000": r1000["frozen_particle_step_us"] / r1000["frozen_step_us"],
+            "particle_mean_ratio_at_1000": r1000["frozen_particle_step_mean_us"] / r1000["frozen_step_mean_us"],
+            "particle_meets_target": bool(r1000["frozen_particle_step_us"] <= 2.0 * r1000["frozen_step_us"])}
 
 
 def table(results: dict[str, Any]) -> str:
@@ -141,11 +158,12 @@ def table(results: dict[str, Any]) -> str:
              f"(median of timed steps; target <= {results['target_step_us_at_1000']:.0f} us "
              f"per full step at 1,000 episodic neurons: {'met' if results['meets_target'] else 'MISSED'})",
              f"{'episodic':>9} {'working':>8} {'semantic':>9} {'step us':>9} {'cpu us':>8} {'p90 us':>8} "
-             f"{'BMU us':>8} {'frozen us':>10} {'+filter us':>11} {'B/neuron':>9} {'B/neuron arrays':>16}"]
+             f"{'BMU us':>8} {'frozen us':>10} {'+filter us':>11} {'+particles us':>14} {'B/neuron':>9} {'B/neuron arrays':>16}"]
     for r in results["rows"]:
         lines.append(f"{r['n_episodic']:>9,} {r['n_working']:>8,} {r['n_semantic']:>9,} "
                      f"{r['step_us']:>9.1f} {r['step_cpu_us']:>8.1f} {r['step_p90_us']:>8.1f} {r['bmu_us']:>8.1f} "
                      f"{r['frozen_step_us']:>10.1f} {r['frozen_filter_step_us']:>11.1f} "
+                     f"{r['frozen_particle_step_us']:>14.1f} "
                      f"{r['bytes_per_episodic_neuron']:>9,.0f} "
                      f"{r['array_bytes_per_episodic_neuron_exact']:>16,.0f}")
     lines.append("step us: wall-clock median (the target); cpu us: thread CPU time median (excludes "
@@ -155,7 +173,12 @@ def table(results: dict[str, Any]) -> str:
                  "frozen us: step(learn=False); +filter us: the same step plus one SequenceLocalizer "
                  f"update with odometry (target <= 2x frozen at 1,000 episodic neurons: "
                  f"{results['filter_ratio_at_1000']:.2f}x, "
-                 f"{'met' if results['filter_meets_target'] else 'MISSED'}).")
+                 f"{'met' if results['filter_meets_target'] else 'MISSED'}); +particles us: the same "
+                 "step plus one Localizer(method='particles') update on odometry along the stored "
+                 "locations (views weighed every 0.4 m, so the median is a step without a weighing: "
+                 f"median {results['particle_ratio_at_1000']:.2f}x, "
+                 f"{'met' if results['particle_meets_target'] else 'MISSED'}; mean "
+                 f"{results['particle_mean_ratio_at_1000']:.2f}x).")
     return "\n".join(lines)
 
 

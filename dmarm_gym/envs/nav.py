@@ -98,7 +98,8 @@ def nav_default_config(floor: str = "office_loop") -> dict[str, Any]:
         "busy_contact_factor": 2.0,  # person contacts in busy places cost this much more
         # map
         "map_traverses": 5,        # traverses of the map built when memory_path is None (dmarm map's)
-        "localise": "pose",        # map node of the robot: nearest to the pose, or the "memory" BMU
+        "localise": "pose",        # map node of the robot: nearest to the pose, the "memory" BMU, or the
+                                   # "sequence" localizer's estimate (memory/localize.py, from the start pose)
         "max_edge": 1.0,           # m: longest map link the planner may use (TopoPlanner)
         "near_link": 0.6,          # m: map nodes this close are linked for the planner (as dmarm navigate)
         "goal_range": 40.0,        # m: goal_distance is min(plan length left, range) / range
@@ -117,8 +118,8 @@ def _check(cfg: dict[str, Any]) -> dict[str, Any]:
                          "frozen map (build or extend the map with `dmarm map`)")
     if cfg["start"] not in ("dock", "random"):
         raise ValueError(f"config['start'] must be 'dock' or 'random', got {cfg['start']!r}")
-    if cfg["localise"] not in ("pose", "memory"):
-        raise ValueError(f"config['localise'] must be 'pose' or 'memory', got {cfg['localise']!r}")
+    if cfg["localise"] not in ("pose", "memory", "sequence"):
+        raise ValueError(f"config['localise'] must be 'pose', 'memory' or 'sequence', got {cfg['localise']!r}")
     for key in ("arrive_radius", "time_factor", "budget_speed", "slow_tolerance", "goal_range",
                 "rule_lookahead", "busy_contact_factor", "max_edge"):
         v = cfg[key]
@@ -419,7 +420,9 @@ class DMARMNavEnv(DMARMEnv):
         self._reset_episode_state()
         self.goal, self.goal_utterance, self.start_place = goal, utterance, start_place
         self._region = self.world.region
-        self._last = self.memory.step(self.world.features(), pose=self.world.pose, learn=False)
+        feats = self.world.features()
+        self._last = self.memory.step(feats, pose=self.world.pose, learn=False)
+        self._localize(feats, start=self.world.pose)
         x, y, _ = self.world.pose
         self.shortest = self.distances.distance((x, y), goal)
         self._start_plan()
@@ -460,11 +463,30 @@ class DMARMNavEnv(DMARMEnv):
                 return True
         return False
 
+    def _localize(self, feats: Any, start: Any = None) -> None:
+        """``localise="sequence"``: one step of the map's localizer (reset at ``start``, the
+        episode's start pose, which the env knows); from the memory and the odometry only."""
+        if self.config["localise"] != "sequence":
+            self.location_estimate = None
+            return
+        if start is not None:
+            from dmarm_gym.memory.localize import Localizer
+
+            if getattr(self, "_localizer", None) is None or self._localizer.memory is not self.memory:
+                self._localizer = Localizer(self.memory)
+            self._localizer.reset(pose=start)
+        self.location_estimate = self._localizer.update(self._last, x=feats, odometry=self.world.odometry)
+
     def _localise(self, planner: Any) -> Any:
-        """The map node the robot is at: nearest to the pose, or the episodic BMU."""
+        """The map node the robot is at: nearest to the pose, the episodic BMU, or nearest to
+        the sequence localizer's estimate (the pose's node while it has none)."""
         r = self._last
-        if self.config["localise"] == "memory" and r is not None and r.em_bmu in planner.graph:
+        mode = self.config["localise"]
+        if mode == "memory" and r is not None and r.em_bmu in planner.graph:
             return r.em_bmu
+        est = getattr(self, "location_estimate", None)
+        if mode == "sequence" and est is not None and est.known:
+            return planner.nearest_node((est.x, est.y))
         return planner.nearest_node(self.world.pose[:2])
 
     def _update_plan(self) -> None:
@@ -549,7 +571,10 @@ class DMARMNavEnv(DMARMEnv):
         r = self._last
         if self._memory_clock >= self.config["memory_interval"]:
             self._memory_clock = 0
-            r = self.memory.step(world.features(), pose=world.pose, learn=False)
+            feats = world.features()
+            r = self.memory.step(feats, pose=world.pose, learn=False)
+            self._last = r
+            self._localize(feats)
         return self._after_memory_step(stats, r)
 
     def _end_simulate(self, mode: int, stats: StepStats) -> None:

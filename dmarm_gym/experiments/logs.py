@@ -24,6 +24,22 @@ DEFAULT_FEATURES: dict[str, Any] = {"kind": "hist+fft", "bins": 48, "clip": 5.6}
 FEATURES_FILE = "features.json"
 #: metres of the location-coherent EML for log maps (docs/real_logs.md)
 DEFAULT_LOCATION_MISMATCH = 0.5
+LOCALIZER_FILE = "localizer.json"
+#: particle-filter settings for logs (docs/real_logs.md); the motion noise is fitted on the
+#: mapped part of the log (:func:`localizer_options`)
+LOG_PARTICLES: dict[str, Any] = {"estimate": "particles", "unmapped": 0.05, "sharpness": 0.3,
+                                 "min_travel": 0.0}
+
+
+def localizer_options(poses: np.ndarray, odometry: np.ndarray | None, floor: float = 0.01) -> dict[str, Any]:
+    """:data:`LOG_PARTICLES` plus the motion noise fitted on the mapped scans' poses and
+    odometry (:func:`~dmarm_gym.memory.localize.motion_noise`; none without odometry)."""
+    from dmarm_gym.memory.localize import motion_noise
+
+    out = dict(LOG_PARTICLES)
+    if odometry is not None and len(poses) >= 2:
+        out.update({k: round(v, 6) for k, v in motion_noise(poses, odometry, floor=floor).items()})
+    return out
 
 
 def make_features(log: LaserLog, settings: dict[str, Any] | None = None) -> ScanFeatures:
@@ -60,7 +76,7 @@ def map_log(X: np.ndarray, poses: np.ndarray, config: dict[str, Any] | None = No
 def localize(mem: DMARM, X: np.ndarray, method: str = "filter",
              localizer: dict[str, Any] | None = None,
              displacements: np.ndarray | None = None, odometry: np.ndarray | None = None,
-             start: Any = None) -> tuple[np.ndarray, np.ndarray]:
+             start: Any = None, start_odometry: Any = None) -> tuple[np.ndarray, np.ndarray]:
     """Frozen run over ``X``: ``(n, 2)`` estimates (NaN when unknown) and ``(n,)`` confidences.
 
     ``method``: ``"filter"`` (:class:`SequenceLocalizer`; ``displacements``: ``(n,)`` metres
@@ -68,7 +84,8 @@ def localize(mem: DMARM, X: np.ndarray, method: str = "filter",
     ``"particles"`` (:class:`~dmarm_gym.memory.localize.ParticleLocalizer`; ``odometry``:
     ``(n, 3)`` odometry poses, required) or ``"bmu"`` (stored location of the episodic BMU
     of each step, confidence 1 when known). ``start``: the pose the filters start from when it
-    is known (``None``: global localization).
+    is known (``None``: global localization); ``start_odometry``: the odometry pose there
+    (particles: the first scan is then reached by the odometry increment from the start).
     """
     if method not in ("filter", "bmu", "particles"):
         raise ValueError(f"method must be 'filter', 'bmu' or 'particles', got {method!r}")
@@ -82,7 +99,7 @@ def localize(mem: DMARM, X: np.ndarray, method: str = "filter",
         from dmarm_gym.memory.localize import ParticleLocalizer
 
         pf = ParticleLocalizer(mem, **(localizer or {}))
-        pf.reset(start)
+        pf.reset(start, odometry=start_odometry if start is not None else None)
         for i in range(n):
             mem.step(X[i], learn=False)
             lr = pf.update(pf.distances(X[i]), odometry[i])

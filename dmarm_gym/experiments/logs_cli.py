@@ -90,6 +90,8 @@ def run_map(args: argparse.Namespace) -> int:
     mem.save(out / "map.npz")
     L.save_features(sf, out)
     np.savez(out / REFERENCE_FILE, features=X, poses=log.poses[:n])
+    loc_opts = L.localizer_options(log.poses[:n], None if log.odometry is None else log.odometry[:n])
+    (out / L.LOCALIZER_FILE).write_text(json.dumps(loc_opts, indent=1), encoding="utf-8")
     summary = {"log": str(args.log), "source": log.source, "scans": len(log), "learned_scans": n,
                "beams": log.n_beams, "max_range": log.max_range, "features": sf.to_dict(),
                "calibrated": args.calibrate, "location_mismatch": lm or None,
@@ -98,7 +100,7 @@ def run_map(args: argparse.Namespace) -> int:
     (out / "summary.json").write_text(json.dumps(summary, indent=1), encoding="utf-8")
     if not quiet:
         print(f"{n} scans -> neurons {mem.n_neurons}; wrote {out / 'map.npz'}, features.json, "
-              f"{REFERENCE_FILE}, summary.json")
+              f"{REFERENCE_FILE}, {L.LOCALIZER_FILE}, summary.json")
     return 0
 
 
@@ -109,12 +111,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--skip-fraction", type=float, default=0.0,
                         help="localize only the scans after the first SKIP share (e.g. 0.5 when the "
                              "map learned the first half); revisits are then judged against them")
-    parser.add_argument("--method", choices=("filter", "bmu", "particles"), default="filter",
-                        help="sequence filter (default), the episodic BMU's stored location, or the "
-                             "particle filter (needs the log's odometry)")
+    parser.add_argument("--method", choices=("auto", "filter", "bmu", "particles"), default="auto",
+                        help="auto (default): the particle filter on the log's odometry with the "
+                             "settings the map saved (localizer.json), the graph sequence filter "
+                             "when the log has no odometry; filter: the graph filter; bmu: the "
+                             "episodic BMU's stored location; particles: the particle filter")
     parser.add_argument("--start-known", action="store_true",
-                        help="start the filter at the log's pose of the last skipped scan (the map "
-                             "learned it; the first scan's pose with no skip) instead of globally")
+                        help="start the filter at the log's first scan's pose (with --skip-fraction "
+                             "> 0 this is the default: the last skipped scan, which the map learned)")
+    parser.add_argument("--global-start", action="store_true",
+                        help="localize globally: no start pose, even after skipped (mapped) scans")
     parser.add_argument("--odometry", action="store_true",
                         help="filter with the log's odometry as motion model (default: time-based)")
     parser.add_argument("--reference", action="store_true",
@@ -153,11 +159,33 @@ def run(args: argparse.Namespace) -> int:
     if args.odometry and log.odometry is None:
         raise ValueError(f"--odometry: {log.source} has no odometry")
     disp = L.odometry_steps(log)[k:] if args.odometry else None
-    if args.method == "particles" and log.odometry is None:
+    method = args.method
+    if method == "auto":
+        method = "particles" if log.odometry is not None else "filter"
+    if method == "particles" and log.odometry is None:
         raise ValueError(f"--method particles: {log.source} has no odometry")
-    odo = log.odometry[k:] if args.method == "particles" else None
-    start = tuple(float(v) for v in log.poses[max(k - 1, 0)]) if args.start_known else None
-    est, conf = L.localize(mem, X, args.method, displacements=disp, odometry=odo, start=start)
+    if args.start_known and args.global_start:
+        raise ValueError("--start-known and --global-start exclude each other")
+    odo = log.odometry[k:] if method == "particles" else None
+    # the start: the last mapped (skipped) scan's pose, which the map learned, by default
+    known = not args.global_start and (k > 0 or args.start_known)
+    s0 = max(k - 1, 0)
+    start = tuple(float(v) for v in log.poses[s0]) if known else None
+    start_odo = log.odometry[s0] if known and k > 0 and method == "particles" else None
+    opts = None
+    if method == "particles":
+        lp = Path(args.map).parent / L.LOCALIZER_FILE
+        opts = dict(L.LOG_PARTICLES)
+        if lp.exists():
+            try:
+                saved = json.loads(lp.read_text())
+            except (OSError, json.JSONDecodeError) as exc:
+                raise ValueError(f"{lp}: unreadable localizer settings: {exc}") from None
+            if not isinstance(saved, dict):
+                raise ValueError(f"{lp}: localizer settings must be a JSON object")
+            opts.update(saved)
+    est, conf = L.localize(mem, X, method, localizer=opts, displacements=disp, odometry=odo,
+                           start=start, start_odometry=start_odo)
     if k > 0:
         rev = L.revisits(log.poses, k)
         rev_def = "scans within 1 m and 45 deg of a pose among the skipped scans"
@@ -166,8 +194,8 @@ def run(args: argparse.Namespace) -> int:
         rev_def = "scans within 1 m (and 45 deg when stored) of an episodic neuron"
     res: dict[str, Any] = {"log": str(args.log), "map": str(args.map), "scans": int(X.shape[0]),
                            "revisits": int(rev.sum()), "revisit_definition": rev_def,
-                           "method": args.method, "odometry": disp is not None or odo is not None,
-                           "start_known": bool(args.start_known),
+                           "method": method, "odometry": disp is not None or odo is not None,
+                           "start_known": start is not None,
                            "overall": L.rates(est, truth), "on_revisits": L.rates(est, truth, rev)}
     if ref is not None:
         e1 = L.nn_reference(ref[0], ref[1], X)
@@ -185,7 +213,7 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(res, indent=1))
     else:
-        print(f"{res['scans']} scans, {res['revisits']} revisits ({rev_def}); method {args.method}"
+        print(f"{res['scans']} scans, {res['revisits']} revisits ({rev_def}); method {method}"
               f"{' + odometry' if res['odometry'] else ''}")
         print(f"{'':>22} {'0.5 m':>7} {'1 m':>7} {'2 m':>7}")
         rows = [("DM-ARM overall", res["overall"]), ("DM-ARM on revisits", res["on_revisits"])]

@@ -373,6 +373,8 @@ _UNKNOWN = LocationEstimate(math.nan, math.nan, 0.0, -1)
 
 
 METHODS = ("auto", "particles", "graph")
+ESTIMATES = ("neurons", "particles")
+INITS = ("observation", "map")
 
 
 class Localizer:
@@ -388,10 +390,10 @@ class Localizer:
 
     Methods: ``"particles"``: :class:`ParticleLocalizer`, Monte Carlo localization on the
     stored locations with the odometry as motion model (tracks through aliased corridors from
-    a known start); ``"graph"``: :class:`SequenceLocalizer`, the forward filter over the
-    episodic neurons and their temporal links (better for global localization, works without
-    odometry); ``"auto"`` (default): particles for an episode reset with a start pose, graph
-    for one without. ``docs/model.md`` has the measurements that chose them.
+    a known start, and localizes globally from particles spread over the map); ``"graph"``:
+    :class:`SequenceLocalizer`, the forward filter over the episodic neurons and their
+    temporal links (works without odometry); ``"auto"`` (default): particles, with or without
+    a start pose (measured better in both cases). ``docs/model.md`` has the measurements.
 
     Deterministic: the same steps after :meth:`reset` give the same estimates. Meant for a
     frozen map: if the memory learns between calls the model is rebuilt on the next call
@@ -410,7 +412,7 @@ class Localizer:
         self.memory, self.method = memory, method
         go = dict(graph_options or {})
         go.pop("observation", None)  # chosen per call: from ``x`` when given
-        self._graph = SequenceLocalizer(memory, **go) if method != "particles" else None
+        self._graph = SequenceLocalizer(memory, **go) if method == "graph" else None
         self._particles = ParticleLocalizer(memory, **(particle_options or {})) if method != "graph" else None
         self.filter: Any = self._graph if method == "graph" else self._particles
         self._odo: tuple[float, float] | None = None
@@ -421,8 +423,6 @@ class Localizer:
         :param pose: the start pose ``(x, y[, theta])`` in the map frame when it is known (the
             dock); ``None``: global localization from the first observations.
         """
-        if self.method == "auto":
-            self.filter = self._particles if pose is not None else self._graph
         self.filter.reset(pose)
         self._odo = None
 
@@ -491,13 +491,19 @@ class ParticleLocalizer:
     the episodic neuron stored nearest to them (among those whose mean heading is within
     ``heading_tolerance`` of the particle's heading), and are resampled (systematic) when the
     effective sample size falls under half; ``inject`` of the resampled particles are drawn
-    from the observation model alone, so a lost filter can recover (default: none when the
-    episode started at a known pose, where injected look-alike places only steal the belief,
-    0.02 for global localization; ``docs/model.md``).
+    from the observation model alone (default none: injected look-alike places steal the
+    belief; ``docs/model.md``). The views are weighed only after ``min_travel`` metres of
+    odometry (consecutive views of a slow robot are not independent evidence; multiplying
+    them makes the filter overconfident). Without a start pose, ``global_particles`` are
+    spread over the located neurons (``init="map"``) and shrink to ``particles`` at the first
+    resampling.
 
     The observation model is :class:`SequenceLocalizer`'s (``exp(-(T_j - T_min) / s)``, median
-    scale). Estimate: the weighted mean of the particles within ``radius`` of the neuron whose
-    ``radius``-neighbourhood holds the most particle mass; confidence: that mass.
+    scale); ``unmapped`` is the likelihood of a particle far from every stored location (0:
+    the map is all there is; > 0: the robot may be off the map). Estimate (``"neurons"``): the
+    weighted mean of the particles within ``radius`` of the neuron whose
+    ``radius``-neighbourhood holds the most particle mass, or (``"particles"``) of the densest
+    ``radius`` cluster of particles, on or off the map; confidence: that mass.
 
     Deterministic under ``seed`` (a numpy Generator, re-seeded by :meth:`reset`, so equal
     episodes give equal estimates). Vectorised: per step one ``(n_neurons, d)`` mat-vec and a
@@ -509,6 +515,13 @@ class ParticleLocalizer:
     :param outlier: likelihood floor mixed in (a person in view cannot veto a place), [0, 1).
     :param inject: share of resampled particles drawn from the observation model, [0, 1);
         ``None``: 0 after :meth:`reset` with a pose, 0.02 without.
+    :param unmapped: likelihood in ``[0, 1]`` of a particle far from every stored location.
+    :param estimate: ``"neurons"`` or ``"particles"`` (see above).
+    :param init: ``"map"`` (spread over the located neurons) or ``"observation"`` (drawn from
+        the first view's likelihood): where the particles start without a start pose.
+    :param global_particles: particles at a global start (``None``: ``particles``).
+    :param min_travel / min_turn: metres / radians of odometry between weighings (0: every
+        step; without odometry every step is weighed).
     :param trans_noise / rot_noise: noise s.d. per metre travelled / per radian turned.
     :param turn_per_m: heading noise s.d. (rad) per metre travelled.
     :param diffusion: position noise s.d. (m) per step when no odometry is given.
@@ -519,10 +532,13 @@ class ParticleLocalizer:
     :param seed: seed of the particle noise.
     """
 
-    def __init__(self, memory: Any, particles: int = 1000, sharpness: float = 0.3, outlier: float = 0.02,
-                 inject: float | None = None, trans_noise: float = 0.05, rot_noise: float = 0.05,
+    def __init__(self, memory: Any, particles: int = 1000, sharpness: float = 0.2, outlier: float = 0.02,
+                 inject: float | None = 0.0, trans_noise: float = 0.05, rot_noise: float = 0.05,
                  turn_per_m: float = 0.05, diffusion: float = 0.05, heading_tolerance: float = 75.0,
-                 match_sigma: float = 0.3, radius: float = 1.0, cell: float = 0.1, seed: int = 0) -> None:
+                 match_sigma: float = 0.3, radius: float = 1.0, cell: float = 0.1, seed: int = 0,
+                 unmapped: float = 0.0, estimate: str = "neurons", init: str = "map",
+                 global_particles: int | None = 5000, min_travel: float = 0.4,
+                 min_turn: float = 0.0) -> None:
         if isinstance(particles, bool) or not isinstance(particles, (int, np.integer)) or particles < 2:
             raise ValueError(f"particles must be an integer >= 2, got {particles!r}")
         for name, v, lo_open in (("sharpness", sharpness, True), ("trans_noise", trans_noise, False),
@@ -539,8 +555,23 @@ class ParticleLocalizer:
             raise ValueError(f"heading_tolerance must be in (0, 180] degrees, got {heading_tolerance!r}")
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
             raise ValueError(f"seed must be an integer, got {seed!r}")
+        if isinstance(unmapped, bool) or not isinstance(unmapped, (int, float)) or not 0.0 <= unmapped <= 1.0:
+            raise ValueError(f"unmapped must be in [0, 1], got {unmapped!r}")
+        if estimate not in ESTIMATES:
+            raise ValueError(f"estimate must be one of {ESTIMATES}, got {estimate!r}")
         self.memory = memory
         self.n = int(particles)
+        if init not in INITS:
+            raise ValueError(f"init must be one of {INITS}, got {init!r}")
+        if global_particles is not None and (isinstance(global_particles, bool) or not isinstance(
+                global_particles, (int, np.integer)) or global_particles < 2):
+            raise ValueError(f"global_particles must be None or an integer >= 2, got {global_particles!r}")
+        for name, v in (("min_travel", min_travel), ("min_turn", min_turn)):
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+                raise ValueError(f"{name} must be a finite number >= 0, got {v!r}")
+        self.min_travel, self.min_turn = float(min_travel), float(min_turn)
+        self.unmapped, self.estimate, self.init = float(unmapped), estimate, init
+        self.global_particles = None if global_particles is None else int(global_particles)
         self.sharpness, self.outlier = float(sharpness), float(outlier)
         self.inject = None if inject is None else float(inject)
         self.trans_noise, self.rot_noise, self.turn_per_m = float(trans_noise), float(rot_noise), float(turn_per_m)
@@ -596,14 +627,18 @@ class ParticleLocalizer:
         self._cells = G.shape[0]
         self._grid, self._gdist = self._grid.reshape(-1), self._gdist.reshape(-1)   # flat: one take
 
-    def reset(self, pose: Any = None) -> None:
+    def reset(self, pose: Any = None, odometry: Any = None) -> None:
         """New episode: re-seed; particles start at ``pose`` ``(x, y[, theta])`` when the start
-        is known (e.g. the dock), else they are drawn from the first observation."""
+        is known (e.g. the dock), else they are spread over the map (``init``). ``odometry``:
+        the odometry pose at ``pose`` (then the first update moves the particles by the
+        increment to it; ``None``: the first update's odometry is the start's)."""
         self._rng = np.random.default_rng(self.seed)
         self._p: np.ndarray | None = None
         self._w = np.full(self.n, 1.0 / self.n)
         self._odo: np.ndarray | None = None
         self._start = None
+        self._since = self._turned = 0.0   # odometry since the last measurement update
+        self._odo0 = None if odometry is None else _pose3(odometry, "odometry")
         if pose is not None:
             try:
                 s = np.asarray(pose, dtype=float).reshape(-1)
@@ -650,8 +685,18 @@ class ParticleLocalizer:
         c = b * self._cells + ix * self._ny + iy
         return self._grid.take(c), self._gdist.take(c)
 
+    def _spread(self, k: int) -> np.ndarray:
+        """``k`` particles spread evenly over the located neurons (global start, ``init="map"``):
+        position within ``radius / 2`` of the stored location, the stored mean heading when known."""
+        L = self._located
+        j = L[np.arange(k) % L.shape[0]]
+        th = np.where(self._hknown[j], self._hdg[j] + self._rng.normal(0.0, 0.3, k),
+                      self._rng.uniform(-math.pi, math.pi, k))
+        return np.column_stack([self._loc[j] + self._rng.normal(0.0, 0.5 * self.radius, (k, 2)), th])
+
     def _move(self, odometry: Any) -> None:
-        p, rng, k = self._p, self._rng, self.n
+        p, rng = self._p, self._rng
+        k = p.shape[0]
         if odometry is None:
             self._odo = None
             if self.diffusion > 0:
@@ -667,6 +712,8 @@ class ParticleLocalizer:
         fwd, lat = c * dx + s * dy, -s * dx + c * dy
         dth = math.remainder(o[2] - prev[2], 2.0 * math.pi)
         d = math.hypot(fwd, lat)
+        self._since += d
+        self._turned += abs(dth)
         sd = self.trans_noise * d + 1e-3
         z = rng.standard_normal((3, k))
         f = fwd + sd * z[0]
@@ -700,29 +747,53 @@ class ParticleLocalizer:
                                            np.full(self.n, th) if th is not None
                                            else self._rng.uniform(-math.pi, math.pi, self.n)])
             else:
-                self._p = self._draw(lik, self.n)
-            self._w = np.full(self.n, 1.0 / self.n)
-            if odometry is not None:
+                k0 = self.global_particles or self.n
+                self._p = self._spread(k0) if self.init == "map" else self._draw(lik, k0)
+            self._w = np.full(self._p.shape[0], 1.0 / self._p.shape[0])
+            if self._odo0 is not None and odometry is not None:
+                self._odo = self._odo0
+                self._move(odometry)
+            elif odometry is not None:
                 self._odo = _pose3(odometry, "odometry")
         else:
             self._move(odometry)
+            # consecutive views of a slow robot are one observation, not many independent ones:
+            # weigh only after ``min_travel`` metres or ``min_turn`` radians (AMCL's update_min_d/a)
+            if (self.min_travel > 0 or self.min_turn > 0) and odometry is not None \
+                    and self._since < self.min_travel and (self.min_turn <= 0 or self._turned < self.min_turn):
+                return self._estimate(T, self._lookup(self._p)[0])
+        self._since = self._turned = 0.0
         j, gd = self._lookup(self._p)
-        pl = lik[j] * np.exp(-0.5 * (gd / self.match_sigma) ** 2)
+        g = np.exp(-0.5 * (gd / self.match_sigma) ** 2)
+        pl = lik[j] * g
+        if self.unmapped > 0:   # off the map the view says nothing: a neutral likelihood there
+            pl += (1.0 - g) * self.unmapped
         pl = (1.0 - self.outlier) * pl + self.outlier
         w = self._w * pl
         s = float(w.sum())
-        self._w = w / s if s > 0 and math.isfinite(s) else np.full(self.n, 1.0 / self.n)
+        k = self._p.shape[0]
+        self._w = w / s if s > 0 and math.isfinite(s) else np.full(k, 1.0 / k)
         # systematic resampling when the weights degenerate, or (with injection) when the
         # particles explain the view badly everywhere (lost: equal but low weights)
         inject = self.inject if self.inject is not None else (0.0 if self._start is not None else 0.02)
-        if 1.0 / float(self._w @ self._w) < 0.5 * self.n or (inject > 0 and float(pl.mean()) < 2.0 * self.outlier):
+        # (a global start with more particles shrinks to ``particles`` at its first resampling)
+        if 1.0 / float(self._w @ self._w) < 0.5 * k or (inject > 0 and float(pl.mean()) < 2.0 * self.outlier):
             k_inj = int(inject * self.n)
             m = self.n - k_inj
             u = (self._rng.random() + np.arange(m)) / m
-            idx = np.minimum(np.searchsorted(np.cumsum(self._w), u), self.n - 1)
+            idx = np.minimum(np.searchsorted(np.cumsum(self._w), u), k - 1)
             self._p = np.vstack([self._p[idx], self._draw(lik, k_inj)]) if k_inj else self._p[idx]
             self._w = np.full(self.n, 1.0 / self.n)
             j, _ = self._lookup(self._p)
+        return self._estimate(T, j)
+
+    def _estimate(self, T: np.ndarray, j: np.ndarray) -> LocalizeResult:
+        """The estimate from the current particles (``j``: each particle's neuron)."""
+        n = self._ids.shape[0]
+        jb = int(np.argmin(T))
+        bmu = self._loc[jb].copy() if self._has[jb] else None
+        if self.estimate == "particles":
+            return self._cluster_estimate(bmu)
         # the neuron whose radius-neighbourhood holds the most particle mass, among the 16
         # neurons with the most mass of their own (their neighbourhood mass from the particles)
         mass = np.bincount(j, weights=self._w, minlength=n)
@@ -736,9 +807,30 @@ class ParticleLocalizer:
         wn = self._w[near]
         tot = float(wn.sum())
         est = (self._p[near, :2] * wn[:, None]).sum(axis=0) / tot if tot > 0 else self._loc[k].copy()
-        jb = int(np.argmin(T))
-        bmu = self._loc[jb].copy() if self._has[jb] else None
         return LocalizeResult(est, min(tot, 1.0), int(self._ids[k]), bmu)
+
+    def _cluster_estimate(self, bmu: np.ndarray | None) -> LocalizeResult:
+        """The weighted mean of the particles within ``radius`` of the heaviest particle among
+        the 16 with the most mass in their ``radius``-cell (a grid of ``radius`` cells), on or
+        off the map; confidence: that mass."""
+        P, w = self._p[:, :2], self._w
+        c = np.floor(P / self.radius).astype(np.int64)
+        key = c[:, 0] * 1_000_003 + c[:, 1]
+        u, inv = np.unique(key, return_inverse=True)
+        cm = np.bincount(inv, weights=w, minlength=u.shape[0])
+        k = min(16, u.shape[0])
+        best = np.argpartition(cm, u.shape[0] - k)[u.shape[0] - k:]
+        # candidate centres: the heaviest particle of each of the heaviest cells
+        cand = np.array([int(np.flatnonzero(inv == b)[np.argmax(w[inv == b])]) for b in best])
+        d2 = ((P[None, :, :] - P[cand, None, :]) ** 2).sum(axis=2) <= self.radius ** 2
+        m = d2 @ w
+        i = int(np.argmax(m))
+        near = d2[i]
+        tot = float(w[near].sum())
+        est = (P[near] * w[near, None]).sum(axis=0) / tot if tot > 0 else P[cand[i]].copy()
+        L = self._loc[self._located]
+        nearest = int(self._located[int(np.argmin(((L - est) ** 2).sum(axis=1)))])
+        return LocalizeResult(est, min(tot, 1.0), int(self._ids[nearest]), bmu)
 
     @property
     def particles(self) -> np.ndarray | None:
@@ -754,3 +846,40 @@ def _pose3(v: Any, name: str) -> np.ndarray:
     if o.shape[0] != 3 or not np.isfinite(o).all():
         raise ValueError(f"{name} must be a finite pose (x, y, theta), got {v!r}")
     return o
+
+
+def _increments(P: np.ndarray) -> np.ndarray:
+    """Robot-frame increments ``(n-1, 3)``: forward, lateral, turn between consecutive poses."""
+    d = np.diff(P, axis=0)
+    c, s = np.cos(P[:-1, 2]), np.sin(P[:-1, 2])
+    return np.column_stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1],
+                            (d[:, 2] + np.pi) % (2.0 * np.pi) - np.pi])
+
+
+def motion_noise(poses: Any, odometry: Any, floor: float = 0.01) -> dict[str, float]:
+    """:class:`ParticleLocalizer` motion-noise settings fitted on mapping data: the log's known
+    poses and its odometry over the same scans (both ``(n, 3)``, ``n >= 2``).
+
+    ``trans_noise``: s.d. per metre of the difference between the odometry's and the poses'
+    robot-frame increments; ``rot_noise`` / ``turn_per_m``: s.d. of the turn difference per
+    radian turned plus metre travelled. Each at least ``floor`` (a perfect odometry would
+    otherwise give a filter that cannot absorb any error).
+
+    :raises ValueError: shapes differ, fewer than 2 poses, non-finite values, bad ``floor``.
+    """
+    P = np.asarray(poses, dtype=float)
+    O = np.asarray(odometry, dtype=float)
+    if P.ndim != 2 or P.shape[1] != 3 or P.shape != O.shape or P.shape[0] < 2:
+        raise ValueError(f"poses and odometry must both be (n, 3) with n >= 2, got {P.shape} and {O.shape}")
+    if not (np.isfinite(P).all() and np.isfinite(O).all()):
+        raise ValueError("poses and odometry must be finite")
+    if isinstance(floor, bool) or not isinstance(floor, (int, float)) or not (math.isfinite(floor) and floor >= 0):
+        raise ValueError(f"floor must be a finite number >= 0, got {floor!r}")
+    a, b = _increments(P), _increments(O)
+    e = a - b
+    e[:, 2] = (e[:, 2] + np.pi) % (2.0 * np.pi) - np.pi
+    d2 = float((a[:, 0] ** 2 + a[:, 1] ** 2).sum())
+    trans = math.sqrt(float((e[:, 0] ** 2 + e[:, 1] ** 2).sum()) / (2.0 * d2)) if d2 > 0 else 0.0
+    r2 = float(((np.abs(a[:, 2]) + np.hypot(a[:, 0], a[:, 1])) ** 2).sum())
+    rot = math.sqrt(float((e[:, 2] ** 2).sum()) / r2) if r2 > 0 else 0.0
+    return {"trans_noise": max(trans, floor), "rot_noise": max(rot, floor), "turn_per_m": max(rot, floor)}
