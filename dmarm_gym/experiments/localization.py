@@ -130,13 +130,14 @@ MAPS: tuple[tuple[str, str, float | None], ...] = (
 
 
 def run(seed: int = 0, train_traverses: int = 3, max_steps: int | None = None,
-        maps: tuple[tuple[str, str, float | None], ...] = MAPS, progress: bool = False) -> dict[str, Any]:
+        maps: tuple[tuple[str, str, float | None], ...] = MAPS, progress: bool = False,
+        global_seeds: int = 6) -> dict[str, Any]:
     """Learn ``train_traverses`` of the office (labels, poses, replay), freeze, localize an
     unseen traverse (new seed). Rows: method, loc at 0.1 / 0.25 / 0.5 / 1 m, per region 0.5 m.
 
     Methods per map: the episodic BMU, the graph filter with odometry, the particle filter
     started at the dock (the known start pose of every traverse) and without a start pose
-    (global). References: raw 1-NN on the same features, and the share of test steps with a
+    (global; on the location-coherent sim map also with particle seeds ``1 .. global_seeds-1``). References: raw 1-NN on the same features, and the share of test steps with a
     training pose within each radius (the ceiling of any estimate that returns a stored
     training location)."""
     from dmarm_gym.experiments.logs import localize, rates
@@ -194,6 +195,10 @@ def run(seed: int = 0, train_traverses: int = 3, max_steps: int | None = None,
         add(f"DM-ARM particles from the dock, {tag}", est, n_em, us)
         est, us = run_localizer(mem, Xte, odo, method="particles")
         add(f"DM-ARM particles, no start pose, {tag}", est, n_em, us)
+        if lm is not None and fk == "sim":   # global localization: the spread over particle seeds
+            for ps in range(1, global_seeds):
+                est, us = run_localizer(mem, Xte, odo, method="particles", particle_options={"seed": ps})
+                add(f"DM-ARM particles, no start pose, particle seed {ps}, {tag}", est, n_em, us)
     return {"seed": seed, "train_steps": len(train), "test_steps": len(test), "rows": rows,
             "cost": cost,
             "seconds": round(time.time() - t0, 1)}

@@ -123,6 +123,30 @@ def localize(mem: DMARM, X: np.ndarray, method: str = "filter",
     return est, conf
 
 
+def perturb_odometry(poses: np.ndarray, noise: float, seed: int = 0) -> np.ndarray:
+    """Odometry ``(n, 3)`` integrated from ``poses``' robot-frame increments with noise: s.d.
+    ``noise`` of the distance (forward and lateral) and of the turn, plus ``0.4 * noise`` rad
+    per metre (for logs whose odometry fields hold the corrected poses; docs/real_logs.md)."""
+    from dmarm_gym.memory.localize import _increments
+
+    if not (math.isfinite(noise) and noise >= 0):
+        raise ValueError(f"odometry noise must be a finite number >= 0, got {noise!r}")
+    P = np.asarray(poses, dtype=float)
+    rng = np.random.default_rng(seed)
+    a = _increments(P)
+    d = np.hypot(a[:, 0], a[:, 1])
+    z = rng.standard_normal((a.shape[0], 3))
+    f = a[:, 0] * (1.0 + noise * z[:, 0])
+    lat = a[:, 1] + noise * d * z[:, 1]
+    t = a[:, 2] + (noise * np.abs(a[:, 2]) + 0.4 * noise * d) * z[:, 2]
+    O = np.zeros_like(P)
+    O[0] = P[0]
+    for i in range(a.shape[0]):
+        c, s_ = math.cos(O[i, 2]), math.sin(O[i, 2])
+        O[i + 1] = (O[i, 0] + c * f[i] - s_ * lat[i], O[i, 1] + s_ * f[i] + c * lat[i], O[i, 2] + t[i])
+    return O
+
+
 def odometry_steps(log: LaserLog) -> np.ndarray:
     """Metres travelled since the previous scan, from the log's odometry (else its poses)."""
     P = log.odometry if log.odometry is not None else log.poses

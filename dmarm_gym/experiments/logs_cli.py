@@ -23,6 +23,9 @@ def add_log_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--scan-topic", default=None, help="bag: sensor_msgs/LaserScan topic (default: the only one)")
     g.add_argument("--pose-topic", default=None,
                    help="bag: nav_msgs/Odometry, PoseStamped or /tf topic (default: the only pose topic, else /tf)")
+    g.add_argument("--odometry-noise", type=float, default=None,
+                   help="replace the log's odometry by its poses' increments with this relative noise "
+                        "(seed 0; for corrected logs whose odometry fields are the corrected poses)")
 
 
 def add_map_arguments(parser: argparse.ArgumentParser) -> None:
@@ -46,9 +49,17 @@ def _read(args: argparse.Namespace) -> Any:
     from dmarm_gym.logs import read_log
 
     try:
-        return read_log(args.log, scan_topic=args.scan_topic, pose_topic=args.pose_topic)
+        log = read_log(args.log, scan_topic=args.scan_topic, pose_topic=args.pose_topic)
     except ImportError as exc:       # a bag without the `logs` extra: a user error, one line
         raise UserError(str(exc)) from None
+    noise = getattr(args, "odometry_noise", None)
+    if noise is not None:
+        from dmarm_gym.experiments.logs import perturb_odometry
+
+        if not (math.isfinite(noise) and noise >= 0):
+            raise ValueError(f"--odometry-noise must be >= 0, got {noise!r}")
+        log.odometry = perturb_odometry(log.poses, noise)
+    return log
 
 
 def _check_fraction(name: str, v: float, lo_open: bool) -> None:

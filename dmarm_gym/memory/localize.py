@@ -456,6 +456,20 @@ class Localizer:
             xv = np.asarray(x, dtype=float)
             if xv.shape != (mem.input_dim,) or not np.isfinite(xv).all():
                 raise ValueError(f"x must be a finite ({mem.input_dim},) vector, got shape {xv.shape}")
+        if self.filter is self._particles and not self.filter.predict(motion):
+            r = self.filter.update(None, motion)     # between weighings: no distances needed
+        else:
+            r = self.filter.update(self._distances(step_result, x), motion)
+        if r.location is None:
+            return LocationEstimate(math.nan, math.nan, 0.0, r.neuron)
+        return LocationEstimate(float(r.location[0]), float(r.location[1]), float(r.confidence), r.neuron)
+
+    def _distances(self, step_result: Any, x: Any) -> np.ndarray:
+        mem = self.memory
+        if x is not None:
+            xv = np.asarray(x, dtype=float)
+            if xv.shape != (mem.input_dim,) or not np.isfinite(xv).all():
+                raise ValueError(f"x must be a finite ({mem.input_dim},) vector, got shape {xv.shape}")
             T = self.filter.distances(xv)
         else:
             T = mem.last_em_distances
@@ -463,10 +477,7 @@ class Localizer:
             if T is None or row is None or T.shape[0] != mem.em.n or T[row] > T.min():
                 raise ValueError("step_result is not the memory's latest step (pass x= to localize "
                                  "from the input instead)")
-        r = self.filter.update(T, motion)
-        if r.location is None:
-            return LocationEstimate(math.nan, math.nan, 0.0, r.neuron)
-        return LocationEstimate(float(r.location[0]), float(r.location[1]), float(r.confidence), r.neuron)
+        return T
 
     def _displacement(self, odometry: Any) -> float | None:
         if odometry is None:
@@ -638,6 +649,9 @@ class ParticleLocalizer:
         self._odo: np.ndarray | None = None
         self._start = None
         self._since = self._turned = 0.0   # odometry since the last measurement update
+        self._moved = False                # predict() already moved the particles
+        self._last: LocalizeResult | None = None
+        self._shift = (0.0, 0.0)
         self._odo0 = None if odometry is None else _pose3(odometry, "odometry")
         if pose is not None:
             try:
@@ -721,23 +735,58 @@ class ParticleLocalizer:
         t = dth + (self.rot_noise * abs(dth) + self.turn_per_m * d + 1e-3) * z[2]
         th = p[:, 2] + 0.5 * t
         ct, st = np.cos(th), np.sin(th)
-        p[:, 0] += ct * f - st * lt
-        p[:, 1] += st * f + ct * lt
+        dx, dy = ct * f - st * lt, st * f + ct * lt
+        p[:, 0] += dx
+        p[:, 1] += dy
         p[:, 2] += t
+        if self._w.shape[0] == k:
+            self._shift = (float(self._w @ dx), float(self._w @ dy))
 
-    def update(self, T: np.ndarray, odometry: Any = None) -> LocalizeResult:
+    def _weighs(self, odometry: Any) -> bool:
+        return not ((self.min_travel > 0 or self.min_turn > 0) and odometry is not None
+                    and self._since < self.min_travel and (self.min_turn <= 0 or self._turned < self.min_turn))
+
+    def predict(self, odometry: Any = None) -> bool:
+        """Move the particles by the odometry now; True when the next :meth:`update` weighs the
+        view (it then needs ``T``), False when it only carries the estimate along (``T`` may
+        be ``None``: the caller can skip computing the distances)."""
+        if self._key != self._layout_key():
+            self.rebuild()
+        if self._p is None or self._ids.shape[0] == 0 or self._grid is None:
+            return True
+        self._move(odometry)
+        self._moved = True
+        return self._weighs(odometry) or self._last is None
+
+    def update(self, T: np.ndarray | None, odometry: Any = None) -> LocalizeResult:
         """One step from the distances ``T`` (one per episodic row) and the odometry pose
-        ``(x, y, theta)`` (any frame; ``None``: random diffusion instead of motion)."""
+        ``(x, y, theta)`` (any frame; ``None``: random diffusion instead of motion). Between
+        weighings the estimate moves with the particles' mean odometry displacement."""
         if self._key != self._layout_key():
             self.rebuild()
         n = self._ids.shape[0]
-        T = np.asarray(T, dtype=float)
-        if T.shape != (n,):
-            raise ValueError(f"T must have shape ({n},) (one distance per episodic neuron), got {T.shape}")
+        if T is not None:
+            T = np.asarray(T, dtype=float)
+            if T.shape != (n,):
+                raise ValueError(f"T must have shape ({n},) (one distance per episodic neuron), got {T.shape}")
         if n == 0 or self._grid is None:
+            self._moved = False
             if odometry is not None:
                 self._odo = _pose3(odometry, "odometry")
             return LocalizeResult(None, 0.0, -1, None)
+        if self._p is not None:
+            if not self._moved:
+                self._move(odometry)
+            self._moved = False
+            # consecutive views of a slow robot are one observation, not many independent ones:
+            # weigh only after ``min_travel`` metres or ``min_turn`` radians (AMCL's update_min_d/a)
+            if not self._weighs(odometry) and self._last is not None:
+                e = self._last
+                loc = None if e.location is None else e.location + np.asarray(self._shift)
+                self._last = LocalizeResult(loc, e.confidence, e.neuron, e.bmu_location)
+                return self._last
+        if T is None:
+            raise ValueError("T is required on a step that weighs the view (predict() returned True)")
         lik = self._likelihood(T)
         if self._p is None:
             if self._start is not None:
@@ -755,13 +804,6 @@ class ParticleLocalizer:
                 self._move(odometry)
             elif odometry is not None:
                 self._odo = _pose3(odometry, "odometry")
-        else:
-            self._move(odometry)
-            # consecutive views of a slow robot are one observation, not many independent ones:
-            # weigh only after ``min_travel`` metres or ``min_turn`` radians (AMCL's update_min_d/a)
-            if (self.min_travel > 0 or self.min_turn > 0) and odometry is not None \
-                    and self._since < self.min_travel and (self.min_turn <= 0 or self._turned < self.min_turn):
-                return self._estimate(T, self._lookup(self._p)[0])
         self._since = self._turned = 0.0
         j, gd = self._lookup(self._p)
         g = np.exp(-0.5 * (gd / self.match_sigma) ** 2)
@@ -785,7 +827,8 @@ class ParticleLocalizer:
             self._p = np.vstack([self._p[idx], self._draw(lik, k_inj)]) if k_inj else self._p[idx]
             self._w = np.full(self.n, 1.0 / self.n)
             j, _ = self._lookup(self._p)
-        return self._estimate(T, j)
+        self._last = self._estimate(T, j)
+        return self._last
 
     def _estimate(self, T: np.ndarray, j: np.ndarray) -> LocalizeResult:
         """The estimate from the current particles (``j``: each particle's neuron)."""
