@@ -92,6 +92,37 @@ def test_localize_a_log_with_the_particle_filter(loop_log, built_map, capsys) ->
         L.localize(mem, X, "kalman")
 
 
+def test_the_default_is_the_particle_filter_from_the_last_mapped_pose(loop_log, built_map, capsys) -> None:
+    """``dmarm localize`` after a map of the skipped part: particles on the log's odometry with
+    the map's localizer.json (motion noise fitted on the mapped scans), from the last mapped
+    pose; ``--odometry-noise`` replaces the odometry, which the map's fit then sees."""
+    from dmarm_gym.experiments import logs as L
+
+    path, log = loop_log
+    m = str(built_map / "map.npz")
+    from dmarm_gym.memory.localize import motion_noise
+
+    saved = json.loads((built_map / L.LOCALIZER_FILE).read_text())
+    h = len(log) // 2
+    assert saved["estimate"] == "particles"             # fitted on the mapped half's odometry
+    assert saved["trans_noise"] == pytest.approx(motion_noise(log.poses[:h], log.odometry[:h])["trans_noise"], abs=1e-5)
+    assert main(["localize", "--map", m, "--log", path, "--skip-fraction", "0.5", "--json"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["method"] == "particles" and res["start_known"] is True and res["odometry"] is True
+    assert res["on_revisits"]["loc_0.5"] >= 0.9
+    assert main(["localize", "--map", m, "--log", path, "--skip-fraction", "0.5", "--global-start", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["start_known"] is False
+    assert main(["localize", "--map", m, "--log", path, "--start-known", "--global-start"]) == 2
+    assert "exclude each other" in capsys.readouterr().err
+    O = L.perturb_odometry(log.poses, 0.05, seed=0)
+    assert O.shape == log.poses.shape and np.allclose(O[0], log.poses[0])
+    assert 0.01 < np.abs(O - log.poses)[:, :2].max() < 5.0
+    np.testing.assert_array_equal(O, L.perturb_odometry(log.poses, 0.05, seed=0))
+    fitted = L.localizer_options(log.poses, O)
+    assert fitted["trans_noise"] > 0.02                          # the fit sees the noise
+    assert L.localizer_options(log.poses, log.poses)["trans_noise"] == 0.01   # exact: the floor
+
+
 @pytest.mark.parametrize("argv, match", [
     (["localize", "--map", "MAP", "--log", "nope.log"], "does not exist"),
     (["localize", "--map", "MAP", "--log", "LOG", "--skip-fraction", "1.5"], "--skip-fraction"),

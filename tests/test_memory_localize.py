@@ -275,3 +275,56 @@ def test_localizer_without_x_uses_the_steps_own_search_and_checks_it() -> None:
     u = Localizer(empty).update(empty.step(F[0], learn=False), x=F[0])
     assert not u.known and u.xy is None and u.confidence == 0.0 and u.neuron == -1
     assert np.isnan(u.as_array()[:2]).all()
+
+
+def test_motion_noise_is_fitted_from_poses_and_odometry() -> None:
+    from dmarm_gym.memory.localize import _increments, motion_noise
+
+    rng = np.random.default_rng(0)
+    n = 400
+    th = np.cumsum(rng.normal(0.0, 0.1, n))
+    P = np.column_stack([np.cumsum(0.5 * np.cos(th)), np.cumsum(0.5 * np.sin(th)), th])
+    assert motion_noise(P, P) == {"trans_noise": 0.01, "rot_noise": 0.01, "turn_per_m": 0.01}
+    a = _increments(P)
+    a[:, :2] *= 1.0 + 0.1 * rng.standard_normal((n - 1, 1))        # 10 % of the distance
+    O = np.zeros_like(P)
+    O[0] = P[0]
+    for i, (f, lat, t) in enumerate(a):
+        c, s = math.cos(O[i, 2]), math.sin(O[i, 2])
+        O[i + 1] = (O[i, 0] + c * f - s * lat, O[i, 1] + s * f + c * lat, O[i, 2] + t)
+    fit = motion_noise(P, O, floor=0.0)
+    assert 0.04 < fit["trans_noise"] < 0.12 and fit["rot_noise"] < 1e-6
+    with pytest.raises(ValueError, match="n, 3"):
+        motion_noise(P[:, :2], O[:, :2])
+    with pytest.raises(ValueError, match="floor"):
+        motion_noise(P, O, floor=-1.0)
+
+
+def test_particles_weigh_the_view_only_every_min_travel() -> None:
+    """Between weighings the estimate moves with the odometry and no distances are needed;
+    a weighing step refuses to run without them. ``reset(pose, odometry)`` reaches the
+    first step by the odometry increment from the start."""
+    from dmarm_gym.memory.localize import ParticleLocalizer
+
+    F, P = corridor(0)
+    mem = learn(F, P, location_mismatch=0.25)
+    loc = ParticleLocalizer(mem, min_travel=0.95)
+    loc.reset(pose=P[0])
+    mem.reset_context()
+    first = loc.update(loc.distances(F[0]), P[0])
+    assert loc.predict(P[1]) is False                 # < 0.95 m since the start: carried along
+    e = loc.update(None, P[1])
+    np.testing.assert_allclose(e.location, first.location + (P[1, :2] - P[0, :2]), atol=0.05)
+    k = next(i for i in range(2, len(P)) if np.hypot(*(P[i, :2] - P[0, :2])) > 0.95)
+    for i in range(2, k):
+        assert loc.predict(P[i]) is False
+        loc.update(None, P[i])
+    assert loc.predict(P[k]) is True
+    with pytest.raises(ValueError, match="T is required"):
+        loc.update(None, P[k])
+    assert loc.update(loc.distances(F[k]), P[k]).location is not None
+    # the start pose one step back, with its odometry: the first update moves by the increment
+    loc2 = ParticleLocalizer(mem)
+    loc2.reset(pose=P[0], odometry=P[0])
+    e2 = loc2.update(loc2.distances(F[5]), P[5])
+    assert np.hypot(*(e2.location - P[5, :2])) < 0.3

@@ -765,6 +765,8 @@ class ParticleLocalizer:
         if self._key != self._layout_key():
             self.rebuild()
         n = self._ids.shape[0]
+        if T is None and not (self._moved and self._last is not None and not self._weighs(odometry)):
+            raise ValueError("T is required unless predict() returned False for this step")
         if T is not None:
             T = np.asarray(T, dtype=float)
             if T.shape != (n,):
@@ -785,8 +787,6 @@ class ParticleLocalizer:
                 loc = None if e.location is None else e.location + np.asarray(self._shift)
                 self._last = LocalizeResult(loc, e.confidence, e.neuron, e.bmu_location)
                 return self._last
-        if T is None:
-            raise ValueError("T is required on a step that weighs the view (predict() returned True)")
         lik = self._likelihood(T)
         if self._p is None:
             if self._start is not None:
