@@ -114,11 +114,11 @@ def test_the_default_is_the_particle_filter_from_the_last_mapped_pose(loop_log, 
     assert json.loads(capsys.readouterr().out)["start_known"] is False
     assert main(["localize", "--map", m, "--log", path, "--start-known", "--global-start"]) == 2
     assert "exclude each other" in capsys.readouterr().err
-    O = L.perturb_odometry(log.poses, 0.05, seed=0)
-    assert O.shape == log.poses.shape and np.allclose(O[0], log.poses[0])
-    assert 0.01 < np.abs(O - log.poses)[:, :2].max() < 5.0
-    np.testing.assert_array_equal(O, L.perturb_odometry(log.poses, 0.05, seed=0))
-    fitted = L.localizer_options(log.poses, O)
+    Q = L.perturb_odometry(log.poses, 0.05, seed=0)
+    assert Q.shape == log.poses.shape and np.allclose(Q[0], log.poses[0])
+    assert 0.01 < np.abs(Q - log.poses)[:, :2].max() < 5.0
+    np.testing.assert_array_equal(Q, L.perturb_odometry(log.poses, 0.05, seed=0))
+    fitted = L.localizer_options(log.poses, Q)
     assert fitted["trans_noise"] > 0.02                          # the fit sees the noise
     assert L.localizer_options(log.poses, log.poses)["trans_noise"] == 0.01   # exact: the floor
 

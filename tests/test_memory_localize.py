@@ -287,17 +287,17 @@ def test_motion_noise_is_fitted_from_poses_and_odometry() -> None:
     assert motion_noise(P, P) == {"trans_noise": 0.01, "rot_noise": 0.01, "turn_per_m": 0.01}
     a = _increments(P)
     a[:, :2] *= 1.0 + 0.1 * rng.standard_normal((n - 1, 1))        # 10 % of the distance
-    O = np.zeros_like(P)
-    O[0] = P[0]
+    Q = np.zeros_like(P)
+    Q[0] = P[0]
     for i, (f, lat, t) in enumerate(a):
-        c, s = math.cos(O[i, 2]), math.sin(O[i, 2])
-        O[i + 1] = (O[i, 0] + c * f - s * lat, O[i, 1] + s * f + c * lat, O[i, 2] + t)
-    fit = motion_noise(P, O, floor=0.0)
+        c, s = math.cos(Q[i, 2]), math.sin(Q[i, 2])
+        Q[i + 1] = (Q[i, 0] + c * f - s * lat, Q[i, 1] + s * f + c * lat, Q[i, 2] + t)
+    fit = motion_noise(P, Q, floor=0.0)
     assert 0.04 < fit["trans_noise"] < 0.12 and fit["rot_noise"] < 1e-6
     with pytest.raises(ValueError, match="n, 3"):
-        motion_noise(P[:, :2], O[:, :2])
+        motion_noise(P[:, :2], Q[:, :2])
     with pytest.raises(ValueError, match="floor"):
-        motion_noise(P, O, floor=-1.0)
+        motion_noise(P, Q, floor=-1.0)
 
 
 def test_particles_weigh_the_view_only_every_min_travel() -> None:

@@ -139,12 +139,12 @@ def perturb_odometry(poses: np.ndarray, noise: float, seed: int = 0) -> np.ndarr
     f = a[:, 0] * (1.0 + noise * z[:, 0])
     lat = a[:, 1] + noise * d * z[:, 1]
     t = a[:, 2] + (noise * np.abs(a[:, 2]) + 0.4 * noise * d) * z[:, 2]
-    O = np.zeros_like(P)
-    O[0] = P[0]
+    Q = np.zeros_like(P)
+    Q[0] = P[0]
     for i in range(a.shape[0]):
-        c, s_ = math.cos(O[i, 2]), math.sin(O[i, 2])
-        O[i + 1] = (O[i, 0] + c * f[i] - s_ * lat[i], O[i, 1] + s_ * f[i] + c * lat[i], O[i, 2] + t[i])
-    return O
+        c, s_ = math.cos(Q[i, 2]), math.sin(Q[i, 2])
+        Q[i + 1] = (Q[i, 0] + c * f[i] - s_ * lat[i], Q[i, 1] + s_ * f[i] + c * lat[i], Q[i, 2] + t[i])
+    return Q
 
 
 def odometry_steps(log: LaserLog) -> np.ndarray:

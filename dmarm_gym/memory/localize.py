@@ -4,9 +4,11 @@
   odometry) -> LocationEstimate``) for envs, ``dmarm navigate`` and the experiments; it runs
   one of the two filters below.
 * :class:`ParticleLocalizer`: Monte Carlo localization on the episodic neurons' stored
-  locations, with the odometry as motion model (tracks from a known start pose).
+  locations, with the odometry as motion model (tracks from a known start pose, localizes
+  globally from particles spread over the map); :func:`motion_noise` fits its motion noise
+  on mapping data.
 * :class:`SequenceLocalizer`: a forward filter over the episodic neurons on the EML's temporal
-  links (global localization, works without odometry):
+  links (works without odometry):
 
   * Transition model (built once per map layout, a sparse row-stochastic matrix): from neuron
     ``i`` the robot stays (``self_weight``), follows one of its temporal links (eq. 11) in
@@ -911,14 +913,14 @@ def motion_noise(poses: Any, odometry: Any, floor: float = 0.01) -> dict[str, fl
     :raises ValueError: shapes differ, fewer than 2 poses, non-finite values, bad ``floor``.
     """
     P = np.asarray(poses, dtype=float)
-    O = np.asarray(odometry, dtype=float)
-    if P.ndim != 2 or P.shape[1] != 3 or P.shape != O.shape or P.shape[0] < 2:
-        raise ValueError(f"poses and odometry must both be (n, 3) with n >= 2, got {P.shape} and {O.shape}")
-    if not (np.isfinite(P).all() and np.isfinite(O).all()):
+    Q = np.asarray(odometry, dtype=float)
+    if P.ndim != 2 or P.shape[1] != 3 or P.shape != Q.shape or P.shape[0] < 2:
+        raise ValueError(f"poses and odometry must both be (n, 3) with n >= 2, got {P.shape} and {Q.shape}")
+    if not (np.isfinite(P).all() and np.isfinite(Q).all()):
         raise ValueError("poses and odometry must be finite")
     if isinstance(floor, bool) or not isinstance(floor, (int, float)) or not (math.isfinite(floor) and floor >= 0):
         raise ValueError(f"floor must be a finite number >= 0, got {floor!r}")
-    a, b = _increments(P), _increments(O)
+    a, b = _increments(P), _increments(Q)
     e = a - b
     e[:, 2] = (e[:, 2] + np.pi) % (2.0 * np.pi) - np.pi
     d2 = float((a[:, 0] ** 2 + a[:, 1] ** 2).sum())
