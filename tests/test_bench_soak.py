@@ -25,12 +25,29 @@ def test_soak_smoke_rows_summary_and_jsonl(tmp_path) -> None:
             assert r["malloc_in_use_mb"] > 0 and r["malloc_free_mb"] >= 0
     assert rows[-1]["neurons"]["episodic"] >= rows[0]["neurons"]["episodic"]
     s = res["summary"]
-    assert {"step_ratio", "replay_max_1s", "rss_growth_50mb", "no_nan"} <= set(s["checks"])
+    assert {"step_ratio", "replay_cpu_max_1s", "replay_wall_max_1s", "rss_growth_50mb", "no_nan"} <= set(s["checks"])
     lines = [json.loads(x) for x in path.read_text().splitlines()]
     assert [x["kind"] for x in lines] == ["chunk"] * 3 + ["summary"]
     assert lines[-1]["neurons_end"] == rows[-1]["neurons"]
     assert "control st" in soak.table(res) and "rep CPU" in soak.table(res)
-    assert s["replays_over_1s_wall"] <= s["replays"]
+    assert s["replays_over_1s_wall"] <= s["replays"] and s["replays_over_1s_cpu"] <= s["replays"]
+    assert len(res["replay_sequences_per_dock"]) == len(res["replay_cpu_s_per_dock"]) == s["replays"]
+    assert res["per_traverse"] == [t for r in rows for t in r["per_traverse"]]
+    assert len(res["per_traverse"]) == rows[-1]["traverses"]
+
+
+def test_window_difference_interval() -> None:
+    same = [(90, 100, 50, 100)] * 5
+    d = soak.window_difference(same, same, 2)
+    assert d == {"diff": 0.0, "ci_lo": 0.0, "ci_hi": 0.0}
+    noisy = [(90, 100, 40 + 5 * k, 100) for k in range(5)]  # localization 0.40-0.60, mean 0.50
+    d = soak.window_difference(noisy, same, 2, seed=1)
+    assert d["diff"] == pytest.approx(0.0) and d["ci_lo"] < 0.0 < d["ci_hi"]
+    worse = [(90, 100, 30, 100)] * 5
+    d = soak.window_difference(worse, noisy, 2, seed=1)
+    assert d["diff"] == pytest.approx(-0.2) and d["ci_hi"] < 0.0
+    assert soak.window_difference(worse, noisy, 0)["diff"] == pytest.approx(0.0)
+    assert soak.window_difference([], same, 2) is None
 
 
 def test_soak_cli_rejects_bad_arguments(capsys) -> None:

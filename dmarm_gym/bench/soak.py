@@ -7,10 +7,12 @@
 is the paper's region rule on the true region (fast speed in the corridor, obstacle avoidance
 elsewhere), so the route and the sensor stream do not depend on the map. Per chunk the run
 records: neurons per layer, traverses, mean and longest env step (wall ms; a docked replay
-falls in the step that docks), replays and their seconds (total and longest), RSS, NaN
+falls in the step that docks), replays with their CPU and wall seconds and sequences (CPU
+time is the replay's own cost; wall time adds the machine's other load), RSS, NaN
 count (memory arrays and observations), place accuracy (the map's place prediction against
 the true region, over in-region env steps) and localization (the episodic BMU's stored location
-within 0.5 m of the true pose; ``loc_recognised`` only over steps without an episodic insertion).
+within 0.5 m of the true pose; ``loc_recognised`` only over steps without an episodic insertion),
+and one record per finished traverse (episodic neurons, place and localization hits and counts).
 
 ``--frozen`` first learns a map for two traverses, saves it, and soaks an env that loads it with
 ``learn=False`` (the map cannot grow, so RSS must stay flat). ``--jsonl PATH`` appends one JSON
@@ -19,9 +21,11 @@ line per chunk as it completes (partial results survive a cut-off) and a final s
 The summary checks the targets of issue 11: neurons bounded and levelling off (episodic growth
 over the second half of the run, and over the last five traverses: the count at the end of each
 traverse, so it does not depend on where a chunk ends), mean env step
-over the last 10 % within 1.5x of the mean over 10-20 %, no docked replay over 1 s, RSS growth
-after warm-up (the first 10 % of the run) under 50 MB, no NaN, and place accuracy and
-localization over the last 5 traverses no worse than over traverses 6-10.
+over the last 10 % within 1.5x of the mean over 10-20 %, no docked replay over 1 s of CPU (and,
+separately, of wall time), RSS growth after warm-up (the first 10 % of the run) under 50 MB, no
+NaN, and place accuracy and localization over the last 5 traverses no worse than over traverses
+6-10 (point estimates), plus the last 10 % of the traverses minus traverses 6-10 with a 95 %
+bootstrap interval over traverses (``*_not_worse_95ci``: the interval reaches 0 or above).
 """
 
 from __future__ import annotations
@@ -178,15 +182,19 @@ def _soak(env: Any, n_env: int, bounds: np.ndarray, frozen: bool, seed: int, int
     memory = env.memory
     replay_times: list[float] = []
     replay_cpu: list[float] = []
+    replay_seqs: list[int] = []
     inner_replay = memory.replay
 
     def timed_replay(*args: Any, **kwargs: Any) -> int:
         t0, c0 = time.perf_counter(), time.process_time()
+        n = -1
         try:
-            return inner_replay(*args, **kwargs)
+            n = inner_replay(*args, **kwargs)
+            return n
         finally:
             replay_times.append(time.perf_counter() - t0)
             replay_cpu.append(time.process_time() - c0)
+            replay_seqs.append(int(n))
 
     memory.replay = timed_replay  # instance attribute: the env calls memory.replay at the dock
     commit = _git_commit()  # at the start: the code that runs
@@ -195,6 +203,7 @@ def _soak(env: Any, n_env: int, bounds: np.ndarray, frozen: bool, seed: int, int
     traverses = 0
     episode_acc: list[tuple[int, int, int, int]] = []  # per finished traverse: acc hits, n, loc hits, n
     episode_em: list[int] = []  # episodic neurons at the end of each traverse (after its docked replay)
+    per_traverse: list[dict[str, int]] = []  # one record per finished traverse (JSON lines and result)
     ep = [0, 0, 0, 0]
     rows: list[dict[str, Any]] = []
     nan_obs = 0
@@ -207,6 +216,7 @@ def _soak(env: Any, n_env: int, bounds: np.ndarray, frozen: bool, seed: int, int
         acc = [0, 0, 0, 0, 0, 0]  # place hits, in-region steps, loc hits, steps with a location, recog hits, recog n
         n_replay0 = len(replay_times)
         trav0 = traverses
+        per_trav0 = len(per_traverse)
         cpu0 = time.process_time()
         for i in range(lo, hi):
             t0 = time.perf_counter()
@@ -236,6 +246,9 @@ def _soak(env: Any, n_env: int, bounds: np.ndarray, frozen: bool, seed: int, int
                 traverses += 1
                 episode_acc.append(tuple(ep))
                 episode_em.append(memory.n_neurons["episodic"])
+                per_traverse.append({"traverse": traverses, "control_steps": (i + 1) * interval,
+                                     "episodic": episode_em[-1], "place_hits": ep[0], "place_n": ep[1],
+                                     "loc_hits": ep[2], "loc_n": ep[3]})
                 ep = [0, 0, 0, 0]
                 obs, info = env.reset()
         cpu_chunk = time.process_time() - cpu0
@@ -248,13 +261,15 @@ def _soak(env: Any, n_env: int, bounds: np.ndarray, frozen: bool, seed: int, int
             "cpu_ms_per_env_step": 1e3 * cpu_chunk / max(hi - lo, 1),
             "longest_step_ms": float(seg.max()) if seg.size else 0.0,
             "replays": len(rt), "replay_s_total": float(sum(rt)), "replay_s_max": float(max(rt, default=0.0)),
-            "replay_cpu_s_max": float(max(rc, default=0.0)),
+            "replay_cpu_s_max": float(max(rc, default=0.0)), "replay_cpu_s_total": float(sum(rc)),
+            "replay_sequences_max": max(replay_seqs[n_replay0:], default=0),
             "rss_mb": rss_mb(), **(malloc_stats() or {}), "nan": nan_count(memory) + nan_obs,
             "place_accuracy": acc[0] / acc[1] if acc[1] else None,
             "localization": acc[2] / acc[3] if acc[3] else None,
             "loc_recognised": acc[4] / acc[5] if acc[5] else None,
             "wall_s": time.perf_counter() - t_start,
             "loadavg": os.getloadavg()[0] if hasattr(os, "getloadavg") else None,
+            "per_traverse": per_traverse[per_trav0:],
         }
         if trim:  # what RSS would be if the allocator returned its free memory now
             malloc_trim()
@@ -265,7 +280,8 @@ def _soak(env: Any, n_env: int, bounds: np.ndarray, frozen: bool, seed: int, int
             out_f.flush()
         if progress is not None:
             print(_row_line(row), file=progress, flush=True)
-    summary = _summary(rows, step_ms, replay_times, episode_acc, frozen, replay_cpu, episode_em)
+    summary = _summary(rows, step_ms, replay_times, episode_acc, frozen, replay_cpu, episode_em, seed,
+                       replay_seqs)
     res = {
         "settings": {"control_steps": n_env * interval, "env_steps": n_env, "decision_interval": interval,
                      "frozen": frozen, "seed": seed, "memory_config": memory_config, "quick": quick,
@@ -275,6 +291,8 @@ def _soak(env: Any, n_env: int, bounds: np.ndarray, frozen: bool, seed: int, int
         "wall_s": time.perf_counter() - t_start, "cpu_s": time.process_time() - c_start,
         "replay_s_per_dock": [round(x, 4) for x in replay_times],
         "replay_cpu_s_per_dock": [round(x, 4) for x in replay_cpu],
+        "replay_sequences_per_dock": replay_seqs,
+        "per_traverse": per_traverse,
     }
     if out_f is not None:
         out_f.write(json.dumps({"kind": "summary", "settings": res["settings"], **summary}) + "\n")
@@ -299,9 +317,37 @@ def _window_mean(step_ms: np.ndarray, a: float, b: float) -> float:
     return float(step_ms[lo:hi].mean())
 
 
+def _pooled(eps: list[tuple[int, int, int, int]], k: int) -> float | None:
+    """Pooled rate of field pair (``k``, ``k + 1``) over traverse records ``eps``."""
+    n = sum(e[k + 1] for e in eps)
+    return sum(e[k] for e in eps) / n if n else None
+
+
+def window_difference(end: list[tuple[int, int, int, int]], ref: list[tuple[int, int, int, int]], k: int,
+                      seed: int = 0, resamples: int = 2000) -> dict[str, float] | None:
+    """Pooled rate of window ``end`` minus that of window ``ref`` (field pair ``k``: 0 place
+    accuracy, 2 localization) with a 95 % bootstrap interval, traverses resampled with
+    replacement within each window (seeded): how far apart two windows of traverses are
+    beyond the traverse-to-traverse noise."""
+    a, b = np.asarray(end, dtype=float), np.asarray(ref, dtype=float)
+    if a.size == 0 or b.size == 0 or a[:, k + 1].sum() == 0 or b[:, k + 1].sum() == 0:
+        return None
+    rng = np.random.default_rng(seed)
+    ia = rng.integers(0, len(a), size=(resamples, len(a)))
+    ib = rng.integers(0, len(b), size=(resamples, len(b)))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        da = a[ia, k].sum(1) / a[ia, k + 1].sum(1)
+        db = b[ib, k].sum(1) / b[ib, k + 1].sum(1)
+    d = (da - db)[np.isfinite(da - db)]
+    point = a[:, k].sum() / a[:, k + 1].sum() - b[:, k].sum() / b[:, k + 1].sum()
+    lo, hi = np.percentile(d, [2.5, 97.5]) if d.size else (math.nan, math.nan)
+    return {"diff": float(point), "ci_lo": float(lo), "ci_hi": float(hi)}
+
+
 def _summary(rows: list[dict[str, Any]], step_ms: np.ndarray, replay_times: list[float],
              episode_acc: list[tuple[int, int, int, int]], frozen: bool,
-             replay_cpu: list[float], episode_em: list[int] | None = None) -> dict[str, Any]:
+             replay_cpu: list[float], episode_em: list[int] | None = None, seed: int = 0,
+             replay_seqs: list[int] | None = None) -> dict[str, Any]:
     first = next((r for r in rows if r["control_steps"] >= 0.1 * rows[-1]["control_steps"]), rows[0])
     half = rows[max(0, len(rows) // 2 - 1)]
     end = rows[-1]
@@ -317,6 +363,8 @@ def _summary(rows: list[dict[str, Any]], step_ms: np.ndarray, replay_times: list
         "replay_s_median": float(np.median(replay_times)) if replay_times else 0.0,
         "replay_cpu_s_median": float(np.median(replay_cpu)) if replay_cpu else 0.0,
         "replays_over_1s_wall": sum(t > TARGET_REPLAY_S for t in replay_times),
+        "replays_over_1s_cpu": sum(t > TARGET_REPLAY_S for t in replay_cpu),
+        "replay_sequences_max": max(replay_seqs or [], default=0),
         "replays": len(replay_times),
         "rss_after_warmup_mb": first["rss_mb"],
         "rss_end_mb": end["rss_mb"],
@@ -336,18 +384,24 @@ def _summary(rows: list[dict[str, Any]], step_ms: np.ndarray, replay_times: list
     s["cpu_ms_10_20"], s["cpu_ms_last_10"] = c1, c2
     s["cpu_step_ratio"] = c2 / c1 if c1 and c2 is not None else None
 
-    def rates(eps: list[tuple[int, int, int, int]]) -> tuple[float | None, float | None]:
-        a = sum(e[0] for e in eps), sum(e[1] for e in eps), sum(e[2] for e in eps), sum(e[3] for e in eps)
-        return (a[0] / a[1] if a[1] else None, a[2] / a[3] if a[3] else None)
-
     if len(episode_acc) >= 15:
-        s["acc_tr6_10"], s["loc_tr6_10"] = rates(episode_acc[5:10])
-        s["acc_last5"], s["loc_last5"] = rates(episode_acc[-5:])
+        ref = episode_acc[5:10]
+        tail = episode_acc[-max(5, len(episode_acc) // 10):]  # the last 10 % of the traverses (at least 5)
+        s["acc_tr6_10"], s["loc_tr6_10"] = _pooled(ref, 0), _pooled(ref, 2)
+        s["acc_last5"], s["loc_last5"] = _pooled(episode_acc[-5:], 0), _pooled(episode_acc[-5:], 2)
+        s["last10pc_traverses"] = len(tail)
+        s["acc_last10pc"], s["loc_last10pc"] = _pooled(tail, 0), _pooled(tail, 2)
+        # end minus traverses 6-10 with 95 % bootstrap intervals over traverses
+        s["acc_last5_minus_tr6_10"] = window_difference(episode_acc[-5:], ref, 0, seed)
+        s["loc_last5_minus_tr6_10"] = window_difference(episode_acc[-5:], ref, 2, seed)
+        s["acc_last10pc_minus_tr6_10"] = window_difference(tail, ref, 0, seed)
+        s["loc_last10pc_minus_tr6_10"] = window_difference(tail, ref, 2, seed)
     checks = {
         "step_ratio": s["step_ratio"] <= TARGET_STEP_RATIO,
         "cpu_step_ratio": s["cpu_step_ratio"] is not None and s["cpu_step_ratio"] <= TARGET_STEP_RATIO,
-        "replay_max_1s": s["replay_s_max"] <= TARGET_REPLAY_S,
+        # the replay's own cost is its CPU time; wall time adds whatever else the machine runs
         "replay_cpu_max_1s": s["replay_cpu_s_max"] <= TARGET_REPLAY_S,
+        "replay_wall_max_1s": s["replay_s_max"] <= TARGET_REPLAY_S,
         "rss_growth_50mb": s["rss_growth_mb"] < TARGET_RSS_MB,
         "no_nan": s["nan"] == 0,
     }
@@ -360,8 +414,12 @@ def _summary(rows: list[dict[str, Any]], step_ms: np.ndarray, replay_times: list
         if "episodic_last5_growth" in s:
             checks["episodic_last5_under_5pc"] = s["episodic_last5_growth"] < 0.05
     if "acc_last5" in s and s["acc_last5"] is not None and s["acc_tr6_10"] is not None:
-        checks["place_acc_kept"] = s["acc_last5"] >= s["acc_tr6_10"]
+        checks["place_acc_kept"] = s["acc_last5"] >= s["acc_tr6_10"]  # by the letter: point estimates
         checks["loc_kept"] = (s["loc_last5"] or 0.0) >= (s["loc_tr6_10"] or 0.0)
+        for key, name in (("acc", "place_acc"), ("loc", "loc")):  # not shown worse: 0 inside or below the interval
+            d = s[f"{key}_last10pc_minus_tr6_10"]
+            if d is not None:
+                checks[f"{name}_not_worse_95ci"] = d["ci_hi"] >= 0.0
     s["checks"] = checks
     return s
 
@@ -391,10 +449,13 @@ def table(results: dict[str, Any]) -> str:
     s = results["summary"]
     lines.append(f"mean env step ms: 10-20 % {s['ms_10_20']:.2f}, last 10 % {s['ms_last_10']:.2f} "
                  f"(ratio {s['step_ratio']:.2f}; CPU ratio "
-                 f"{'-' if s['cpu_step_ratio'] is None else format(s['cpu_step_ratio'], '.2f')}); longest replay {s['replay_s_max']:.3f} s wall, "
-                 f"{s.get('replay_cpu_s_max', 0.0):.3f} s CPU (median {s.get('replay_s_median', 0.0):.3f} / "
-                 f"{s.get('replay_cpu_s_median', 0.0):.3f} s) over {s['replays']} docks, "
-                 f"{s.get('replays_over_1s_wall', 0)} over 1 s wall; RSS {s['rss_after_warmup_mb']:.1f} -> {s['rss_end_mb']:.1f} MB "
+                 f"{'-' if s['cpu_step_ratio'] is None else format(s['cpu_step_ratio'], '.2f')})")
+    lines.append(f"replay over {s['replays']} docks (at most {s.get('replay_sequences_max', 0)} sequences): "
+                 f"CPU longest {s.get('replay_cpu_s_max', 0.0):.3f} s, median {s.get('replay_cpu_s_median', 0.0):.3f} s, "
+                 f"{s.get('replays_over_1s_cpu', 0)} over 1 s; wall longest {s['replay_s_max']:.3f} s, median "
+                 f"{s.get('replay_s_median', 0.0):.3f} s, {s.get('replays_over_1s_wall', 0)} over 1 s "
+                 f"(wall includes the machine's other load)")
+    lines.append(f"RSS {s['rss_after_warmup_mb']:.1f} -> {s['rss_end_mb']:.1f} MB "
                  f"(+{s['rss_growth_mb']:.1f}); NaN {s['nan']}; episodic growth over the second half "
                  f"{100 * s['episodic_growth_second_half']:.1f} %"
                  + (f", over the last five traverses {100 * s['episodic_last5_growth']:.1f} %"
@@ -402,6 +463,14 @@ def table(results: dict[str, Any]) -> str:
     if "acc_last5" in s:
         lines.append(f"place acc traverses 6-10 {s['acc_tr6_10']:.3f}, last 5 {s['acc_last5']:.3f}; "
                      f"localization 6-10 {s['loc_tr6_10']:.3f}, last 5 {s['loc_last5']:.3f}")
+        parts = []
+        for key, what in (("acc", "place acc"), ("loc", "localization")):
+            d = s[f"{key}_last10pc_minus_tr6_10"]
+            if d is not None:
+                parts.append(f"{what} {d['diff']:+.3f} [{d['ci_lo']:+.3f}, {d['ci_hi']:+.3f}]")
+        if parts:
+            lines.append(f"last {s['last10pc_traverses']} traverses minus traverses 6-10 (95 % bootstrap "
+                         f"interval over traverses): " + ", ".join(parts))
     lines.append("checks: " + ", ".join(f"{k} {'ok' if v else 'FAIL'}" for k, v in s["checks"].items()))
     lines.append(f"wall {results['wall_s']:.0f} s, CPU {results['cpu_s']:.0f} s")
     return "\n".join(lines)
