@@ -27,7 +27,12 @@ def test_soak_smoke_rows_summary_and_jsonl(tmp_path) -> None:
     s = res["summary"]
     assert {"step_ratio", "replay_cpu_max_1s", "replay_wall_max_1s", "rss_growth_50mb", "no_nan"} <= set(s["checks"])
     lines = [json.loads(x) for x in path.read_text().splitlines()]
-    assert [x["kind"] for x in lines] == ["chunk"] * 3 + ["summary"]
+    assert [x["kind"] for x in lines] == ["start"] + ["chunk"] * 3 + ["summary"]
+    assert lines[0]["settings"] == res["settings"]
+    part = soak.summarize_jsonl(str(path))  # what a cut-off run's chunk lines give
+    assert part["chunks"] == 3 and part["neurons_end"] == rows[-1]["neurons"]
+    assert part["replays"] == s["replays"] and part["replay_cpu_s_max"] == pytest.approx(s["replay_cpu_s_max"])
+    assert part["checks"]["no_nan"] and part["rss_end_mb"] == rows[-1]["rss_mb"]
     assert lines[-1]["neurons_end"] == rows[-1]["neurons"]
     assert "control st" in soak.table(res) and "rep CPU" in soak.table(res)
     assert s["replays_over_1s_wall"] <= s["replays"] and s["replays_over_1s_cpu"] <= s["replays"]

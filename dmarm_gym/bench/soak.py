@@ -198,6 +198,12 @@ def _soak(env: Any, n_env: int, bounds: np.ndarray, frozen: bool, seed: int, int
 
     memory.replay = timed_replay  # instance attribute: the env calls memory.replay at the dock
     commit = _git_commit()  # at the start: the code that runs
+    settings = {"control_steps": n_env * interval, "env_steps": n_env, "decision_interval": interval,
+                "frozen": frozen, "seed": seed, "memory_config": memory_config, "quick": quick,
+                "trim": trim, "version": version, "commit": commit}
+    if out_f is not None:  # lets summarize_jsonl read a run that was cut off
+        out_f.write(json.dumps({"kind": "start", "settings": settings}) + "\n")
+        out_f.flush()
     step_ms = np.zeros(n_env)
     obs, info = env.reset(seed=seed)
     traverses = 0
@@ -283,10 +289,7 @@ def _soak(env: Any, n_env: int, bounds: np.ndarray, frozen: bool, seed: int, int
     summary = _summary(rows, step_ms, replay_times, episode_acc, frozen, replay_cpu, episode_em, seed,
                        replay_seqs)
     res = {
-        "settings": {"control_steps": n_env * interval, "env_steps": n_env, "decision_interval": interval,
-                     "frozen": frozen, "seed": seed, "memory_config": memory_config, "quick": quick,
-                     "trim": trim,
-                     "version": version, "commit": commit},
+        "settings": settings,
         "rows": rows, "summary": summary,
         "wall_s": time.perf_counter() - t_start, "cpu_s": time.process_time() - c_start,
         "replay_s_per_dock": [round(x, 4) for x in replay_times],
@@ -424,6 +427,83 @@ def _summary(rows: list[dict[str, Any]], step_ms: np.ndarray, replay_times: list
     return s
 
 
+def summarize_jsonl(path: str, frozen: bool | None = None) -> dict[str, Any]:
+    """Target checks of the last run in a ``--jsonl`` file from its chunk lines alone, so a run
+    cut off before its summary can still be read. Step times are chunk means (chunks have equal
+    env steps), replays per chunk (longest, total); needs the per-traverse records.
+
+    :param frozen: override the run's ``frozen`` setting (read from its start line if any).
+    """
+    with open(path) as f:
+        lines = [json.loads(x) for x in f if x.strip()]
+    starts = [i for i, x in enumerate(lines) if x.get("kind") == "start"]
+    settings = lines[starts[-1]]["settings"] if starts else {}
+    rows = [x for x in lines[starts[-1] if starts else 0:] if x.get("kind") == "chunk"]
+    if not rows:
+        raise ValueError(f"{path}: no chunk lines")
+    frozen = bool(settings.get("frozen", False)) if frozen is None else frozen
+    total = rows[-1]["env_steps"]
+
+    def mean(key: str, a: float, b: float) -> float | None:
+        sel = [r[key] for r in rows if a * total < r["env_steps"] <= b * total + 1e-9]
+        return sum(sel) / len(sel) if sel else None
+
+    first = next(r for r in rows if r["control_steps"] >= 0.1 * rows[-1]["control_steps"])
+    eps = [(t["place_hits"], t["place_n"], t["loc_hits"], t["loc_n"]) for r in rows for t in r.get("per_traverse", [])]
+    em = [t["episodic"] for r in rows for t in r.get("per_traverse", [])]
+    n_rep = sum(r["replays"] for r in rows)
+    s: dict[str, Any] = {
+        "settings": settings, "chunks": len(rows), "control_steps": rows[-1]["control_steps"],
+        "traverses": rows[-1]["traverses"], "neurons_end": rows[-1]["neurons"],
+        "neurons_max": {k: max(r["neurons"][k] for r in rows) for k in rows[-1]["neurons"]},
+        "ms_10_20": mean("ms_per_env_step", 0.1, 0.2), "ms_last_10": mean("ms_per_env_step", 0.9, 1.0),
+        "cpu_ms_10_20": mean("cpu_ms_per_env_step", 0.1, 0.2),
+        "cpu_ms_last_10": mean("cpu_ms_per_env_step", 0.9, 1.0),
+        "replays": n_rep, "replay_cpu_s_max": max(r["replay_cpu_s_max"] for r in rows),
+        "replay_cpu_s_mean": sum(r.get("replay_cpu_s_total", 0.0) for r in rows) / n_rep if n_rep else 0.0,
+        "replay_s_max": max(r["replay_s_max"] for r in rows),
+        "replay_sequences_max": max(r.get("replay_sequences_max", 0) for r in rows),
+        "rss_after_warmup_mb": first["rss_mb"], "rss_max_mb": max(r["rss_mb"] for r in rows),
+        "rss_end_mb": rows[-1]["rss_mb"], "nan": max(r["nan"] for r in rows),
+        "load_range": [min(r["loadavg"] or 0.0 for r in rows), max(r["loadavg"] or 0.0 for r in rows)],
+    }
+    s["rss_growth_mb"] = s["rss_max_mb"] - s["rss_after_warmup_mb"]
+    for w in ("", "cpu_"):
+        a, b = s[f"{w}ms_10_20"], s[f"{w}ms_last_10"]
+        s[f"{w}step_ratio"] = b / a if a and b is not None else None
+    if len(em) >= 10:
+        s["episodic_last5_growth"] = (em[-1] - em[-6]) / em[-1] if em[-1] else 0.0
+        s["episodic_per_traverse_range_second_half"] = [min(em[len(em) // 2:]), max(em[len(em) // 2:])]
+        h = len(em) // 2
+        s["episodic_mean_first_second_half"] = [float(np.mean(em[:h])), float(np.mean(em[h:]))]
+    if len(eps) >= 15:
+        ref, tail = eps[5:10], eps[-max(5, len(eps) // 10):]
+        s["last10pc_traverses"] = len(tail)
+        for k, key in ((0, "acc"), (2, "loc")):
+            s[f"{key}_tr6_10"], s[f"{key}_last5"], s[f"{key}_last10pc"] = (
+                _pooled(ref, k), _pooled(eps[-5:], k), _pooled(tail, k))
+            s[f"{key}_last5_minus_tr6_10"] = window_difference(eps[-5:], ref, k, settings.get("seed", 0))
+            s[f"{key}_last10pc_minus_tr6_10"] = window_difference(tail, ref, k, settings.get("seed", 0))
+    checks = {
+        "cpu_step_ratio": s["cpu_step_ratio"] is not None and s["cpu_step_ratio"] <= TARGET_STEP_RATIO,
+        "step_ratio": s["step_ratio"] is not None and s["step_ratio"] <= TARGET_STEP_RATIO,
+        "replay_cpu_max_1s": s["replay_cpu_s_max"] <= TARGET_REPLAY_S,
+        "replay_wall_max_1s": s["replay_s_max"] <= TARGET_REPLAY_S,
+        "rss_growth_50mb": s["rss_growth_mb"] < TARGET_RSS_MB, "no_nan": s["nan"] == 0,
+    }
+    if not frozen and "episodic_last5_growth" in s:
+        checks["episodic_last5_under_5pc"] = s["episodic_last5_growth"] < 0.05
+    if "acc_tr6_10" in s:
+        checks["place_acc_kept"] = s["acc_last5"] >= s["acc_tr6_10"]
+        checks["loc_kept"] = s["loc_last5"] >= s["loc_tr6_10"]
+        for key, name in (("acc", "place_acc"), ("loc", "loc")):
+            d = s[f"{key}_last10pc_minus_tr6_10"]
+            if d is not None:
+                checks[f"{name}_not_worse_95ci"] = d["ci_hi"] >= 0.0
+    s["checks"] = checks
+    return s
+
+
 def _row_line(r: dict[str, Any]) -> str:
     n = r["neurons"]
     acc = "-" if r["place_accuracy"] is None else f"{r['place_accuracy']:.3f}"
@@ -474,3 +554,18 @@ def table(results: dict[str, Any]) -> str:
     lines.append("checks: " + ", ".join(f"{k} {'ok' if v else 'FAIL'}" for k, v in s["checks"].items()))
     lines.append(f"wall {results['wall_s']:.0f} s, CPU {results['cpu_s']:.0f} s")
     return "\n".join(lines)
+
+
+if __name__ == "__main__":  # python -m dmarm_gym.bench.soak summarize PATH [--frozen]
+    import sys
+
+    args = sys.argv[1:]
+    if len(args) < 2 or args[0] != "summarize" or any(a.startswith("-") and a != "--frozen" for a in args[1:]):
+        print("usage: python -m dmarm_gym.bench.soak summarize PATH [--frozen]", file=sys.stderr)
+        raise SystemExit(2)
+    try:
+        out = summarize_jsonl(next(a for a in args[1:] if a != "--frozen"), frozen=True if "--frozen" in args else None)
+    except (OSError, ValueError, KeyError, StopIteration) as e:
+        print(f"soak summarize: {e}", file=sys.stderr)
+        raise SystemExit(2) from None
+    print(json.dumps(out, indent=1))
