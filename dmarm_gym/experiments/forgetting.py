@@ -30,6 +30,9 @@ CONFIGS: dict[str, dict[str, Any] | None] = {
     "WML/EML max_idle 30000": {"working": {"max_idle": 30_000}, "episodic": {"max_idle": 30_000}},
     "multi-floor (WML/EML max_idle 30000, EML irregular-first)": {
         "working": {"max_idle": 30_000}, "episodic": {"max_idle": 30_000, "eviction": "irregular-first"}},
+    "WML/EML max_idle 20000, EML irregular-first": {
+        "working": {"max_idle": 20_000}, "episodic": {"max_idle": 20_000, "eviction": "irregular-first"}},
+    "replay budget 64": {"replay_budget": 64},
     "unbounded": {**{k: {"max_neurons": None, "max_idle": None, "probation_idle": None}
                      for k in ("working", "episodic", "semantic")}, "replay_budget": None},
 }
