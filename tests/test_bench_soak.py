@@ -66,3 +66,12 @@ def test_soak_cli_rejects_bad_arguments(capsys) -> None:
         main(["memory", "--trim"])
     assert e.value.code == 2
     assert "soak" in capsys.readouterr().err
+
+
+def test_episodic_trend() -> None:
+    flat = [800 + (37 * k) % 41 - 20 for k in range(40)]  # fluctuates, no trend
+    t = soak.episodic_trend(flat)
+    assert abs(t["per5"]) < 0.02 and t["ci_lo"] < 0.0 < t["ci_hi"] and t["traverses"] == 20
+    growing = [500 + 10 * k for k in range(40)]  # +50 per five traverses; second half's mean 795
+    assert soak.episodic_trend(growing)["per5"] == pytest.approx(50 / 795)
+    assert soak.episodic_trend([1, 2, 3]) is None

@@ -347,6 +347,23 @@ def window_difference(end: list[tuple[int, int, int, int]], ref: list[tuple[int,
     return {"diff": float(point), "ci_lo": float(lo), "ci_hi": float(hi)}
 
 
+def episodic_trend(em: list[int]) -> dict[str, float] | None:
+    """Least-squares growth of the episodic count over the second half of the traverses, per
+    five traverses and as a share of that half's mean count, with a 95 % interval from the
+    slope's standard error (treats traverses as independent). A level layer that fluctuates
+    from one traverse to the next has a trend near 0 even where two single counts differ."""
+    y = np.asarray(em[len(em) // 2:], dtype=float)
+    if y.size < 5 or y.mean() <= 0:
+        return None
+    x = np.arange(y.size, dtype=float)
+    slope, icpt = np.polyfit(x, y, 1)
+    resid = y - (slope * x + icpt)
+    se = math.sqrt(float(resid @ resid) / (y.size - 2) / float(((x - x.mean()) ** 2).sum()))
+    k = 5.0 / y.mean()
+    return {"per5": float(slope * k), "ci_lo": float((slope - 1.96 * se) * k), "ci_hi": float((slope + 1.96 * se) * k),
+            "traverses": int(y.size), "mean": float(y.mean())}
+
+
 def _summary(rows: list[dict[str, Any]], step_ms: np.ndarray, replay_times: list[float],
              episode_acc: list[tuple[int, int, int, int]], frozen: bool,
              replay_cpu: list[float], episode_em: list[int] | None = None, seed: int = 0,
@@ -412,10 +429,13 @@ def _summary(rows: list[dict[str, Any]], step_ms: np.ndarray, replay_times: list
     if len(em) >= 10:  # issue 11: the last five traverses add < 5 % of the episodic layer
         s["episodic_last5_growth"] = (em[-1] - em[-6]) / em[-1] if em[-1] else 0.0
         s["episodic_last_traverses"] = em[-10:]
+        s["episodic_trend_second_half"] = episodic_trend(em)
     if not frozen:
         checks["episodic_levels_off"] = s["episodic_growth_second_half"] < 0.05
         if "episodic_last5_growth" in s:
             checks["episodic_last5_under_5pc"] = s["episodic_last5_growth"] < 0.05
+            if s["episodic_trend_second_half"] is not None:  # robust to traverse-to-traverse noise
+                checks["episodic_trend_under_5pc"] = s["episodic_trend_second_half"]["per5"] < 0.05
     if "acc_last5" in s and s["acc_last5"] is not None and s["acc_tr6_10"] is not None:
         checks["place_acc_kept"] = s["acc_last5"] >= s["acc_tr6_10"]  # by the letter: point estimates
         checks["loc_kept"] = (s["loc_last5"] or 0.0) >= (s["loc_tr6_10"] or 0.0)
@@ -476,6 +496,7 @@ def summarize_jsonl(path: str, frozen: bool | None = None) -> dict[str, Any]:
         s["episodic_per_traverse_range_second_half"] = [min(em[len(em) // 2:]), max(em[len(em) // 2:])]
         h = len(em) // 2
         s["episodic_mean_first_second_half"] = [float(np.mean(em[:h])), float(np.mean(em[h:]))]
+        s["episodic_trend_second_half"] = episodic_trend(em)
     if len(eps) >= 15:
         ref, tail = eps[5:10], eps[-max(5, len(eps) // 10):]
         s["last10pc_traverses"] = len(tail)
@@ -493,6 +514,8 @@ def summarize_jsonl(path: str, frozen: bool | None = None) -> dict[str, Any]:
     }
     if not frozen and "episodic_last5_growth" in s:
         checks["episodic_last5_under_5pc"] = s["episodic_last5_growth"] < 0.05
+        if s["episodic_trend_second_half"] is not None:
+            checks["episodic_trend_under_5pc"] = s["episodic_trend_second_half"]["per5"] < 0.05
     if "acc_tr6_10" in s:
         checks["place_acc_kept"] = s["acc_last5"] >= s["acc_tr6_10"]
         checks["loc_kept"] = s["loc_last5"] >= s["loc_tr6_10"]
@@ -539,7 +562,10 @@ def table(results: dict[str, Any]) -> str:
                  f"(+{s['rss_growth_mb']:.1f}); NaN {s['nan']}; episodic growth over the second half "
                  f"{100 * s['episodic_growth_second_half']:.1f} %"
                  + (f", over the last five traverses {100 * s['episodic_last5_growth']:.1f} %"
-                    if "episodic_last5_growth" in s else ""))
+                    if "episodic_last5_growth" in s else "")
+                 + (f", trend over the second half {100 * t['per5']:+.1f} % per five traverses "
+                    f"[{100 * t['ci_lo']:+.1f}, {100 * t['ci_hi']:+.1f}]"
+                    if (t := s.get("episodic_trend_second_half")) else ""))
     if "acc_last5" in s:
         lines.append(f"place acc traverses 6-10 {s['acc_tr6_10']:.3f}, last 5 {s['acc_last5']:.3f}; "
                      f"localization 6-10 {s['loc_tr6_10']:.3f}, last 5 {s['loc_last5']:.3f}")
