@@ -265,6 +265,8 @@ WORLD_READINGS: dict[str, tuple[str, dict | None]] = {
     "soarin, multi-floor (WML/EML max_idle 30000, EML irregular-first)": ("soarin", {
         "working": {"max_idle": 30_000}, "episodic": {"max_idle": 30_000, "eviction": "irregular-first"}}),
     "soarin, replay budget 64": ("soarin", {"replay_budget": 64}),
+    "soarin, WML/EML max_idle 30000 (lru)": ("soarin", {
+        "working": {"max_idle": 30_000}, "episodic": {"max_idle": 30_000}}),
     "soarin, WML/EML max_idle 20000, EML irregular-first": ("soarin", {
         "working": {"max_idle": 20_000}, "episodic": {"max_idle": 20_000, "eviction": "irregular-first"}}),
     "soarin, WML/EML max_idle 5000, no caps": ("soarin", {
