@@ -388,7 +388,8 @@ def _summary(rows: list[dict[str, Any]], step_ms: np.ndarray, replay_times: list
         "replays": len(replay_times),
         "rss_after_warmup_mb": first["rss_mb"],
         "rss_end_mb": end["rss_mb"],
-        "rss_growth_mb": end["rss_mb"] - first["rss_mb"],
+        "rss_max_mb": max(r["rss_mb"] for r in rows if r["control_steps"] >= first["control_steps"]),
+        "rss_growth_mb": max(r["rss_mb"] for r in rows if r["control_steps"] >= first["control_steps"]) - first["rss_mb"],
         "nan": end["nan"],
         "traverses": end["traverses"],
     }
@@ -469,6 +470,7 @@ def summarize_jsonl(path: str, frozen: bool | None = None) -> dict[str, Any]:
         return sum(sel) / len(sel) if sel else None
 
     first = next(r for r in rows if r["control_steps"] >= 0.1 * rows[-1]["control_steps"])
+    after = [r for r in rows if r["control_steps"] >= first["control_steps"]]
     eps = [(t["place_hits"], t["place_n"], t["loc_hits"], t["loc_n"]) for r in rows for t in r.get("per_traverse", [])]
     em = [t["episodic"] for r in rows for t in r.get("per_traverse", [])]
     n_rep = sum(r["replays"] for r in rows)
@@ -483,7 +485,7 @@ def summarize_jsonl(path: str, frozen: bool | None = None) -> dict[str, Any]:
         "replay_cpu_s_mean": sum(r.get("replay_cpu_s_total", 0.0) for r in rows) / n_rep if n_rep else 0.0,
         "replay_s_max": max(r["replay_s_max"] for r in rows),
         "replay_sequences_max": max(r.get("replay_sequences_max", 0) for r in rows),
-        "rss_after_warmup_mb": first["rss_mb"], "rss_max_mb": max(r["rss_mb"] for r in rows),
+        "rss_after_warmup_mb": first["rss_mb"], "rss_max_mb": max(r["rss_mb"] for r in after),
         "rss_end_mb": rows[-1]["rss_mb"], "nan": max(r["nan"] for r in rows),
         "load_range": [min(r["loadavg"] or 0.0 for r in rows), max(r["loadavg"] or 0.0 for r in rows)],
     }
