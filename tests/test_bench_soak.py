@@ -25,12 +25,34 @@ def test_soak_smoke_rows_summary_and_jsonl(tmp_path) -> None:
             assert r["malloc_in_use_mb"] > 0 and r["malloc_free_mb"] >= 0
     assert rows[-1]["neurons"]["episodic"] >= rows[0]["neurons"]["episodic"]
     s = res["summary"]
-    assert {"step_ratio", "replay_max_1s", "rss_growth_50mb", "no_nan"} <= set(s["checks"])
+    assert {"step_ratio", "replay_cpu_max_1s", "replay_wall_max_1s", "rss_growth_50mb", "no_nan"} <= set(s["checks"])
     lines = [json.loads(x) for x in path.read_text().splitlines()]
-    assert [x["kind"] for x in lines] == ["chunk"] * 3 + ["summary"]
+    assert [x["kind"] for x in lines] == ["start"] + ["chunk"] * 3 + ["summary"]
+    assert lines[0]["settings"] == res["settings"]
+    part = soak.summarize_jsonl(str(path))  # what a cut-off run's chunk lines give
+    assert part["chunks"] == 3 and part["neurons_end"] == rows[-1]["neurons"]
+    assert part["replays"] == s["replays"] and part["replay_cpu_s_max"] == pytest.approx(s["replay_cpu_s_max"])
+    assert part["checks"]["no_nan"] and part["rss_end_mb"] == rows[-1]["rss_mb"]
     assert lines[-1]["neurons_end"] == rows[-1]["neurons"]
     assert "control st" in soak.table(res) and "rep CPU" in soak.table(res)
-    assert s["replays_over_1s_wall"] <= s["replays"]
+    assert s["replays_over_1s_wall"] <= s["replays"] and s["replays_over_1s_cpu"] <= s["replays"]
+    assert len(res["replay_sequences_per_dock"]) == len(res["replay_cpu_s_per_dock"]) == s["replays"]
+    assert res["per_traverse"] == [t for r in rows for t in r["per_traverse"]]
+    assert len(res["per_traverse"]) == rows[-1]["traverses"]
+
+
+def test_window_difference_interval() -> None:
+    same = [(90, 100, 50, 100)] * 5
+    d = soak.window_difference(same, same, 2)
+    assert d == {"diff": 0.0, "ci_lo": 0.0, "ci_hi": 0.0}
+    noisy = [(90, 100, 40 + 5 * k, 100) for k in range(5)]  # localization 0.40-0.60, mean 0.50
+    d = soak.window_difference(noisy, same, 2, seed=1)
+    assert d["diff"] == pytest.approx(0.0) and d["ci_lo"] < 0.0 < d["ci_hi"]
+    worse = [(90, 100, 30, 100)] * 5
+    d = soak.window_difference(worse, noisy, 2, seed=1)
+    assert d["diff"] == pytest.approx(-0.2) and d["ci_hi"] < 0.0
+    assert soak.window_difference(worse, noisy, 0)["diff"] == pytest.approx(0.0)
+    assert soak.window_difference([], same, 2) is None
 
 
 def test_soak_cli_rejects_bad_arguments(capsys) -> None:
@@ -44,3 +66,12 @@ def test_soak_cli_rejects_bad_arguments(capsys) -> None:
         main(["memory", "--trim"])
     assert e.value.code == 2
     assert "soak" in capsys.readouterr().err
+
+
+def test_episodic_trend() -> None:
+    flat = [800 + (37 * k) % 41 - 20 for k in range(40)]  # fluctuates, no trend
+    t = soak.episodic_trend(flat)
+    assert abs(t["per5"]) < 0.02 and t["ci_lo"] < 0.0 < t["ci_hi"] and t["traverses"] == 20
+    growing = [500 + 10 * k for k in range(40)]  # +50 per five traverses; second half's mean 795
+    assert soak.episodic_trend(growing)["per5"] == pytest.approx(50 / 795)
+    assert soak.episodic_trend([1, 2, 3]) is None
