@@ -237,3 +237,64 @@ def test_working_and_episodic_is_the_mean_of_the_working_and_episodic_nearest_be
     np.testing.assert_allclose(w, [0.0, 1.0])
     assert e[0] > e[1]
     np.testing.assert_allclose(_frozen_belief(mem, x), (w + e) / 2)
+
+
+def _label_rows(layer, rows_votes: dict[int, list[float]]) -> None:
+    v = layer.extra("votes")
+    v[:] = 0.0
+    for r, c in rows_votes.items():
+        v[r, :2] = c
+
+
+def test_working_weight_reads_the_labelled_neuron_nearest_to_the_input_not_to_the_context() -> None:
+    mem = _trained("working-weight")
+    x = PATS["a"]
+    W, C = mem.wm.weights, mem.wm.contexts
+    order = [int(r) for r in np.argsort(((W - x) ** 2).sum(1))]
+    near = order[0]
+    # another neuron that wins the layer's own distance once the context is its stored context
+    for alt in order[1:]:
+        mem.wm.context[:] = C[alt]
+        T = mem.wm.distances(mem.wm.match(x, exact=False).q, np.array([near, alt]))
+        if T[1] < T[0]:
+            break
+    else:
+        pytest.fail("no neuron wins by context")
+    _label_rows(mem.wm, {near: [0.0, 2.0], alt: [3.0, 1.0]})
+    mem._label_version += 1
+    assert mem.wm.match(x, exact=False).b != near
+    np.testing.assert_allclose(_frozen_belief(mem, x), [0.0, 1.0])  # the weight decides
+    assert _frozen_belief(mem, x, "working")[0] > 0.5  # the context-weighted readout follows alt
+    mem.wm.context[:] = 0.0  # another context: the same answer
+    np.testing.assert_allclose(_frozen_belief(mem, x), [0.0, 1.0])
+
+
+def test_working_bmu_weight_prefers_the_working_bmus_own_counts() -> None:
+    mem = _trained("working-bmu-weight")
+    x = PATS["b"]
+    b = mem.wm.match(x, exact=False).b
+    W = mem.wm.weights
+    other = [int(r) for r in np.argsort(((W - x) ** 2).sum(1)) if r != b]
+    _label_rows(mem.wm, {b: [1.0, 3.0], other[0]: [2.0, 0.0]})
+    mem._label_version += 1
+    np.testing.assert_allclose(_frozen_belief(mem, x), [0.25, 0.75])
+    _label_rows(mem.wm, {other[0]: [2.0, 0.0], other[-1]: [0.0, 1.0]})  # BMU unlabelled
+    mem._label_version += 1
+    np.testing.assert_allclose(_frozen_belief(mem, x), [1.0, 0.0])
+
+
+def test_working_weight_and_episodic_is_the_mean_of_two_weight_nearest_beliefs() -> None:
+    mem = _trained("working-weight-and-episodic")
+    x = PATS["a"]
+    wb = mem.wm.match(x, exact=False).b
+    xe = mem.wm.weight(wb)  # what the episodic layer receives
+    Wm, We = mem.wm.weights, mem.em.weights
+    wn = int(np.argmin(((Wm - x) ** 2).sum(1)))
+    en = [int(r) for r in np.argsort(((We - xe) ** 2).sum(1))]
+    _label_rows(mem.wm, {wn: [0.0, 1.0]})
+    _label_rows(mem.em, {en[0]: [3.0, 1.0], en[-1]: [0.0, 5.0]})
+    mem._label_version += 1
+    np.testing.assert_allclose(_frozen_belief(mem, x), [0.375, 0.625])
+    mem.wm.extra("votes")[:] = 0.0  # no working labels (e.g. all removed): the episodic half answers
+    mem._label_version += 1
+    np.testing.assert_allclose(_frozen_belief(mem, x), [0.75, 0.25])

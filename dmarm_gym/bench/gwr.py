@@ -51,7 +51,7 @@ LR = (0.2, 0.001)
 READOUT_OPTIONS = (("nearest", 1), ("nearest", 3), ("votes", 3), ("neighbourhood", 1), ("episodic", 1),
                    ("episodic-nearest", 1), ("episodic-knn", 3), ("episodic-knn", 5),
                    ("episodic-neighbourhood", 1), ("working", 1), ("working-episodic", 1), ("working-and-episodic", 1),
-                   ("layers", 1))
+                   ("layers", 1), ("working-weight", 1), ("working-bmu-weight", 1), ("working-weight-and-episodic", 1))
 
 
 def load(name: str, seed: int = 0) -> tuple[np.ndarray, list[str], np.ndarray, list[str]]:
@@ -177,8 +177,9 @@ def dmarm_config(variant: str, a_gwr: float, dim: int) -> dict[str, Any]:
 
 
 def run_dmarm(variant: str, a_gwr: float, data: tuple, epochs: int, labels: list[str | None],
-              seed: int = 0) -> dict[str, Any]:
-    """Train the full memory; episodic neurons, QE and the semantic readout's accuracy."""
+              seed: int = 0, readouts: Sequence[tuple[str, int]] | None = None) -> dict[str, Any]:
+    """Train the full memory; episodic neurons, QE and the semantic readout's accuracy
+    (``readouts``: the ``READOUT_OPTIONS`` subset also scored; default all)."""
     Xtr, _, Xte, yte = data
     classes = tuple(sorted(set(yte) | {v for v in labels if v is not None}))
     mem = DMARM(Xtr.shape[1], labels=classes, config=dmarm_config(variant, a_gwr, Xtr.shape[1]),
@@ -193,9 +194,9 @@ def run_dmarm(variant: str, a_gwr: float, data: tuple, epochs: int, labels: list
         mem.end_epoch()
         qe /= len(Xtr)
     mem.reset_context()
-    acc, readouts, us = readout_scores(mem, Xte, yte)
+    acc, scores, us = readout_scores(mem, Xte, yte, readouts)
     return {"neurons": peak, "final": mem.em.n, "semantic": mem.sm.n, "qe": qe, "atqe": None,
-            "label_acc": acc, "label_acc_bmu": None, "readouts": readouts, "readout_us": us}
+            "label_acc": acc, "label_acc_bmu": None, "readouts": scores, "readout_us": us}
 
 
 def readout_scores(mem: DMARM, X: np.ndarray, y: list[str | None],
@@ -364,10 +365,11 @@ def run_office(seed: int, cache: str | None = None, traverses: int | None = None
 
 
 def readout_study(seeds: Sequence[int], sets: Sequence[str] | None = None, jsonl: str | None = None,
-                  cache: str | None = None) -> list[dict[str, Any]]:
+                  cache: str | None = None, readouts: Sequence[tuple[str, int]] | None = None) -> list[dict[str, Any]]:
     """Label accuracy of every readout of both DM-ARM variants beside the single layers'
     associative rule, per data set and seed (``jsonl``: append each row as it is measured;
-    ``cache``: office stream cache pattern with ``{seed}``)."""
+    ``cache``: office stream cache pattern with ``{seed}``; ``readouts``: the
+    ``READOUT_OPTIONS`` subset scored, default all)."""
     import json
 
     out = []
@@ -376,7 +378,7 @@ def readout_study(seeds: Sequence[int], sets: Sequence[str] | None = None, jsonl
             if sets is not None and name not in sets:
                 continue
             if name == "office":
-                rows = run_office(seed, cache.format(seed=seed) if cache else None)
+                rows = run_office(seed, cache.format(seed=seed) if cache else None, readouts=readouts)
             else:
                 data = load(name, seed)
                 labels = few_labels(data[1], LABELS_PER_CLASS, seed)
@@ -384,7 +386,8 @@ def readout_study(seeds: Sequence[int], sets: Sequence[str] | None = None, jsonl
                 for model in MODELS:
                     t0 = time.perf_counter()
                     if model.startswith("dmarm"):
-                        r = run_dmarm(model.removeprefix("dmarm-"), a, data, epochs, labels, seed=seed)
+                        r = run_dmarm(model.removeprefix("dmarm-"), a, data, epochs, labels, seed=seed,
+                                      readouts=readouts)
                     else:
                         r = run_layer(model, a, data, epochs, labels)
                     rows.append({"model": model, **r, "seconds": round(time.perf_counter() - t0, 1)})
@@ -569,6 +572,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--cache", default=None, help="office stream cache, '{seed}' in the name")
     ap.add_argument("--from", dest="src", default=None, help="summarise this JSON-lines file instead")
     ap.add_argument("--only", nargs="+", default=None, help="readouts shown in the table")
+    ap.add_argument("--score", nargs="+", default=None, metavar="READOUT[:K]",
+                    help="--readouts: score only these readouts (belief_k K, default 1)")
     ap.add_argument("--json", action="store_true", help="print the summary as JSON")
     ap.add_argument("--markdown", default=None, metavar="MODEL",
                     help="print a markdown pivot for this DM-ARM model (dmarm-soarin, dmarm-gamma-gwr)")
@@ -582,6 +587,17 @@ def main(argv: list[str] | None = None) -> int:
                     help="--curve: read bench.memory outputs (last line JSON), '{seed}' in the name")
     args = ap.parse_args(argv)
     import os
+
+    from dmarm_gym.memory.dmarm import READOUTS
+
+    score = None
+    if args.score:
+        score = []
+        for item in args.score:
+            mode, _, k = item.partition(":")
+            if mode not in READOUTS or (k and not (k.isdigit() and int(k) >= 1)):
+                ap.error(f"--score: {item!r} is not READOUT[:K] with READOUT one of {READOUTS} and K >= 1")
+            score.append((mode, int(k) if k else 1))
 
     if args.src and not os.path.isfile(args.src):
         ap.error(f"--from: no such file {args.src!r}")
@@ -642,7 +658,7 @@ def main(argv: list[str] | None = None) -> int:
         with open(args.src) as f:
             rows = [json.loads(line) for line in f if line.strip()]
     elif args.readouts:
-        rows = readout_study(args.seeds, args.sets, args.jsonl, args.cache)
+        rows = readout_study(args.seeds, args.sets, args.jsonl, args.cache, score)
     else:
         print(table(run()))
         return 0

@@ -22,7 +22,8 @@ VARIANTS = ("soarin", "gamma-gwr")
 LABEL_INSERTION = ("and", "mismatch", "always")
 #: label readouts (docs/model.md, "Label readout"; the default is "working-and-episodic")
 READOUTS = ("nearest", "neighbourhood", "votes", "episodic", "episodic-nearest", "episodic-knn",
-            "episodic-neighbourhood", "working", "working-episodic", "working-and-episodic", "layers")
+            "episodic-neighbourhood", "working", "working-episodic", "working-and-episodic", "layers",
+            "working-weight", "working-bmu-weight", "working-weight-and-episodic")
 
 
 @dataclass
@@ -353,6 +354,20 @@ class DMARM:
         v = ev[lab[int(np.argmin(layer.distances(q, lab)))]]
         return v / v.sum()
 
+    def _nearest_by_weight(self, layer: SOARIN, which: str, q: np.ndarray | None) -> np.ndarray | None:
+        """Normalised label counts of the labelled neuron of ``layer`` whose weight is nearest
+        (squared Euclidean) to the input block of the scaled query ``q``: the gamma contexts
+        do not enter; ``None`` if nothing is labelled."""
+        if q is None:
+            return None
+        lab = self._labelled_rows(layer, which)
+        if lab.size == 0:
+            return None
+        d = layer.dim
+        diff = layer._S[lab, :d] - q[:d]  # block 0 of a row is the weight times one constant
+        v = layer.extra("votes")[lab[int(np.argmin(np.einsum("ij,ij->i", diff, diff)))], :len(self.labels)]
+        return v / v.sum()
+
     def _episodic_knn(self, q: np.ndarray | None) -> np.ndarray | None:
         """``belief_k`` nearest labelled episodic neurons, normalised counts weighted
         ``exp(-(T_j - T_min) / -ln(a_T))`` (EML threshold); ``None`` if nothing is labelled."""
@@ -403,9 +418,21 @@ class DMARM:
             return np.zeros(L)
         mode = self.config["readout"]
         if mode in ("episodic-knn", "episodic-neighbourhood", "working", "working-episodic",
-                    "working-and-episodic", "layers") and e_row >= 0:
+                    "working-and-episodic", "layers", "working-weight", "working-bmu-weight",
+                    "working-weight-and-episodic") and e_row >= 0:
             out = None
-            if mode == "episodic-knn":
+            if mode == "working-weight":  # the labelled working neuron nearest to the input
+                out = self._nearest_by_weight(self.wm, "working", w_q)
+            elif mode == "working-bmu-weight":  # the working BMU's own counts, else working-weight
+                out = self._own_or_nearest(self.wm, "working", w_row, None)
+                if out is None:
+                    out = self._nearest_by_weight(self.wm, "working", w_q)
+            elif mode == "working-weight-and-episodic":  # mean of working-weight and the episodic
+                # layer's weight-nearest labelled neuron to the working BMU's weight
+                pw = self._nearest_by_weight(self.wm, "working", w_q)
+                pe = self._nearest_by_weight(self.em, "episodic", e_q)
+                out = pe if pw is None else pw if pe is None else (pw + pe) * 0.5
+            elif mode == "episodic-knn":
                 out = self._episodic_knn(e_q)
             elif mode == "episodic-neighbourhood":
                 out = self._episodic_neighbourhood(e_row)
