@@ -70,3 +70,27 @@ def test_cli_names_a_missing_input_file(capsys, tmp_path) -> None:
     with pytest.raises(SystemExit) as e:
         gwr.main(["--curve", "route", "--seeds", "0", "--logs", str(tmp_path / "r{seed}.log")])
     assert e.value.code == 2 and "r0.log" in capsys.readouterr().err
+
+
+def test_cli_score_names_a_bad_readout(capsys) -> None:
+    for bad in ("magic", "working-weight:0", "nearest:x"):
+        with pytest.raises(SystemExit) as e:
+            gwr.main(["--readouts", "--score", bad])
+        assert e.value.code == 2 and "--score" in capsys.readouterr().err
+
+
+def test_readout_scores_scores_only_the_readouts_asked_for() -> None:
+    from dmarm_gym.memory import DMARM
+
+    data = gwr.load("iris")
+    labels = gwr.few_labels(data[1], 5)
+    mem = DMARM(4, labels=("0", "1", "2"), seed=0)
+    for x, lab in zip(data[0], labels, strict=True):
+        mem.step(x, label=lab)
+    mem.config["readout"] = "nearest"
+    acc, scores, _ = gwr.readout_scores(mem, data[2], data[3], (("working-weight", 1), ("episodic-knn", 3)))
+    assert sorted(scores) == ["episodic-knn k3", "working-weight k1"]
+    assert mem.config["readout"] == "nearest" and mem.config["belief_k"] == 1  # restored
+    assert acc == pytest.approx(mem.score(data[2], data[3]))
+    mem.config["readout"] = "working-weight"
+    assert scores["working-weight k1"] == pytest.approx(mem.score(data[2], data[3]))

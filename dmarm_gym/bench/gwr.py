@@ -573,7 +573,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--from", dest="src", default=None, help="summarise this JSON-lines file instead")
     ap.add_argument("--only", nargs="+", default=None, help="readouts shown in the table")
     ap.add_argument("--score", nargs="+", default=None, metavar="READOUT[:K]",
-                    help="--readouts: score only these readouts (belief_k K, default 1)")
+                    help="--readouts: score only these readouts (belief_k K, default 1); "
+                         "--readout-speed: time these")
     ap.add_argument("--json", action="store_true", help="print the summary as JSON")
     ap.add_argument("--markdown", default=None, metavar="MODEL",
                     help="print a markdown pivot for this DM-ARM model (dmarm-soarin, dmarm-gamma-gwr)")
@@ -607,7 +608,8 @@ def main(argv: list[str] | None = None) -> int:
             ap.error(f"--logs: no such file(s) {missing}")
     if args.readout_speed:
         seed = args.seeds[0]
-        r = readout_speed(seed, args.cache.format(seed=seed) if args.cache else None)
+        kw = {"modes": tuple(m for m, _ in score)} if score else {}
+        r = readout_speed(seed, args.cache.format(seed=seed) if args.cache else None, **kw)
         print(json.dumps(r))
         return 0
     if args.reference:
