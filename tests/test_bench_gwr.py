@@ -94,3 +94,25 @@ def test_readout_scores_scores_only_the_readouts_asked_for() -> None:
     assert acc == pytest.approx(mem.score(data[2], data[3]))
     mem.config["readout"] = "working-weight"
     assert scores["working-weight k1"] == pytest.approx(mem.score(data[2], data[3]))
+
+
+def test_label_propagation_along_edges_reads_the_graph_not_the_distance() -> None:
+    import numpy as np
+
+    from dmarm_gym.memory import SOARIN, LayerParams
+
+    layer = SOARIN(2, LayerParams(K=0))
+    ids = [layer.add_neuron(np.array([[float(i), 0.0]])) for i in range(5)]
+    for a, b in ((0, 1), (1, 2), (2, 3)):  # a chain 0-1-2-3, neuron 4 isolated
+        layer.add_edge(ids[a], ids[b])
+    nv = np.zeros((5, 2))
+    nv[0], nv[3] = [1.0, 0.0], [0.0, 1.0]
+    labelled = nv.sum(1) > 0
+    H = gwr._harmonic(layer, nv, labelled)
+    np.testing.assert_allclose(H[1], [2 / 3, 1 / 3], atol=1e-9)  # harmonic on a chain: linear
+    np.testing.assert_allclose(H[2], [1 / 3, 2 / 3], atol=1e-9)
+    np.testing.assert_allclose(H[[0, 3]], nv[[0, 3]])  # labelled neurons keep their counts
+    assert H[4].sum() == 0  # not connected: nothing reaches it
+    np.testing.assert_allclose(gwr._hop_nearest(layer, 1, nv, labelled), [1.0, 0.0])
+    np.testing.assert_allclose(gwr._hop_nearest(layer, 2, nv, labelled), [0.0, 1.0])
+    assert gwr._hop_nearest(layer, 4, nv, labelled) is None

@@ -214,7 +214,7 @@ def readout_scores(mem: DMARM, X: np.ndarray, y: list[str | None],
     out = {"default": acc()}
     us = {}
     try:
-        for mode, k in options or READOUT_OPTIONS:  # the other readouts of the same trained memory
+        for mode, k in READOUT_OPTIONS if options is None else options:  # the other readouts of the same trained memory
             mem.config["readout"], mem.config["belief_k"] = mode, k
             t0 = time.perf_counter()
             out[f"{mode} k{k}"] = acc()
@@ -488,6 +488,122 @@ def study_table(summary: Sequence[dict[str, Any]], only: Sequence[str] | None = 
     return "\n".join(lines)
 
 
+# ---------------------------------------------------------------------- read-time propagation
+#: working-layer readouts of :func:`propagation_scores` (measured against ``working-weight``)
+PROPAGATION = ("weight-nearest", "weight-knn3", "context-nearest", "hop-nearest", "harmonic")
+
+
+def _hop_nearest(layer: SOARIN, row: int, nv: np.ndarray, labelled: np.ndarray) -> np.ndarray | None:
+    """Summed normalised counts of the labelled neurons fewest edges away from ``row``."""
+    if labelled[row]:
+        return nv[row]
+    seen, frontier = {row}, [row]
+    while frontier:
+        nxt = [r for f in frontier for r in (layer.row_of(b) for b in layer.adj[layer.id_of(f)])
+               if not (r in seen or seen.add(r))]
+        hit = [r for r in nxt if labelled[r]]
+        if hit:
+            return nv[hit].sum(axis=0)
+        frontier = nxt
+    return None
+
+
+def _harmonic(layer: SOARIN, nv: np.ndarray, labelled: np.ndarray, iters: int = 200) -> np.ndarray:
+    """Label propagation along the layer's edges: unlabelled neurons take the mean belief of
+    their neighbours (``iters`` sweeps), labelled ones keep their counts (harmonic solution)."""
+    pairs = [(layer.row_of(a), layer.row_of(b)) for a, nb in layer.adj.items() for b in nb]
+    F = nv.copy()
+    if not pairs:
+        return F
+    i, j = np.array(pairs).T
+    deg = np.bincount(i, minlength=layer.n).astype(float)
+    for _ in range(iters):
+        S = np.zeros_like(F)
+        np.add.at(S, i, F[j])
+        F = np.where(labelled[:, None], nv, np.where(deg[:, None] > 0, S / np.maximum(deg, 1.0)[:, None], F))
+    return F
+
+
+def propagation_scores(mem: DMARM, X: np.ndarray, y: list[str | None]) -> dict[str, float]:
+    """Held-out accuracy of :data:`PROPAGATION` readouts of the working layer of a trained
+    ``mem`` (frozen steps; BMU rows recorded): the labelled neuron nearest by weight (=
+    ``readout="working-weight"``), the 3 nearest by weight (summed normalised counts), the
+    nearest by the layer's context distance (= ``"working"`` without the BMU's own counts),
+    the labelled neurons fewest edges from the BMU, and harmonic label propagation along edges
+    read at the BMU. Fallback when a graph readout finds nothing: ``weight-nearest``."""
+    wm, L = mem.wm, len(mem.labels)
+    v = wm.extra("votes")[: wm.n, :L]
+    tot = v.sum(axis=1)
+    labelled = tot > 0
+    lab = np.flatnonzero(labelled)
+    nv = np.zeros_like(v)
+    nv[lab] = v[lab] / tot[lab, None]
+    H = _harmonic(wm, nv, labelled)
+    W = wm.weights[lab]
+    seen: list[tuple[int, np.ndarray]] = []
+    orig = mem._belief
+
+    def spy(T, b=-1, e_row=-1, e_q=None, w_row=-1, w_q=None):  # type: ignore[no-untyped-def]
+        seen.append((w_row, None if w_q is None else w_q.copy()))
+        return orig(T, b, e_row, e_q, w_row, w_q)
+
+    mem._belief = spy  # type: ignore[method-assign]
+    try:
+        mem.predict(X)
+    finally:
+        del mem._belief
+    hits = {k: 0 for k in PROPAGATION}
+    n = 0
+    for x, t, (row, q) in zip(X, y, seen, strict=True):
+        if t is None or lab.size == 0:
+            continue
+        n += 1
+        dx = ((W - x) ** 2).sum(axis=1)
+        near = nv[lab[int(np.argmin(dx))]]
+        hop = _hop_nearest(wm, row, nv, labelled)
+        out = {"weight-nearest": near, "weight-knn3": nv[lab[np.argsort(dx)[:3]]].sum(axis=0),
+               "context-nearest": nv[lab[int(np.argmin(wm.distances(q, lab)))]],
+               "hop-nearest": near if hop is None else hop,
+               "harmonic": H[row] if H[row].sum() > 0 else near}
+        for k, bel in out.items():
+            hits[k] += mem.labels[int(np.argmax(bel))] == t
+    return {k: h / max(n, 1) for k, h in hits.items()}
+
+
+def propagation_study(seeds: Sequence[int], sets: Sequence[str] | None = None,
+                      jsonl: str | None = None) -> list[dict[str, Any]]:
+    """:func:`propagation_scores` of DM-ARM SOARIN beside the single Gamma-GWR layer, per
+    data set of ``STUDY_SETS`` (not the office) and seed; rows in the ``readout_study`` format."""
+    import json
+
+    out = []
+    for seed in seeds:
+        for name, a, epochs in STUDY_SETS:
+            if name == "office" or (sets is not None and name not in sets):
+                continue
+            data = load(name, seed)
+            labels = few_labels(data[1], LABELS_PER_CLASS, seed)
+            base = run_layer("gamma-gwr", a, data, epochs, labels)
+            classes = tuple(sorted(set(data[3]) | {v for v in labels if v is not None}))
+            mem = DMARM(data[0].shape[1], labels=classes, config=dmarm_config("soarin", a, data[0].shape[1]),
+                        variant="soarin", seed=seed)
+            for _ in range(epochs):
+                for x, lab in zip(data[0], labels, strict=True):
+                    mem.step(x, label=lab)
+                mem.end_epoch()
+            mem.reset_context()
+            scores = propagation_scores(mem, data[2], data[3])
+            for row in ({"model": "gamma-gwr", **base},
+                        {"model": "dmarm-soarin", "label_acc": readout_scores(mem, data[2], data[3], ())[0],
+                         "readouts": scores}):
+                row = {"data": name, "a_T": a, "epochs": epochs, "seed": seed, **row}
+                out.append(row)
+                if jsonl:
+                    with open(jsonl, "a") as f:
+                        f.write(json.dumps(row) + "\n")
+    return out
+
+
 # ---------------------------------------------------------------------- SOARIN against the curve
 #: Gamma-GWR operating points of the curve (``bench.memory.WORLD_READINGS`` / ``READINGS`` names)
 CURVE_WORLD = ("gamma-gwr", "gamma-gwr matched to a_T 0.9995", "gamma-gwr matched to a_T 0.9997",
@@ -578,6 +694,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", action="store_true", help="print the summary as JSON")
     ap.add_argument("--markdown", default=None, metavar="MODEL",
                     help="print a markdown pivot for this DM-ARM model (dmarm-soarin, dmarm-gamma-gwr)")
+    ap.add_argument("--propagation", action="store_true",
+                    help="working-layer readouts incl. label propagation along edges over --seeds")
     ap.add_argument("--readout-speed", action="store_true",
                     help="median frozen-step time per readout on one office map (--cache, --seeds: first)")
     ap.add_argument("--reference", action="store_true",
@@ -659,6 +777,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.src:
         with open(args.src) as f:
             rows = [json.loads(line) for line in f if line.strip()]
+    elif args.propagation:
+        rows = propagation_study(args.seeds, args.sets, args.jsonl)
     elif args.readouts:
         rows = readout_study(args.seeds, args.sets, args.jsonl, args.cache, score)
     else:
