@@ -401,7 +401,8 @@ def readout_study(seeds: Sequence[int], sets: Sequence[str] | None = None, jsonl
 
 
 def readout_speed(seed: int = 0, cache: str | None = None, learned: int = 2, steps: int = 800,
-                  modes: Sequence[str] = ("nearest", "episodic-nearest", "working-and-episodic")) -> dict[str, Any]:
+                  modes: Sequence[str] = ("nearest", "working-and-episodic", "working-weight-and-episodic")
+                  ) -> dict[str, Any]:
     """Median wall time of a frozen step per readout: one DM-ARM SOARIN learns ``learned``
     office traverses, a copy per readout then steps through the next traverse, the readouts
     alternating step by step (so load changes hit them alike; quote ratios only)."""

@@ -20,7 +20,7 @@ FORMAT_VERSION = 1
 LAYERS = ("working", "episodic", "semantic")
 VARIANTS = ("soarin", "gamma-gwr")
 LABEL_INSERTION = ("and", "mismatch", "always")
-#: label readouts (docs/model.md, "Label readout"; the default is "working-and-episodic")
+#: label readouts (docs/model.md, "Label readout"; the default is "working-weight-and-episodic")
 READOUTS = ("nearest", "neighbourhood", "votes", "episodic", "episodic-nearest", "episodic-knn",
             "episodic-neighbourhood", "working", "working-episodic", "working-and-episodic", "layers",
             "working-weight", "working-bmu-weight", "working-weight-and-episodic")
@@ -219,10 +219,10 @@ class DMARM:
         cfg.update({
             "belief_k": 1,          # labelled semantic neurons read for the label belief
             # how the belief is read (READOUTS; docs/model.md, "Label readout"): the default
-            # "working-and-episodic" averages the working and the episodic layer's answers (each
-            # the BMU's own label counts, else the nearest labelled neuron's); "nearest" is the
-            # paper's (the nearest labelled semantic neuron(s))
-            "readout": "working-and-episodic",
+            # "working-weight-and-episodic" averages the working and the episodic layer's answers
+            # (each the labelled neuron whose weight is nearest to the layer's input; contexts
+            # do not enter); "nearest" is the paper's (the nearest labelled semantic neuron(s))
+            "readout": "working-weight-and-episodic",
             "location_cap": 20,     # running-mean count cap of stored locations
             "replay_length": None,  # None: K_sm + K_em + 1 (eqs. 13-14)
             "capacity": 64,         # initial rows per layer (grows by doubling)
@@ -409,9 +409,13 @@ class DMARM:
         labelled episodic neuron nearest to the episodic query ``e_q``; ``"episodic-knn"``,
         ``"episodic-neighbourhood"``; ``"working"``: the working BMU ``w_row``'s counts, or
         else the nearest labelled working neuron's (query ``w_q``); ``"working-episodic"``,
-        ``"working-and-episodic"`` (the default: the mean of ``working`` and
-        ``episodic-nearest``) and ``"layers"`` (also the semantic ``nearest``). Each falls back
-        to the semantic ``nearest`` while its layers hold no label.
+        ``"working-and-episodic"`` (the mean of ``working`` and ``episodic-nearest``),
+        ``"layers"`` (also the semantic ``nearest``); ``"working-weight"``: the labelled working
+        neuron whose weight is nearest to the input (contexts ignored), ``"working-bmu-weight"``
+        (the working BMU's counts first) and ``"working-weight-and-episodic"`` (the default:
+        the mean of ``working-weight`` and the same rule in the episodic layer, whose input is
+        the working BMU's weight). Each falls back to the semantic ``nearest`` while its layers
+        hold no label.
         """
         L = len(self.labels)
         if T is None or L == 0:
