@@ -4,7 +4,9 @@ Gamma-GWR and of SOARIN on Iris, digits and the synthetic route stream, 1 and 5 
 ``python -m dmarm_gym.bench gwr [--json] [--quick]``. Needs scikit-learn (``pip install -e
 '.[bench]'``) for its bundled Iris and digits data. ``python -m dmarm_gym.bench.gwr`` adds:
 ``--readouts --seeds ...`` (every label readout against the single layers over seeds, with
-95% intervals; ``--from F`` / ``--markdown MODEL`` summarise a ``--jsonl`` file), ``--curve
+95% intervals; ``--score`` picks the readouts; ``--from F`` / ``--markdown MODEL`` summarise a
+``--jsonl`` file), ``--propagation`` (working-layer readouts incl. label propagation along
+edges), ``--curve
 world|route`` (SOARIN's default against Gamma-GWR's neurons-vs-TQE curve over seeds),
 ``--reference`` (our layer under the reference demo's protocol) and ``--readout-speed``.
 
