@@ -4,7 +4,9 @@ Gamma-GWR and of SOARIN on Iris, digits and the synthetic route stream, 1 and 5 
 ``python -m dmarm_gym.bench gwr [--json] [--quick]``. Needs scikit-learn (``pip install -e
 '.[bench]'``) for its bundled Iris and digits data. ``python -m dmarm_gym.bench.gwr`` adds:
 ``--readouts --seeds ...`` (every label readout against the single layers over seeds, with
-95% intervals; ``--from F`` / ``--markdown MODEL`` summarise a ``--jsonl`` file), ``--curve
+95% intervals; ``--score`` picks the readouts; ``--from F`` / ``--markdown MODEL`` summarise a
+``--jsonl`` file), ``--propagation`` (working-layer readouts incl. label propagation along
+edges), ``--curve
 world|route`` (SOARIN's default against Gamma-GWR's neurons-vs-TQE curve over seeds),
 ``--reference`` (our layer under the reference demo's protocol) and ``--readout-speed``.
 
@@ -51,7 +53,7 @@ LR = (0.2, 0.001)
 READOUT_OPTIONS = (("nearest", 1), ("nearest", 3), ("votes", 3), ("neighbourhood", 1), ("episodic", 1),
                    ("episodic-nearest", 1), ("episodic-knn", 3), ("episodic-knn", 5),
                    ("episodic-neighbourhood", 1), ("working", 1), ("working-episodic", 1), ("working-and-episodic", 1),
-                   ("layers", 1))
+                   ("layers", 1), ("working-weight", 1), ("working-bmu-weight", 1), ("working-weight-and-episodic", 1))
 
 
 def load(name: str, seed: int = 0) -> tuple[np.ndarray, list[str], np.ndarray, list[str]]:
@@ -177,8 +179,9 @@ def dmarm_config(variant: str, a_gwr: float, dim: int) -> dict[str, Any]:
 
 
 def run_dmarm(variant: str, a_gwr: float, data: tuple, epochs: int, labels: list[str | None],
-              seed: int = 0) -> dict[str, Any]:
-    """Train the full memory; episodic neurons, QE and the semantic readout's accuracy."""
+              seed: int = 0, readouts: Sequence[tuple[str, int]] | None = None) -> dict[str, Any]:
+    """Train the full memory; episodic neurons, QE and the semantic readout's accuracy
+    (``readouts``: the ``READOUT_OPTIONS`` subset also scored; default all)."""
     Xtr, _, Xte, yte = data
     classes = tuple(sorted(set(yte) | {v for v in labels if v is not None}))
     mem = DMARM(Xtr.shape[1], labels=classes, config=dmarm_config(variant, a_gwr, Xtr.shape[1]),
@@ -193,9 +196,9 @@ def run_dmarm(variant: str, a_gwr: float, data: tuple, epochs: int, labels: list
         mem.end_epoch()
         qe /= len(Xtr)
     mem.reset_context()
-    acc, readouts, us = readout_scores(mem, Xte, yte)
+    acc, scores, us = readout_scores(mem, Xte, yte, readouts)
     return {"neurons": peak, "final": mem.em.n, "semantic": mem.sm.n, "qe": qe, "atqe": None,
-            "label_acc": acc, "label_acc_bmu": None, "readouts": readouts, "readout_us": us}
+            "label_acc": acc, "label_acc_bmu": None, "readouts": scores, "readout_us": us}
 
 
 def readout_scores(mem: DMARM, X: np.ndarray, y: list[str | None],
@@ -213,7 +216,7 @@ def readout_scores(mem: DMARM, X: np.ndarray, y: list[str | None],
     out = {"default": acc()}
     us = {}
     try:
-        for mode, k in options or READOUT_OPTIONS:  # the other readouts of the same trained memory
+        for mode, k in READOUT_OPTIONS if options is None else options:  # the other readouts of the same trained memory
             mem.config["readout"], mem.config["belief_k"] = mode, k
             t0 = time.perf_counter()
             out[f"{mode} k{k}"] = acc()
@@ -364,10 +367,11 @@ def run_office(seed: int, cache: str | None = None, traverses: int | None = None
 
 
 def readout_study(seeds: Sequence[int], sets: Sequence[str] | None = None, jsonl: str | None = None,
-                  cache: str | None = None) -> list[dict[str, Any]]:
+                  cache: str | None = None, readouts: Sequence[tuple[str, int]] | None = None) -> list[dict[str, Any]]:
     """Label accuracy of every readout of both DM-ARM variants beside the single layers'
     associative rule, per data set and seed (``jsonl``: append each row as it is measured;
-    ``cache``: office stream cache pattern with ``{seed}``)."""
+    ``cache``: office stream cache pattern with ``{seed}``; ``readouts``: the
+    ``READOUT_OPTIONS`` subset scored, default all)."""
     import json
 
     out = []
@@ -376,7 +380,7 @@ def readout_study(seeds: Sequence[int], sets: Sequence[str] | None = None, jsonl
             if sets is not None and name not in sets:
                 continue
             if name == "office":
-                rows = run_office(seed, cache.format(seed=seed) if cache else None)
+                rows = run_office(seed, cache.format(seed=seed) if cache else None, readouts=readouts)
             else:
                 data = load(name, seed)
                 labels = few_labels(data[1], LABELS_PER_CLASS, seed)
@@ -384,7 +388,8 @@ def readout_study(seeds: Sequence[int], sets: Sequence[str] | None = None, jsonl
                 for model in MODELS:
                     t0 = time.perf_counter()
                     if model.startswith("dmarm"):
-                        r = run_dmarm(model.removeprefix("dmarm-"), a, data, epochs, labels, seed=seed)
+                        r = run_dmarm(model.removeprefix("dmarm-"), a, data, epochs, labels, seed=seed,
+                                      readouts=readouts)
                     else:
                         r = run_layer(model, a, data, epochs, labels)
                     rows.append({"model": model, **r, "seconds": round(time.perf_counter() - t0, 1)})
@@ -398,7 +403,8 @@ def readout_study(seeds: Sequence[int], sets: Sequence[str] | None = None, jsonl
 
 
 def readout_speed(seed: int = 0, cache: str | None = None, learned: int = 2, steps: int = 800,
-                  modes: Sequence[str] = ("nearest", "episodic-nearest", "working-and-episodic")) -> dict[str, Any]:
+                  modes: Sequence[str] = ("nearest", "working-and-episodic", "working-weight-and-episodic")
+                  ) -> dict[str, Any]:
     """Median wall time of a frozen step per readout: one DM-ARM SOARIN learns ``learned``
     office traverses, a copy per readout then steps through the next traverse, the readouts
     alternating step by step (so load changes hit them alike; quote ratios only)."""
@@ -485,6 +491,122 @@ def study_table(summary: Sequence[dict[str, Any]], only: Sequence[str] | None = 
     return "\n".join(lines)
 
 
+# ---------------------------------------------------------------------- read-time propagation
+#: working-layer readouts of :func:`propagation_scores` (measured against ``working-weight``)
+PROPAGATION = ("weight-nearest", "weight-knn3", "context-nearest", "hop-nearest", "harmonic")
+
+
+def _hop_nearest(layer: SOARIN, row: int, nv: np.ndarray, labelled: np.ndarray) -> np.ndarray | None:
+    """Summed normalised counts of the labelled neurons fewest edges away from ``row``."""
+    if labelled[row]:
+        return nv[row]
+    seen, frontier = {row}, [row]
+    while frontier:
+        nxt = [r for f in frontier for r in (layer.row_of(b) for b in layer.adj[layer.id_of(f)])
+               if not (r in seen or seen.add(r))]
+        hit = [r for r in nxt if labelled[r]]
+        if hit:
+            return nv[hit].sum(axis=0)
+        frontier = nxt
+    return None
+
+
+def _harmonic(layer: SOARIN, nv: np.ndarray, labelled: np.ndarray, iters: int = 200) -> np.ndarray:
+    """Label propagation along the layer's edges: unlabelled neurons take the mean belief of
+    their neighbours (``iters`` sweeps), labelled ones keep their counts (harmonic solution)."""
+    pairs = [(layer.row_of(a), layer.row_of(b)) for a, nb in layer.adj.items() for b in nb]
+    F = nv.copy()
+    if not pairs:
+        return F
+    i, j = np.array(pairs).T
+    deg = np.bincount(i, minlength=layer.n).astype(float)
+    for _ in range(iters):
+        S = np.zeros_like(F)
+        np.add.at(S, i, F[j])
+        F = np.where(labelled[:, None], nv, np.where(deg[:, None] > 0, S / np.maximum(deg, 1.0)[:, None], F))
+    return F
+
+
+def propagation_scores(mem: DMARM, X: np.ndarray, y: list[str | None]) -> dict[str, float]:
+    """Held-out accuracy of :data:`PROPAGATION` readouts of the working layer of a trained
+    ``mem`` (frozen steps; BMU rows recorded): the labelled neuron nearest by weight (=
+    ``readout="working-weight"``), the 3 nearest by weight (summed normalised counts), the
+    nearest by the layer's context distance (= ``"working"`` without the BMU's own counts),
+    the labelled neurons fewest edges from the BMU, and harmonic label propagation along edges
+    read at the BMU. Fallback when a graph readout finds nothing: ``weight-nearest``."""
+    wm, L = mem.wm, len(mem.labels)
+    v = wm.extra("votes")[: wm.n, :L]
+    tot = v.sum(axis=1)
+    labelled = tot > 0
+    lab = np.flatnonzero(labelled)
+    nv = np.zeros_like(v)
+    nv[lab] = v[lab] / tot[lab, None]
+    H = _harmonic(wm, nv, labelled)
+    W = wm.weights[lab]
+    seen: list[tuple[int, np.ndarray]] = []
+    orig = mem._belief
+
+    def spy(T, b=-1, e_row=-1, e_q=None, w_row=-1, w_q=None):  # type: ignore[no-untyped-def]
+        seen.append((w_row, None if w_q is None else w_q.copy()))
+        return orig(T, b, e_row, e_q, w_row, w_q)
+
+    mem._belief = spy  # type: ignore[method-assign]
+    try:
+        mem.predict(X)
+    finally:
+        del mem._belief
+    hits = {k: 0 for k in PROPAGATION}
+    n = 0
+    for x, t, (row, q) in zip(X, y, seen, strict=True):
+        if t is None or lab.size == 0:
+            continue
+        n += 1
+        dx = ((W - x) ** 2).sum(axis=1)
+        near = nv[lab[int(np.argmin(dx))]]
+        hop = _hop_nearest(wm, row, nv, labelled)
+        out = {"weight-nearest": near, "weight-knn3": nv[lab[np.argsort(dx)[:3]]].sum(axis=0),
+               "context-nearest": nv[lab[int(np.argmin(wm.distances(q, lab)))]],
+               "hop-nearest": near if hop is None else hop,
+               "harmonic": H[row] if H[row].sum() > 0 else near}
+        for k, bel in out.items():
+            hits[k] += mem.labels[int(np.argmax(bel))] == t
+    return {k: h / max(n, 1) for k, h in hits.items()}
+
+
+def propagation_study(seeds: Sequence[int], sets: Sequence[str] | None = None,
+                      jsonl: str | None = None) -> list[dict[str, Any]]:
+    """:func:`propagation_scores` of DM-ARM SOARIN beside the single Gamma-GWR layer, per
+    data set of ``STUDY_SETS`` (not the office) and seed; rows in the ``readout_study`` format."""
+    import json
+
+    out = []
+    for seed in seeds:
+        for name, a, epochs in STUDY_SETS:
+            if name == "office" or (sets is not None and name not in sets):
+                continue
+            data = load(name, seed)
+            labels = few_labels(data[1], LABELS_PER_CLASS, seed)
+            base = run_layer("gamma-gwr", a, data, epochs, labels)
+            classes = tuple(sorted(set(data[3]) | {v for v in labels if v is not None}))
+            mem = DMARM(data[0].shape[1], labels=classes, config=dmarm_config("soarin", a, data[0].shape[1]),
+                        variant="soarin", seed=seed)
+            for _ in range(epochs):
+                for x, lab in zip(data[0], labels, strict=True):
+                    mem.step(x, label=lab)
+                mem.end_epoch()
+            mem.reset_context()
+            scores = propagation_scores(mem, data[2], data[3])
+            for row in ({"model": "gamma-gwr", **base},
+                        {"model": "dmarm-soarin", "label_acc": readout_scores(mem, data[2], data[3], ())[0],
+                         "readouts": scores}):
+                row = {"data": name, "a_T": a, "epochs": epochs, "seed": seed, **row}
+                out.append(row)
+                if jsonl:
+                    with open(jsonl, "a") as f:
+                        f.write(json.dumps(row) + "\n")
+    return out
+
+
 # ---------------------------------------------------------------------- SOARIN against the curve
 #: Gamma-GWR operating points of the curve (``bench.memory.WORLD_READINGS`` / ``READINGS`` names)
 CURVE_WORLD = ("gamma-gwr", "gamma-gwr matched to a_T 0.9995", "gamma-gwr matched to a_T 0.9997",
@@ -569,9 +691,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--cache", default=None, help="office stream cache, '{seed}' in the name")
     ap.add_argument("--from", dest="src", default=None, help="summarise this JSON-lines file instead")
     ap.add_argument("--only", nargs="+", default=None, help="readouts shown in the table")
+    ap.add_argument("--score", nargs="+", default=None, metavar="READOUT[:K]",
+                    help="--readouts: score only these readouts (belief_k K, default 1); "
+                         "--readout-speed: time these")
     ap.add_argument("--json", action="store_true", help="print the summary as JSON")
     ap.add_argument("--markdown", default=None, metavar="MODEL",
                     help="print a markdown pivot for this DM-ARM model (dmarm-soarin, dmarm-gamma-gwr)")
+    ap.add_argument("--propagation", action="store_true",
+                    help="working-layer readouts incl. label propagation along edges over --seeds")
     ap.add_argument("--readout-speed", action="store_true",
                     help="median frozen-step time per readout on one office map (--cache, --seeds: first)")
     ap.add_argument("--reference", action="store_true",
@@ -583,6 +710,17 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     import os
 
+    from dmarm_gym.memory.dmarm import READOUTS
+
+    score = None
+    if args.score:
+        score = []
+        for item in args.score:
+            mode, _, k = item.partition(":")
+            if mode not in READOUTS or (k and not (k.isdigit() and int(k) >= 1)):
+                ap.error(f"--score: {item!r} is not READOUT[:K] with READOUT one of {READOUTS} and K >= 1")
+            score.append((mode, int(k) if k else 1))
+
     if args.src and not os.path.isfile(args.src):
         ap.error(f"--from: no such file {args.src!r}")
     if args.logs:
@@ -591,7 +729,8 @@ def main(argv: list[str] | None = None) -> int:
             ap.error(f"--logs: no such file(s) {missing}")
     if args.readout_speed:
         seed = args.seeds[0]
-        r = readout_speed(seed, args.cache.format(seed=seed) if args.cache else None)
+        kw = {"modes": tuple(m for m, _ in score)} if score else {}
+        r = readout_speed(seed, args.cache.format(seed=seed) if args.cache else None, **kw)
         print(json.dumps(r))
         return 0
     if args.reference:
@@ -641,8 +780,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.src:
         with open(args.src) as f:
             rows = [json.loads(line) for line in f if line.strip()]
+    elif args.propagation:
+        rows = propagation_study(args.seeds, args.sets, args.jsonl)
     elif args.readouts:
-        rows = readout_study(args.seeds, args.sets, args.jsonl, args.cache)
+        rows = readout_study(args.seeds, args.sets, args.jsonl, args.cache, score)
     else:
         print(table(run()))
         return 0
