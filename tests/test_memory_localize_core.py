@@ -399,12 +399,13 @@ def test_localizer_methods_and_options() -> None:
     auto = Localizer(mem, particle_options={"particles": 50, "seed": 3},
                      graph_options={"observation": "em", "sharpness": 2.0})
     assert auto._particles.n == 50 and auto._particles.seed == 3
-    assert auto._graph.sharpness == 2.0 and auto._graph.observation == "input"
+    assert auto._graph is None             # "auto" is the particle filter, with or without a start
     auto.reset(pose=(0.0, 0.0))
     assert auto.filter is auto._particles
     auto.reset()
-    assert auto.filter is auto._graph
-    g = Localizer(mem, method="graph")
+    assert auto.filter is auto._particles
+    g = Localizer(mem, method="graph", graph_options={"observation": "em", "sharpness": 2.0})
+    assert g._graph.sharpness == 2.0 and g._graph.observation == "input"
     assert g._particles is None and g.filter is g._graph
     g.reset(pose=(0.0, 0.0))
     assert g.filter is g._graph
@@ -604,9 +605,9 @@ def test_particles_diffuse_without_odometry() -> None:
 
 
 def test_global_start_draws_particles_at_the_likely_neurons() -> None:
-    """No start pose: the particles are drawn around the located neurons in proportion to the
+    """No start pose, ``init="observation"``: the particles are drawn around the located neurons in proportion to the
     likelihood (s.d. 0.15 m); here only neuron 15 is likely (exp(-1 / 0.02) for the others)."""
-    loc = still(particles=2000, sharpness=0.02)
+    loc = still(particles=2000, sharpness=0.02, init="observation", global_particles=None)
     loc.reset()
     r = loc.update(np.array([50.0, 50.0, 0.0]))
     P = loc.particles
@@ -619,7 +620,7 @@ def test_global_start_draws_particles_at_the_likely_neurons() -> None:
     loc.reset()
     loc.update(np.array([50.0, 50.0, 0.0]))
     np.testing.assert_array_equal(loc.particles, P)
-    other = still(particles=2000, sharpness=0.02, seed=1)
+    other = still(particles=2000, sharpness=0.02, seed=1, init="observation", global_particles=None)
     other.update(np.array([50.0, 50.0, 0.0]))
     assert not np.array_equal(other.particles, P)
 
@@ -789,15 +790,18 @@ def test_the_documented_defaults() -> None:
     flat = " ".join(doc.split())
     for phrase in ("within 75 degrees of the particle's", "a lookup grid at 0.1 m x 8 heading bins",
                    "times `exp(-d^2 / 2 (0.3 m)^2)`", "mixed with a 0.02 outlier floor",
-                   "`s = 0.3 * (median T - T_min)`", "effective sample size drops under half",
-                   "within 1 m of the neuron", "1,000 particles.", "noise s.d. 5 % of the distance and of the turn, plus 0.05 rad per metre",
+                   "`s = 0.2 * (median T - T_min)`", "effective sample size drops under half",
+                   "within 1 m of the neuron", "1,000 particles;", "noise s.d. 5 % of the distance and of the turn, plus 0.05 rad per metre",
                    "`scale=\"median\"`, default, `sharpness = 0.1`", "`reverse_weight` (default 0)",
                    "`edge_weight` (default 0)", "`jump` (default 0.001)", "posterior mass within `radius` (1 m)",
-                   "`inject=None`: 0 after `reset(pose)`, 0.02 after `reset()`"):
+                   "no injection", "5,000 particles are spread evenly over the located neurons",
+                   "only after 0.4 m of odometry since the last weighing"):
         assert phrase in flat, phrase
     p = ParticleLocalizer(three())
     assert (p.n, p.sharpness, p.outlier, p.inject, p.trans_noise, p.rot_noise, p.turn_per_m) == \
-        (1000, 0.3, 0.02, None, 0.05, 0.05, 0.05)
+        (1000, 0.2, 0.02, 0.0, 0.05, 0.05, 0.05)
+    assert (p.global_particles, p.min_travel, p.min_turn, p.init, p.estimate, p.unmapped) == \
+        (5000, 0.4, 0.0, "map", "neurons", 0.0)
     assert (p.heading_tolerance, p.match_sigma, p.radius, p.cell, p.seed, p.diffusion) == (75.0, 0.3, 1.0, 0.1, 0, 0.05)
     g = SequenceLocalizer(three())
     assert (g.self_weight, g.temporal_weight, g.edge_weight, g.reverse_weight, g.jump) == (1.0, 1.0, 0.0, 0.0, 0.001)
