@@ -179,5 +179,5 @@ def test_build_map_gives_the_memory_its_location_mismatch(tmp_path, monkeypatch)
             mapping.build_map("office", 1, out=tmp_path / "m", progress=False, location_mismatch=lm)
     with pytest.raises(Stop):
         mapping.build_map("office", 1, out=tmp_path / "m", progress=False)
-    assert seen == [{"location_mismatch": v, "episodic": {"probation_idle": None}}
+    assert seen == [{"location_mismatch": v, "episodic": {"probation_idle": None, "max_neurons": 4000}}
                     for v in (mapping.MAP_LOCATION_MISMATCH, None, 2.0, mapping.MAP_LOCATION_MISMATCH)]
