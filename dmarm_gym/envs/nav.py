@@ -556,10 +556,10 @@ class DMARMNavEnv(DMARMEnv):
         return None
 
     def _after_memory_step(self, stats: StepStats, r: Any) -> bool:
-        if r is not self._last and self.config["localise"] == "sequence":
-            self._last = r                    # a fresh memory step: the localizer follows it
-            self._localize(self.world.features())
+        fresh = r is not self._last
         self._last = r
+        if fresh and self.config["localise"] == "sequence":   # the localizer follows each memory step
+            self._localize(self.world.features())
         x0, y0 = self._pose_before
         self._update_plan()
         x, y, _ = self.world.pose

@@ -859,9 +859,8 @@ class DMARM:
                     nv = votes[j] / tot[j, None]
                     if self.config["readout"] not in ("nearest", "votes", "neighbourhood"):  # own counts first
                         ev = em.extra("votes")[:, : len(self.labels)]
-                        et = ev.sum(1)
-                        own = et > 0
-                        nv[own] = ev[own] / et[own, None]
+                        own = heard > 0
+                        nv[own] = ev[own] / heard[own, None]
                     best = np.argmax(nv, axis=1)
                     conf = nv[np.arange(em.n), best]
                     lab_of = [self.labels[b] for b in best]
