@@ -20,6 +20,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from map_files import read_map_arrays as _arrays
+from map_files import write_map_arrays as _write
 
 from dmarm_gym.errors import MapFormatError
 from dmarm_gym.memory import DMARM
@@ -38,15 +40,6 @@ def saved(tmp_path_factory) -> Path:
     return path
 
 
-def _arrays(path: Path) -> tuple[dict, dict[str, np.ndarray]]:
-    with np.load(path) as z:
-        arrays = {k: z[k] for k in z.files}
-    return json.loads(str(arrays.pop("header"))), arrays
-
-
-def _write(path: Path, header: dict, arrays: dict[str, np.ndarray]) -> Path:
-    np.savez(path, header=np.array(json.dumps(header)), **arrays)
-    return path
 
 
 # ------------------------------------------------------------------ item 1: huge finite inputs

@@ -9,6 +9,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from map_files import read_map_arrays as _arrays
+from map_files import write_map_arrays as _write
 
 from dmarm_gym.errors import MapFormatError
 from dmarm_gym.memory import DMARM
@@ -26,16 +28,6 @@ def saved(tmp_path_factory) -> Path:
     return path
 
 
-def _arrays(path: Path) -> tuple[dict, dict[str, np.ndarray]]:
-    with np.load(path) as z:
-        arrays = {k: z[k] for k in z.files}
-    return json.loads(str(arrays.pop("header"))), arrays
-
-
-def _write(path: Path, header, arrays: dict[str, np.ndarray]) -> Path:
-    h = {} if header is None else {"header": np.array(json.dumps(header)) if isinstance(header, dict) else header}
-    np.savez(path, **h, **arrays)
-    return path
 
 
 def _edited(saved: Path, tmp_path: Path, change) -> Path:
