@@ -20,7 +20,7 @@ def test_soak_smoke_rows_summary_and_jsonl(tmp_path) -> None:
         assert r["neurons"]["working"] > 0 and r["ms_per_env_step"] > 0 and r["rss_mb"] > 0
         assert r["longest_step_ms"] >= r["ms_per_env_step"]
         assert r["nan"] == 0
-        assert r["replay_cpu_s_max"] >= 0.0 and r["rss_trimmed_mb"] > 0
+        assert r["replay_cpu_s_max"] >= 0.0 and r["rss_trimmed_mb"] > 0 and r["ref_cpu_ms"] > 0
         if soak.malloc_stats() is not None:  # glibc
             assert r["malloc_in_use_mb"] > 0 and r["malloc_free_mb"] >= 0
     assert rows[-1]["neurons"]["episodic"] >= rows[0]["neurons"]["episodic"]
@@ -75,3 +75,36 @@ def test_episodic_trend() -> None:
     growing = [500 + 10 * k for k in range(40)]  # +50 per five traverses; second half's mean 795
     assert soak.episodic_trend(growing)["per5"] == pytest.approx(50 / 795)
     assert soak.episodic_trend([1, 2, 3]) is None
+
+
+def _chunk(k: int, cpu_ms: float, ref_ms: float | None) -> dict:
+    row = {"kind": "chunk", "chunk": k, "control_steps": 5000 * (k + 1), "env_steps": 1000 * (k + 1),
+           "traverses": k + 1, "neurons": {"working": 10, "episodic": 5, "semantic": 2},
+           "ms_per_env_step": 4 * cpu_ms, "cpu_ms_per_env_step": cpu_ms, "replays": 1,
+           "replay_cpu_s_max": 0.1, "replay_cpu_s_total": 0.1, "replay_s_max": 0.2, "rss_mb": 100.0,
+           "nan": 0, "loadavg": 1.0, "per_traverse": []}
+    if ref_ms is not None:
+        row["ref_cpu_ms"] = ref_ms
+    return row
+
+
+def test_yardstick_ratio_removes_a_load_that_slows_step_and_yardstick_alike(tmp_path) -> None:
+    # ten chunks; from chunk 5 on the machine is loaded: both the env step's CPU time and the
+    # yardstick's double, so the raw CPU ratio is 2 and the ratio in yardstick units is 1
+    path = tmp_path / "s.jsonl"
+    rows = [_chunk(k, 3.0 if k < 5 else 6.0, 20.0 if k < 5 else 40.0) for k in range(10)]
+    path.write_text("".join(json.dumps(r) + "\n" for r in rows))
+    s = soak.summarize_jsonl(str(path))
+    assert s["cpu_step_ratio"] == pytest.approx(2.0)
+    assert s["cpu_ref_10_20"] == pytest.approx(3.0 / 20.0) and s["cpu_ref_step_ratio"] == pytest.approx(1.0)
+    assert not s["checks"]["cpu_step_ratio"] and s["checks"]["cpu_ref_step_ratio"]
+    # a step that really got slower (2.4x) at an unchanged yardstick fails both checks
+    rows = [_chunk(k, 3.0 if k < 5 else 7.2, 20.0) for k in range(10)]
+    path.write_text("".join(json.dumps(r) + "\n" for r in rows))
+    s = soak.summarize_jsonl(str(path))
+    assert s["cpu_ref_step_ratio"] == pytest.approx(2.4) and not s["checks"]["cpu_ref_step_ratio"]
+    # runs recorded before the yardstick: no ratio, no check
+    rows = [_chunk(k, 3.0, None) for k in range(10)]
+    path.write_text("".join(json.dumps(r) + "\n" for r in rows))
+    s = soak.summarize_jsonl(str(path))
+    assert s["cpu_ref_step_ratio"] is None and "cpu_ref_step_ratio" not in s["checks"]

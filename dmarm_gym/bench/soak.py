@@ -48,6 +48,31 @@ TARGET_STEP_RATIO = 1.5
 TARGET_REPLAY_S = 1.0
 TARGET_RSS_MB = 50.0
 LOC_RADIUS = 0.5
+REF_SHAPE = (1000, 64)
+"""The yardstick's array: a map's worth of rows of a feature vector's width."""
+
+
+def reference_cpu_ms(reps: int = 3) -> float:
+    """CPU milliseconds of a fixed workload shaped like a memory step, the median of ``reps`` runs.
+
+    The workload is 200 nearest-row searches with an update of the winner over a fixed
+    ``REF_SHAPE`` array. The soak times it at the end of every chunk: on a shared machine the CPU
+    time of the same work grows with the other load (shared caches and SMT siblings), so the env
+    step's CPU time divided by this yardstick compares chunks that ran at different loads.
+    """
+    rng = np.random.default_rng(0)
+    base = rng.random(REF_SHAPE)
+    xs = rng.random((200, REF_SHAPE[1]))
+    times = []
+    for _ in range(reps):
+        w = base.copy()
+        c0 = time.process_time()
+        for x in xs:
+            d = w - x
+            j = int(np.argmin(np.einsum("ij,ij->i", d, d)))
+            w[j] += 0.05 * (x - w[j])
+        times.append(1e3 * (time.process_time() - c0))
+    return float(np.median(times))
 
 
 def _policy(region: str | None) -> int:
@@ -258,6 +283,7 @@ def _soak(env: Any, n_env: int, bounds: np.ndarray, frozen: bool, seed: int, int
                 ep = [0, 0, 0, 0]
                 obs, info = env.reset()
         cpu_chunk = time.process_time() - cpu0
+        ref_ms = reference_cpu_ms()
         rt, rc = replay_times[n_replay0:], replay_cpu[n_replay0:]
         seg = step_ms[lo:hi]
         row = {
@@ -265,6 +291,7 @@ def _soak(env: Any, n_env: int, bounds: np.ndarray, frozen: bool, seed: int, int
             "traverses_in_chunk": traverses - trav0, "neurons": dict(memory.n_neurons),
             "ms_per_env_step": float(seg.mean()) if seg.size else 0.0,
             "cpu_ms_per_env_step": 1e3 * cpu_chunk / max(hi - lo, 1),
+            "ref_cpu_ms": ref_ms,
             "longest_step_ms": float(seg.max()) if seg.size else 0.0,
             "replays": len(rt), "replay_s_total": float(sum(rt)), "replay_s_max": float(max(rt, default=0.0)),
             "replay_cpu_s_max": float(max(rc, default=0.0)), "replay_cpu_s_total": float(sum(rc)),
@@ -364,6 +391,20 @@ def episodic_trend(em: list[int]) -> dict[str, float] | None:
             "traverses": int(y.size), "mean": float(y.mean())}
 
 
+def _yardstick_ratio(rows: list[dict[str, Any]]) -> dict[str, float | None]:
+    """The step-time ratio (last 10 % over 10-20 %) of CPU ms per env step in units of the
+    chunk's yardstick (:func:`reference_cpu_ms`); None for runs recorded without it."""
+    total = rows[-1]["env_steps"]
+
+    def mean(a: float, b: float) -> float | None:
+        sel = [r["cpu_ms_per_env_step"] / r["ref_cpu_ms"] for r in rows
+               if a * total < r["env_steps"] <= b * total + 1e-9 and r.get("ref_cpu_ms")]
+        return sum(sel) / len(sel) if sel else None
+
+    a, b = mean(0.1, 0.2), mean(0.9, 1.0)
+    return {"cpu_ref_10_20": a, "cpu_ref_last_10": b, "cpu_ref_step_ratio": b / a if a and b is not None else None}
+
+
 def _summary(rows: list[dict[str, Any]], step_ms: np.ndarray, replay_times: list[float],
              episode_acc: list[tuple[int, int, int, int]], frozen: bool,
              replay_cpu: list[float], episode_em: list[int] | None = None, seed: int = 0,
@@ -404,6 +445,7 @@ def _summary(rows: list[dict[str, Any]], step_ms: np.ndarray, replay_times: list
     c1, c2 = cpu_mean(0.1, 0.2), cpu_mean(0.9, 1.0)
     s["cpu_ms_10_20"], s["cpu_ms_last_10"] = c1, c2
     s["cpu_step_ratio"] = c2 / c1 if c1 and c2 is not None else None
+    s.update(_yardstick_ratio(rows))
 
     if len(episode_acc) >= 15:
         ref = episode_acc[5:10]
@@ -444,6 +486,8 @@ def _summary(rows: list[dict[str, Any]], step_ms: np.ndarray, replay_times: list
             d = s[f"{key}_last10pc_minus_tr6_10"]
             if d is not None:
                 checks[f"{name}_not_worse_95ci"] = d["ci_hi"] >= 0.0
+    if s["cpu_ref_step_ratio"] is not None:  # the CPU ratio in units of the load-sensitive yardstick
+        checks["cpu_ref_step_ratio"] = s["cpu_ref_step_ratio"] <= TARGET_STEP_RATIO
     s["checks"] = checks
     return s
 
@@ -493,6 +537,7 @@ def summarize_jsonl(path: str, frozen: bool | None = None) -> dict[str, Any]:
     for w in ("", "cpu_"):
         a, b = s[f"{w}ms_10_20"], s[f"{w}ms_last_10"]
         s[f"{w}step_ratio"] = b / a if a and b is not None else None
+    s.update(_yardstick_ratio(rows))
     if len(em) >= 10:
         s["episodic_last5_growth"] = (em[-1] - em[-6]) / em[-1] if em[-1] else 0.0
         s["episodic_per_traverse_range_second_half"] = [min(em[len(em) // 2:]), max(em[len(em) // 2:])]
@@ -525,6 +570,8 @@ def summarize_jsonl(path: str, frozen: bool | None = None) -> dict[str, Any]:
             d = s[f"{key}_last10pc_minus_tr6_10"]
             if d is not None:
                 checks[f"{name}_not_worse_95ci"] = d["ci_hi"] >= 0.0
+    if s["cpu_ref_step_ratio"] is not None:  # the CPU ratio in units of the load-sensitive yardstick
+        checks["cpu_ref_step_ratio"] = s["cpu_ref_step_ratio"] <= TARGET_STEP_RATIO
     s["checks"] = checks
     return s
 
@@ -554,7 +601,8 @@ def table(results: dict[str, Any]) -> str:
     s = results["summary"]
     lines.append(f"mean env step ms: 10-20 % {s['ms_10_20']:.2f}, last 10 % {s['ms_last_10']:.2f} "
                  f"(ratio {s['step_ratio']:.2f}; CPU ratio "
-                 f"{'-' if s['cpu_step_ratio'] is None else format(s['cpu_step_ratio'], '.2f')})")
+                 f"{'-' if s['cpu_step_ratio'] is None else format(s['cpu_step_ratio'], '.2f')}; in yardstick units "
+                 f"{'-' if s['cpu_ref_step_ratio'] is None else format(s['cpu_ref_step_ratio'], '.2f')})")
     lines.append(f"replay over {s['replays']} docks (at most {s.get('replay_sequences_max', 0)} sequences): "
                  f"CPU longest {s.get('replay_cpu_s_max', 0.0):.3f} s, median {s.get('replay_cpu_s_median', 0.0):.3f} s, "
                  f"{s.get('replays_over_1s_cpu', 0)} over 1 s; wall longest {s['replay_s_max']:.3f} s, median "
