@@ -90,6 +90,21 @@ def test_bad_carmen_logs_name_the_line(tmp_path, text: str, match: str) -> None:
         read_carmen(p)
 
 
+def test_robotlaser1_with_truepos_and_no_odom_lines_has_the_laser_pose_as_odometry(tmp_path) -> None:
+    """A simulator-style log: TRUEPOS is the truth, the ROBOTLASER1 robot pose the odometry."""
+    def rl1(pose, t):
+        x, y, th = pose
+        return (f"ROBOTLASER1 0 -1.5 3.0 1.0 8.0 0.01 0 3 1 2 3 0 {x} {y} {th} {x} {y} {th} "
+                f"0 0 0 0 0 {t} h {t}")
+    p = tmp_path / "s.log"
+    p.write_text("TRUEPOS 0 0 0 0 0 0 0.0 h 0\n" + rl1((5.0, 5.0, 1.0), 1.0) + "\n"
+                 + "TRUEPOS 2 4 0.2 0 0 0 2.0 h 0\n" + rl1((6.0, 5.5, 1.1), 2.0) + "\n")
+    log = read_carmen(p)
+    np.testing.assert_allclose(log.poses[:, :2], [[1.0, 2.0], [2.0, 4.0]])
+    np.testing.assert_allclose(log.odometry, [[5.0, 5.0, 1.0], [6.0, 5.5, 1.1]])
+    assert read_carmen(p, pose="scan").odometry is None        # the laser pose is the pose there
+
+
 def test_nan_policy_max_reads_no_return(tmp_path) -> None:
     p = tmp_path / "n.log"
     p.write_text(flaser([1.0, float("nan"), 3.0]) + "\n")

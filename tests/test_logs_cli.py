@@ -123,6 +123,46 @@ def test_the_default_is_the_particle_filter_from_the_last_mapped_pose(loop_log, 
     assert L.localizer_options(log.poses, log.poses)["trans_noise"] == 0.01   # exact: the floor
 
 
+def test_nan_ranges_are_no_return_with_a_note_or_refused(loop_log, built_map, tmp_path, capsys) -> None:
+    """NaN readings (ROS's invalid-reading convention) are read as no return by default, with a
+    note naming the first line; ``--nan error`` refuses the log in one line, exit 2."""
+    from dmarm_gym.logs import read_log
+
+    path, log = loop_log
+    bad = log.subset(slice(None))
+    bad.ranges[len(log) - 3, 5:9] = np.nan
+    p = tmp_path / "nan.log"
+    write_carmen(bad, p)
+    line = 2 + 2 * (len(log) - 3) + 2            # two header lines, ODOM + ROBOTLASER1 per scan
+    m = str(built_map / "map.npz")
+    assert main(["localize", "--map", m, "--log", str(p), "--skip-fraction", "0.5", "--json"]) == 0
+    out = capsys.readouterr()
+    assert f"nan.log:{line}: ROBOTLASER1 has NaN ranges" in out.err and "no return" in out.err
+    clean = log.subset(slice(None))
+    clean.ranges[len(log) - 3, 5:9] = np.inf
+    q = tmp_path / "inf.log"
+    write_carmen(clean, q)
+    assert main(["localize", "--map", m, "--log", str(q), "--skip-fraction", "0.5", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["on_revisits"] == json.loads(out.out)["on_revisits"]
+    assert np.isinf(read_log(p, nan="max").ranges[len(log) - 3, 5])
+    assert main(["localize", "--map", m, "--log", str(p), "--nan", "error"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"dmarm: error: nan.log:{line}: ROBOTLASER1 has NaN ranges") and "\n" not in err
+
+
+def test_zero_readings_of_a_log_are_no_return() -> None:
+    """Lasers that write 0 (or error codes under 2 cm) for no return: log features read them as
+    the max range does."""
+    from dmarm_gym.experiments import logs as L
+
+    R = np.array([[1.0, 2.0, 30.0, 3.0, 0.5, 4.0], [1.0, 2.0, 0.0, 3.0, 0.5, 0.004]])
+    log = LaserLog([0.0, 1.0], R, np.linspace(-1.0, 1.0, 6), 30.0, np.zeros((2, 3)))
+    X = L.make_features(log).batch(R)
+    np.testing.assert_allclose(X[1], L.make_features(log).batch(np.array([[1.0, 2.0, 30.0, 3.0, 0.5, 30.0]]))[0])
+    assert not np.allclose(X[0], X[1])
+    np.testing.assert_allclose(L.make_features(log, {"min_range": 0.0}).clean(R)[1, 2], 0.0)
+
+
 @pytest.mark.parametrize("argv, match", [
     (["localize", "--map", "MAP", "--log", "nope.log"], "does not exist"),
     (["localize", "--map", "MAP", "--log", "LOG", "--skip-fraction", "1.5"], "--skip-fraction"),

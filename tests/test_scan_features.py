@@ -54,3 +54,11 @@ def test_bad_settings(kw: dict, match: str) -> None:
 def test_wrong_beam_count_is_an_error() -> None:
     with pytest.raises(ValueError, match="10 beams"):
         ScanFeatures(10, 8.0, bins=5)(np.ones(9))
+
+
+def test_unused_bins_do_not_limit_the_beam_count() -> None:
+    """A 6-beam laser with the log default (hist+fft): the unused 48 bins are no error."""
+    sf = ScanFeatures(6, 8.0, kind="hist+fft", bins=48)
+    assert sf(np.full(6, 2.0)).shape == (sf.dim,) and sf.dim == 16 + 3
+    with pytest.raises(ValueError, match="bins must be"):
+        ScanFeatures(6, 8.0, kind="bins+hist", bins=48)

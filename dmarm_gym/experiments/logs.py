@@ -22,6 +22,9 @@ RADII = (0.5, 1.0, 2.0)
 #: feature settings for real logs (docs/real_logs.md, chosen by measurement)
 DEFAULT_FEATURES: dict[str, Any] = {"kind": "hist+fft", "bins": 48, "clip": 5.6}
 FEATURES_FILE = "features.json"
+#: metres: shorter readings of a log are invalid (lasers that write 0, or error codes under
+#: 2 cm, for no return; the log's own ``min_range`` when larger)
+LOG_MIN_RANGE = 0.02
 #: metres of the location-coherent EML for log maps (docs/real_logs.md)
 DEFAULT_LOCATION_MISMATCH = 0.5
 LOCALIZER_FILE = "localizer.json"
@@ -48,7 +51,8 @@ def make_features(log: LaserLog, settings: dict[str, Any] | None = None) -> Scan
     s.update(settings or {})
     s.pop("n_beams", None)
     s.pop("max_range", None)
-    return ScanFeatures(log.n_beams, log.max_range, min_range=s.pop("min_range", log.min_range), **s)
+    mr = s.pop("min_range", max(log.min_range, LOG_MIN_RANGE))
+    return ScanFeatures(log.n_beams, log.max_range, min_range=mr, **s)
 
 
 def map_log(X: np.ndarray, poses: np.ndarray, config: dict[str, Any] | None = None,

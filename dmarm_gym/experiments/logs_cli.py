@@ -23,6 +23,9 @@ def add_log_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--scan-topic", default=None, help="bag: sensor_msgs/LaserScan topic (default: the only one)")
     g.add_argument("--pose-topic", default=None,
                    help="bag: nav_msgs/Odometry, PoseStamped or /tf topic (default: the only pose topic, else /tf)")
+    g.add_argument("--nan", choices=("max", "error"), default="max",
+                   help="NaN ranges: max (default): no return (the ROS convention), with a note "
+                        "naming the first one; error: refuse the log")
     g.add_argument("--odometry-noise", type=float, default=None,
                    help="replace the log's odometry by its poses' increments with this relative noise "
                         "(seed 0; for corrected logs whose odometry fields are the corrected poses)")
@@ -46,10 +49,18 @@ def add_map_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _read(args: argparse.Namespace) -> Any:
     from dmarm_gym.errors import UserError
-    from dmarm_gym.logs import read_log
+    from dmarm_gym.logs import NaNRangeError, read_log
 
     try:
-        log = read_log(args.log, scan_topic=args.scan_topic, pose_topic=args.pose_topic)
+        try:
+            log = read_log(args.log, scan_topic=args.scan_topic, pose_topic=args.pose_topic)
+        except NaNRangeError as exc:
+            what = str(exc).split(" (pass nan=")[0]
+            if getattr(args, "nan", "max") == "error":
+                raise ValueError(f"{what} (--nan max reads them as no return)") from None
+            log = read_log(args.log, scan_topic=args.scan_topic, pose_topic=args.pose_topic, nan="max")
+            print(f"dmarm: note: {what} (first of them); NaN ranges read as no return "
+                  "(--nan error refuses such logs)", file=sys.stderr)
     except ImportError as exc:       # a bag without the `logs` extra: a user error, one line
         raise UserError(str(exc)) from None
     noise = getattr(args, "odometry_noise", None)

@@ -6,8 +6,8 @@ anything else as a CARMEN log (gzipped or plain). This package knows no memory, 
 policy: it turns files into arrays (time stamps, ranges, beam angles, poses) and back.
 """
 
-from dmarm_gym.logs.base import LaserLog, LogError
+from dmarm_gym.logs.base import LaserLog, LogError, NaNRangeError
 from dmarm_gym.logs.carmen import read_carmen, write_carmen
 from dmarm_gym.logs.read import read_log
 
-__all__ = ["LaserLog", "LogError", "read_carmen", "read_log", "write_carmen"]
+__all__ = ["LaserLog", "LogError", "NaNRangeError", "read_carmen", "read_log", "write_carmen"]

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from dmarm_gym.logs.base import LaserLog, LogError, interpolate_poses
+from dmarm_gym.logs.base import LaserLog, LogError, NaNRangeError, interpolate_poses
 
 SCAN_TYPE = "sensor_msgs/msg/LaserScan"
 POSE_TYPES = ("nav_msgs/msg/Odometry", "geometry_msgs/msg/PoseStamped",
@@ -120,7 +120,7 @@ def read_bag(path: str | os.PathLike, scan_topic: str | None = None, pose_topic:
             if conn.topic == scan_topic:
                 r = np.asarray(msg.ranges, dtype=float)
                 if nan == "error" and np.isnan(r).any():
-                    raise LogError(f"{name}: {scan_topic} message {k} has NaN ranges "
+                    raise NaNRangeError(f"{name}: {scan_topic} message {k} has NaN ranges "
                                    f"(pass nan='max' to read them as no return)")
                 a = msg.angle_min + msg.angle_increment * np.arange(r.shape[0])
                 if angles is None:

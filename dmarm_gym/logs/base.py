@@ -11,6 +11,10 @@ class LogError(ValueError):
     """A log file that cannot be read: the message names the file and the line or topic."""
 
 
+class NaNRangeError(LogError):
+    """NaN ranges in a log read with ``nan="error"`` (the message names the first line / message)."""
+
+
 @dataclass
 class LaserLog:
     """Laser scans with the robot pose at each scan.

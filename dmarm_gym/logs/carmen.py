@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dmarm_gym.logs.base import LaserLog, LogError, interpolate_poses
+from dmarm_gym.logs.base import LaserLog, LogError, NaNRangeError, interpolate_poses
 
 POSE_SOURCES = ("auto", "scan", "truepos", "odom")
 NAN_POLICIES = ("error", "max")
@@ -51,6 +51,8 @@ def read_carmen(path: str | os.PathLike, pose: str = "auto", max_range: float | 
     :param pose: pose of each scan: ``"scan"`` (the pose in the laser line: the corrected pose
         in a corrected log), ``"truepos"`` (TRUEPOS lines, interpolated at the scan times),
         ``"odom"`` (odometry) or ``"auto"`` (TRUEPOS if the log has any, else ``"scan"``).
+        Odometry: the ``FLASER`` odometry fields, else ``ODOM`` lines interpolated at the scan
+        times, else (with TRUEPOS poses) the ``ROBOTLASER1`` lines' robot pose.
     :param max_range: laser maximum range (m); ``None``: ROBOTLASER1's field, else a
         ``robot_front_laser_max``-like PARAM, else the largest reading of the log.
     :param nan: ``"error"`` (a NaN range is an error naming the line) or ``"max"`` (no return).
@@ -153,7 +155,7 @@ def read_carmen(path: str | os.PathLike, pose: str = "auto", max_range: float | 
                            f"({angles.shape[0]} beams); one laser per log is read")
         if any(math.isnan(x) for x in r):
             if nan == "error":
-                raise LogError(f"{where}: {tag} has NaN ranges (pass nan='max' to read them as no return)")
+                raise NaNRangeError(f"{where}: {tag} has NaN ranges (pass nan='max' to read them as no return)")
         if not all(math.isfinite(x) for x in pose_line) or not math.isfinite(t):
             raise LogError(f"{where}: {tag} has a non-finite pose or time stamp")
         times.append(t)
@@ -175,12 +177,16 @@ def read_carmen(path: str | os.PathLike, pose: str = "auto", max_range: float | 
                 max_range = float(mr) if mr is not None else float(np.nanmax(R[np.isfinite(R)]))
             except ValueError:
                 raise LogError(f"{path}: cannot tell the laser's max range; pass max_range") from None
+    src = pose if pose != "auto" else ("truepos" if true_t else "scan")
     odometry = None
     if all(o is not None for o in scan_odo):
         odometry = np.asarray(scan_odo, dtype=float)
     elif odo_t:
         odometry = interpolate_poses(np.asarray(odo_t), np.asarray(odo_p), T)
-    src = pose if pose != "auto" else ("truepos" if true_t else "scan")
+    elif src == "truepos":
+        # ROBOTLASER1 without ODOM lines: with TRUEPOS as the truth, the laser lines' robot
+        # pose is the robot's own (odometry) estimate
+        odometry = np.asarray(scan_pose, dtype=float)
     if src == "scan":
         P = np.asarray(scan_pose, dtype=float)
     elif src == "truepos":

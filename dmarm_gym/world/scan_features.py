@@ -70,6 +70,8 @@ class ScanFeatures:
             raise ValueError(f"kind must be one or more of {KINDS} joined by '+', got {kind!r}")
         if fft_terms is None:
             fft_terms = max(min(16, n_beams // 2), 1)
+        if "bins" not in parts and isinstance(bins, (int, np.integer)) and not isinstance(bins, bool):
+            bins = max(1, min(int(bins), int(n_beams)))   # unused: any laser, however few beams
         for nm, v, hi in (("bins", bins, n_beams), ("hist_bins", hist_bins, 10_000),
                           ("fft_terms", fft_terms, n_beams // 2)):
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not 1 <= v <= max(hi, 1):
