@@ -123,6 +123,19 @@ def test_the_default_is_the_particle_filter_from_the_last_mapped_pose(loop_log, 
     assert L.localizer_options(log.poses, log.poses)["trans_noise"] == 0.01   # exact: the floor
 
 
+def test_on_its_own_log_localize_skips_the_learned_scans_by_default(loop_log, built_map, capsys) -> None:
+    path, log = loop_log
+    m = str(built_map / "map.npz")
+    assert main(["localize", "--map", m, "--log", path, "--reference", "--json"]) == 0
+    out = capsys.readouterr()
+    assert f"learned the first {len(log) // 2} of this log's {len(log)} scans" in out.err
+    assert main(["localize", "--map", m, "--log", path, "--reference", "--json", "--skip-fraction", "0.5"]) == 0
+    explicit = json.loads(capsys.readouterr().out)
+    assert json.loads(out.out) == explicit and explicit["scans"] == len(log) - len(log) // 2
+    assert main(["localize", "--map", m, "--log", path, "--json", "--skip-fraction", "0"]) == 0
+    assert json.loads(capsys.readouterr().out)["scans"] == len(log)
+
+
 def test_nan_ranges_are_no_return_with_a_note_or_refused(loop_log, built_map, tmp_path, capsys) -> None:
     """NaN readings (ROS's invalid-reading convention) are read as no return by default, with a
     note naming the first line; ``--nan error`` refuses the log in one line, exit 2."""

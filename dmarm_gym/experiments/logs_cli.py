@@ -126,13 +126,29 @@ def run_map(args: argparse.Namespace) -> int:
     return 0
 
 
+def _learned_scans(map_path: Path, log_path: str, n: int) -> int:
+    """Scans of ``log_path`` the map learned (its ``summary.json``: the same file, or the same
+    name and scan count), else 0."""
+    p = map_path.parent / "summary.json"
+    try:
+        s = json.loads(p.read_text(encoding="utf-8"))
+        same = int(s["scans"]) == n and (Path(s["log"]).resolve() == Path(log_path).resolve()
+                                         or Path(s["log"]).name == Path(log_path).name)
+        k = int(s["learned_scans"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return 0
+    return k if same and 0 < k <= n else 0
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``dmarm localize``."""
     parser.add_argument("--map", required=True, help="map.npz written by `dmarm map --log`")
     add_log_arguments(parser)
-    parser.add_argument("--skip-fraction", type=float, default=0.0,
+    parser.add_argument("--skip-fraction", type=float, default=None,
                         help="localize only the scans after the first SKIP share (e.g. 0.5 when the "
-                             "map learned the first half); revisits are then judged against them")
+                             "map learned the first half); revisits are then judged against them. "
+                             "Default: on the log the map was learned from (its summary.json), the "
+                             "scans it did not learn; else 0")
     parser.add_argument("--method", choices=("auto", "filter", "bmu", "particles"), default="auto",
                         help="auto (default): the particle filter on the log's odometry with the "
                              "settings the map saved (localizer.json), the graph sequence filter "
@@ -160,7 +176,8 @@ def run(args: argparse.Namespace) -> int:
     # user errors raise (ValueError / OSError): cli.main prints one line and exits with 2
     if args.log is None:
         raise ValueError("--log is required")
-    _check_fraction("--skip-fraction", args.skip_fraction, False)
+    if args.skip_fraction is not None:
+        _check_fraction("--skip-fraction", args.skip_fraction, False)
     if args.out is not None:
         check_output_file(args.out, "--out")
     mem = DMARM.load(args.map)
@@ -175,7 +192,17 @@ def run(args: argparse.Namespace) -> int:
             raise ValueError(f"--reference needs {rp} (written by `dmarm map --log`)")
         with np.load(rp) as z:
             ref = (z["features"], z["poses"])
-    k = int(round(args.skip_fraction * len(log)))
+    if args.skip_fraction is not None:
+        k = int(round(args.skip_fraction * len(log)))
+    else:
+        k = _learned_scans(Path(args.map), args.log, len(log))
+        if k == len(log):
+            k = 0
+            print("dmarm: note: the map learned every scan of this log, so these rates measure "
+                  "recall (map part of a log with `dmarm map --log L --fraction 0.5`)", file=sys.stderr)
+        elif k:
+            print(f"dmarm: note: the map learned the first {k} of this log's {len(log)} scans; "
+                  f"localizing the other {len(log) - k} (--skip-fraction 0: all)", file=sys.stderr)
     X = sf.batch(log.ranges[k:])
     truth = log.poses[k:, :2]
     if args.odometry and log.odometry is None:

@@ -19,8 +19,9 @@ view), ``fov=DEG`` (crop to the central DEG degrees; wider than the laser: the e
 are no return), ``maxrange=M`` (readings at or beyond M m are no return, the laser's max range
 becomes M), ``invalid=0|nan|max`` (how no-return readings are written), ``dropout=P`` (share
 P of the beams of each scan made no return at random), ``every=K`` (every K-th scan),
-``repeat=K`` (K scans per logged interval, poses and odometry interpolated, the ranges of the
-nearer logged scan with 1 cm noise: a K-times higher scan rate), ``noise=F`` (the odometry
+``repeat=K`` (K scans per logged interval, poses and odometry interpolated, each scan the
+nearer logged scan's end points seen from the interpolated pose, 1 cm noise: a K-times
+higher scan rate), ``noise=F`` (the odometry
 fields: the corrected poses' increments with relative noise F, in another frame),
 ``truepos=F`` (a simulator-style log: the laser lines carry the noisy odometry of ``noise=F``
 as the robot pose, the corrected poses are ``TRUEPOS`` lines), ``raw=F`` (an uncorrected log:
@@ -76,6 +77,28 @@ def _noisy_odometry(poses: np.ndarray, noise: float, seed: int) -> np.ndarray:
     return out
 
 
+def _warp(R: np.ndarray, bad: np.ndarray, src: np.ndarray, dst: np.ndarray, ang: np.ndarray,
+          mr: float, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Scans ``R`` taken at poses ``src`` as seen from poses ``dst``: each valid reading's end
+    point moved into the new frame and binned into the nearest beam (the shortest wins, 1 cm
+    noise); beams that receive no point are no return."""
+    res = float(np.median(np.diff(ang)))
+    out = np.full(R.shape, mr)
+    got = np.zeros(R.shape, dtype=bool)
+    for i in range(R.shape[0]):
+        ok = ~bad[i]
+        a = ang[ok] + src[i, 2]
+        px = src[i, 0] + R[i, ok] * np.cos(a) - dst[i, 0]
+        py = src[i, 1] + R[i, ok] * np.sin(a) - dst[i, 1]
+        r = np.hypot(px, py) + 0.01 * rng.standard_normal(px.shape[0])
+        b = np.rint((((np.arctan2(py, px) - dst[i, 2] - ang[0]) + np.pi) % (2 * np.pi) - np.pi) / res)
+        b = b.astype(int)
+        keep = (b >= 0) & (b < ang.size) & (r > 0.02) & (r < mr)
+        np.minimum.at(out[i], b[keep], r[keep])
+        got[i, b[keep]] = True
+    return out, ~got
+
+
 def make_variant(log: LaserLog, spec: str, seed: int = 1) -> tuple[LaserLog, dict[str, Any]]:
     """The log rewritten by ``spec`` and how to write it (``invalid``, ``truepos``, ``laser``)."""
     v = parse_variant(spec)
@@ -99,8 +122,6 @@ def make_variant(log: LaserLog, spec: str, seed: int = 1) -> tuple[LaserLog, dic
         i1 = np.minimum(i0 + 1, n - 1)
         w = f - i0
         near = np.where(w < 0.5, i0, i1)
-        R = R[near] + np.where(bad[near], 0.0, 0.01 * rng.standard_normal((f.size, R.shape[1])))
-        bad = bad[near]
         times = times[i0] * (1 - w) + times[i1] * w
 
         def lerp(P: np.ndarray) -> np.ndarray:
@@ -109,7 +130,9 @@ def make_variant(log: LaserLog, spec: str, seed: int = 1) -> tuple[LaserLog, dic
             Q[:, 2] = ((th[i0] * (1 - w) + th[i1] * w) + np.pi) % (2 * np.pi) - np.pi
             return Q
 
-        poses = lerp(poses)
+        new_poses = lerp(poses)
+        R, bad = _warp(R[near], bad[near], poses[near], new_poses, ang, mr, rng)
+        poses = new_poses
         odo = None if odo is None else lerp(odo)
     if "beams" in v:
         nb = int(v["beams"])
