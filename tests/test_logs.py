@@ -105,6 +105,14 @@ def test_robotlaser1_with_truepos_and_no_odom_lines_has_the_laser_pose_as_odomet
     assert read_carmen(p, pose="scan").odometry is None        # the laser pose is the pose there
 
 
+def test_flaser_odometry_fields_left_at_zero_are_no_odometry(tmp_path) -> None:
+    p = tmp_path / "z.log"
+    p.write_text(flaser([1.0, 1.0], (1.0, 2.0, 0.5), t=1.0) + "\n" + flaser([1.0, 1.0], (2.0, 2.0, 0.5), t=2.0) + "\n")
+    assert read_carmen(p).odometry is None
+    p.write_text(p.read_text() + "ODOM 0 0 0 0 0 0 1.0 h 1\nODOM 1 0 0 0 0 0 2.0 h 2\n")
+    np.testing.assert_allclose(read_carmen(p).odometry, [[0, 0, 0], [1, 0, 0]])   # ODOM lines instead
+
+
 def test_nan_policy_max_reads_no_return(tmp_path) -> None:
     p = tmp_path / "n.log"
     p.write_text(flaser([1.0, float("nan"), 3.0]) + "\n")

@@ -134,6 +134,13 @@ def test_on_its_own_log_localize_skips_the_learned_scans_by_default(loop_log, bu
     assert json.loads(out.out) == explicit and explicit["scans"] == len(log) - len(log) // 2
     assert main(["localize", "--map", m, "--log", path, "--json", "--skip-fraction", "0"]) == 0
     assert json.loads(capsys.readouterr().out)["scans"] == len(log)
+    far = log.subset(slice(None))
+    far.poses[:, 0] += 1000.0                    # nowhere near the map: no revisits
+    p = built_map.parent / "far.log"
+    write_carmen(far, p)
+    assert main(["localize", "--map", m, "--log", str(p), "--json"]) == 0
+    res = json.loads(capsys.readouterr().out, parse_constant=lambda c: pytest.fail(f"non-JSON {c}"))
+    assert res["revisits"] == 0 and res["on_revisits"]["loc_1"] is None
 
 
 def test_nan_ranges_are_no_return_with_a_note_or_refused(loop_log, built_map, tmp_path, capsys) -> None:

@@ -126,6 +126,15 @@ def run_map(args: argparse.Namespace) -> int:
     return 0
 
 
+def _no_nan(v: Any) -> Any:
+    """``v`` with NaN floats as ``None`` (strict JSON: a rate over no scans is null)."""
+    if isinstance(v, dict):
+        return {k: _no_nan(x) for k, x in v.items()}
+    if isinstance(v, list):
+        return [_no_nan(x) for x in v]
+    return None if isinstance(v, float) and math.isnan(v) else v
+
+
 def _learned_scans(map_path: Path, log_path: str, n: int) -> int:
     """Scans of ``log_path`` the map learned (its ``summary.json``: the same file, or the same
     name and scan count), else 0."""
@@ -260,7 +269,7 @@ def run(args: argparse.Namespace) -> int:
                             "" if math.isnan(y) else f"{y:.4f}", f"{c:.4f}"])
         res["csv"] = str(p)
     if args.json:
-        print(json.dumps(res, indent=1))
+        print(json.dumps(_no_nan(res), indent=1, allow_nan=False))
     else:
         print(f"{res['scans']} scans, {res['revisits']} revisits ({rev_def}); method {method}"
               f"{' + odometry' if res['odometry'] else ''}")

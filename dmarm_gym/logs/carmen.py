@@ -51,8 +51,9 @@ def read_carmen(path: str | os.PathLike, pose: str = "auto", max_range: float | 
     :param pose: pose of each scan: ``"scan"`` (the pose in the laser line: the corrected pose
         in a corrected log), ``"truepos"`` (TRUEPOS lines, interpolated at the scan times),
         ``"odom"`` (odometry) or ``"auto"`` (TRUEPOS if the log has any, else ``"scan"``).
-        Odometry: the ``FLASER`` odometry fields, else ``ODOM`` lines interpolated at the scan
-        times, else (with TRUEPOS poses) the ``ROBOTLASER1`` lines' robot pose.
+        Odometry: the ``FLASER`` odometry fields (unless they never change while the pose
+        does), else ``ODOM`` lines interpolated at the scan times, else (with TRUEPOS poses)
+        the ``ROBOTLASER1`` lines' robot pose, else none.
     :param max_range: laser maximum range (m); ``None``: ROBOTLASER1's field, else a
         ``robot_front_laser_max``-like PARAM, else the largest reading of the log.
     :param nan: ``"error"`` (a NaN range is an error naming the line) or ``"max"`` (no return).
@@ -179,7 +180,7 @@ def read_carmen(path: str | os.PathLike, pose: str = "auto", max_range: float | 
                 raise LogError(f"{path}: cannot tell the laser's max range; pass max_range") from None
     src = pose if pose != "auto" else ("truepos" if true_t else "scan")
     odometry = None
-    if all(o is not None for o in scan_odo):
+    if all(o is not None for o in scan_odo) and not _constant(scan_odo, scan_pose):
         odometry = np.asarray(scan_odo, dtype=float)
     elif odo_t:
         odometry = interpolate_poses(np.asarray(odo_t), np.asarray(odo_p), T)
@@ -199,6 +200,12 @@ def read_carmen(path: str | os.PathLike, pose: str = "auto", max_range: float | 
         P = odometry
     assert angles is not None
     return LaserLog(T, R, angles, max_range, P, odometry, 0.0, source=name)
+
+
+def _constant(odo: list, poses: list) -> bool:
+    """Odometry fields that never change while the pose does (a logger that left them 0)."""
+    O, P = np.asarray(odo, dtype=float), np.asarray(poses, dtype=float)
+    return len(O) > 1 and bool(np.all(O == O[0])) and not bool(np.all(P == P[0]))
 
 
 def _beam_count(tok: str, where: str, tag: str) -> int:
