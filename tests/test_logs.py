@@ -113,6 +113,16 @@ def test_flaser_odometry_fields_left_at_zero_are_no_odometry(tmp_path) -> None:
     np.testing.assert_allclose(read_carmen(p).odometry, [[0, 0, 0], [1, 0, 0]])   # ODOM lines instead
 
 
+def test_repeated_time_stamps_take_truepos_and_odom_in_file_order(tmp_path) -> None:
+    """Stamps printed with too few digits (all equal): the pose lines above each scan count."""
+    p = tmp_path / "t.log"
+    p.write_text("TRUEPOS 1 2 0.1 0 0 0 1e9 h 1e9\nODOM 5 5 0 0 0 0 1e9 h 1e9\n"
+                 + flaser([1.0, 1.0], t=1e9) + "\n" + "TRUEPOS 3 4 0.2 0 0 0 1e9 h 1e9\n"
+                 + flaser([1.0, 1.0], t=1e9) + "\n")
+    log = read_carmen(p)
+    np.testing.assert_allclose(log.poses, [[1, 2, 0.1], [3, 4, 0.2]])
+
+
 def test_nan_policy_max_reads_no_return(tmp_path) -> None:
     p = tmp_path / "n.log"
     p.write_text(flaser([1.0, float("nan"), 3.0]) + "\n")

@@ -75,6 +75,8 @@ def read_carmen(path: str | os.PathLike, pose: str = "auto", max_range: float | 
     true_t: list[float] = []
     true_p: list[list[float]] = []
     angles: np.ndarray | None = None
+    odo_before: list[int] = []     # ODOM / TRUEPOS lines above each scan (file order)
+    true_before: list[int] = []
     line_max: list[float] = []
     params: dict[str, str] = {}
     try:
@@ -163,6 +165,8 @@ def read_carmen(path: str | os.PathLike, pose: str = "auto", max_range: float | 
         ranges.append(r)
         scan_pose.append(pose_line)
         scan_odo.append(odo_line)
+        odo_before.append(len(odo_t))
+        true_before.append(len(true_t))
     if not ranges:
         raise LogError(f"{path}: no FLASER or ROBOTLASER1 lines (not a CARMEN laser log?)")
     T = np.asarray(times)
@@ -183,7 +187,7 @@ def read_carmen(path: str | os.PathLike, pose: str = "auto", max_range: float | 
     if all(o is not None for o in scan_odo) and not _constant(scan_odo, scan_pose):
         odometry = np.asarray(scan_odo, dtype=float)
     elif odo_t:
-        odometry = interpolate_poses(np.asarray(odo_t), np.asarray(odo_p), T)
+        odometry = _at_scans(np.asarray(odo_t), np.asarray(odo_p), T, odo_before)
     elif src == "truepos":
         # ROBOTLASER1 without ODOM lines: with TRUEPOS as the truth, the laser lines' robot
         # pose is the robot's own (odometry) estimate
@@ -193,13 +197,22 @@ def read_carmen(path: str | os.PathLike, pose: str = "auto", max_range: float | 
     elif src == "truepos":
         if not true_t:
             raise LogError(f"{path}: pose='truepos' but the log has no TRUEPOS lines")
-        P = interpolate_poses(np.asarray(true_t), np.asarray(true_p), T)
+        P = _at_scans(np.asarray(true_t), np.asarray(true_p), T, true_before)
     else:
         if odometry is None:
             raise LogError(f"{path}: pose='odom' but the log has no odometry")
         P = odometry
     assert angles is not None
     return LaserLog(T, R, angles, max_range, P, odometry, 0.0, source=name)
+
+
+def _at_scans(t: np.ndarray, P: np.ndarray, T: np.ndarray, before: list[int]) -> np.ndarray:
+    """Poses ``P`` (stamped ``t``) at the scan times ``T``: interpolated when both sets of time
+    stamps increase; else (stamps repeated, as when a logger printed them with too few digits)
+    the last such line above each scan in the file (the first one for scans above them all)."""
+    if np.all(np.diff(t) > 0) and np.all(np.diff(T) > 0):
+        return interpolate_poses(t, P, T)
+    return P[np.maximum(np.asarray(before, dtype=np.int64) - 1, 0)].copy()
 
 
 def _constant(odo: list, poses: list) -> bool:
