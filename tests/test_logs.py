@@ -159,6 +159,8 @@ def test_bag_round_trip(sim_log: LaserLog, tmp_path, ros: int, pose_as: str) -> 
     back = read_log(p)
     assert_same(sim_log, back, atol=1e-5)  # float32 ranges, ns stamps, quaternion yaw
     assert "/scan" in back.source
+    # the robot's odometry: the Odometry pose topic itself, or TF's odom -> base_link edge
+    np.testing.assert_allclose(back.odometry, back.poses, atol=1e-9)
 
 
 def test_bag_errors_name_the_topic(sim_log: LaserLog, tmp_path) -> None:

@@ -23,6 +23,9 @@ def add_log_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--scan-topic", default=None, help="bag: sensor_msgs/LaserScan topic (default: the only one)")
     g.add_argument("--pose-topic", default=None,
                    help="bag: nav_msgs/Odometry, PoseStamped or /tf topic (default: the only pose topic, else /tf)")
+    g.add_argument("--odom-topic", default=None,
+                   help="bag: nav_msgs/Odometry topic of the odometry (default: the only other "
+                        "Odometry topic, else the pose topic if it is one, else TF's odom frame)")
     g.add_argument("--nan", choices=("max", "error"), default="max",
                    help="NaN ranges: max (default): no return (the ROS convention), with a note "
                         "naming the first one; error: refuse the log")
@@ -53,12 +56,14 @@ def _read(args: argparse.Namespace) -> Any:
 
     try:
         try:
-            log = read_log(args.log, scan_topic=args.scan_topic, pose_topic=args.pose_topic)
+            log = read_log(args.log, scan_topic=args.scan_topic, pose_topic=args.pose_topic,
+                           odom_topic=args.odom_topic)
         except NaNRangeError as exc:
             what = str(exc).split(" (pass nan=")[0]
             if getattr(args, "nan", "max") == "error":
                 raise ValueError(f"{what} (--nan max reads them as no return)") from None
-            log = read_log(args.log, scan_topic=args.scan_topic, pose_topic=args.pose_topic, nan="max")
+            log = read_log(args.log, scan_topic=args.scan_topic, pose_topic=args.pose_topic,
+                           odom_topic=args.odom_topic, nan="max")
             print(f"dmarm: note: {what} (first of them); NaN ranges read as no return "
                   "(--nan error refuses such logs)", file=sys.stderr)
     except ImportError as exc:       # a bag without the `logs` extra: a user error, one line

@@ -54,7 +54,7 @@ def _yaw(q: Any) -> float:
 
 def read_bag(path: str | os.PathLike, scan_topic: str | None = None, pose_topic: str | None = None,
              base_frame: str = "base_link", world_frame: str | None = None,
-             nan: str = "error") -> LaserLog:
+             nan: str = "error", odom_topic: str | None = None) -> LaserLog:
     """Read LaserScan messages and the pose at each scan from a ROS 1 or ROS 2 bag.
 
     :param scan_topic: LaserScan topic; ``None``: the bag's only LaserScan topic.
@@ -63,6 +63,10 @@ def read_bag(path: str | os.PathLike, scan_topic: str | None = None, pose_topic:
     :param base_frame: TF child frame of the robot. ``world_frame``: TF root (``None``: the
         frame at the top of ``base_frame``'s chain).
     :param nan: ``"error"`` (NaN ranges are an error naming topic and message) or ``"max"``.
+    :param odom_topic: the ``nav_msgs/Odometry`` topic of the robot's odometry; ``None``: the
+        only Odometry topic besides ``pose_topic``, else ``pose_topic`` itself when it is one
+        (its poses are the odometry), else with TF the transform from an ``odom`` frame in the
+        chain down to ``base_frame``, else none.
     :raises LogError: missing topics, wrong message types, NaN ranges, no messages.
     """
     if nan not in ("error", "max"):
@@ -108,12 +112,24 @@ def read_bag(path: str | os.PathLike, scan_topic: str | None = None, pose_topic:
         if ptype not in POSE_TYPES and ptype != TF_TYPE:
             raise LogError(f"{name}: pose topic {pose_topic!r} has message type {ptype}, expected "
                            f"one of {(*POSE_TYPES, TF_TYPE)}")
+        odo_types = ("nav_msgs/msg/Odometry",)
+        if odom_topic is None:
+            others = [t for t, m in topics.items() if m in odo_types and t != pose_topic]
+            if len(others) == 1:
+                odom_topic = others[0]
+            elif ptype in odo_types:
+                odom_topic = pose_topic
+        elif odom_topic not in topics or topics[odom_topic] not in odo_types:
+            raise LogError(f"{name}: odometry topic {odom_topic!r} is not a nav_msgs/Odometry "
+                           f"topic of the bag (topics: {listing})")
+        otimes: list[float] = []
+        oposes: list[tuple[float, float, float]] = []
         times, ranges = [], []
         angles = None
         max_range = min_range = None
         ptimes, pposes = [], []
         tf: dict[tuple[str, str], list[tuple[float, float, float, float]]] = {}
-        conns = [c for c in reader.connections if c.topic in (scan_topic, pose_topic)]
+        conns = [c for c in reader.connections if c.topic in (scan_topic, pose_topic, odom_topic)]
         k = 0
         for conn, _t, raw in reader.messages(connections=conns):
             msg = reader.deserialize(raw, conn.msgtype)
@@ -137,9 +153,14 @@ def read_bag(path: str | os.PathLike, scan_topic: str | None = None, pose_topic:
                     tf.setdefault((tr.header.frame_id.lstrip("/"), tr.child_frame_id.lstrip("/")),
                                   []).append((_stamp(tr.header), v.x, v.y, _yaw(q)))
             else:
-                p = msg.pose.pose if ptype != "geometry_msgs/msg/PoseStamped" else msg.pose
-                ptimes.append(_stamp(msg.header))
-                pposes.append((p.position.x, p.position.y, _yaw(p.orientation)))
+                p = msg.pose.pose if conn.msgtype != "geometry_msgs/msg/PoseStamped" else msg.pose
+                pq = (p.position.x, p.position.y, _yaw(p.orientation))
+                if conn.topic == odom_topic:
+                    otimes.append(_stamp(msg.header))
+                    oposes.append(pq)
+                if conn.topic == pose_topic:
+                    ptimes.append(_stamp(msg.header))
+                    pposes.append(pq)
     finally:
         reader.close()
     if not times:
@@ -151,8 +172,16 @@ def read_bag(path: str | os.PathLike, scan_topic: str | None = None, pose_topic:
         if not ptimes:
             raise LogError(f"{name}: no messages on pose topic {pose_topic!r}")
         P = interpolate_poses(np.asarray(ptimes), np.asarray(pposes), T)
+    odo = None
+    if odom_topic is not None and otimes:
+        odo = interpolate_poses(np.asarray(otimes), np.asarray(oposes), T)
+    elif odom_topic is None and ptype == TF_TYPE and "odom" in {f for e in tf for f in e} and world_frame != "odom":
+        try:
+            odo = _tf_poses(tf, T, base_frame, "odom", f"{name}: {pose_topic}")
+        except LogError:
+            odo = None
     assert angles is not None and max_range is not None
-    return LaserLog(T, np.asarray(ranges), angles, max_range, P, None, min_range or 0.0,
+    return LaserLog(T, np.asarray(ranges), angles, max_range, P, odo, min_range or 0.0,
                     source=f"{name} [{scan_topic}, {pose_topic}]")
 
 
