@@ -31,7 +31,7 @@ LOCALIZER_FILE = "localizer.json"
 #: particle-filter settings for logs (docs/real_logs.md); the motion noise is fitted on the
 #: mapped part of the log (:func:`localizer_options`)
 LOG_PARTICLES: dict[str, Any] = {"estimate": "particles", "unmapped": 0.05, "sharpness": 0.3,
-                                 "min_travel": 0.0}
+                                 "min_travel": 0.4, "particles": 3000}
 
 
 def localizer_options(poses: np.ndarray, odometry: np.ndarray | None, floor: float = 0.01) -> dict[str, Any]:
