@@ -103,6 +103,10 @@ def test_the_default_is_the_particle_filter_from_the_last_mapped_pose(loop_log, 
     from dmarm_gym.memory.localize import motion_noise
 
     saved = json.loads((built_map / L.LOCALIZER_FILE).read_text())
+    from dmarm_gym.memory import DMARM
+
+    em = DMARM.load(m).config["episodic"]            # a log map keeps every place it learned
+    assert em["probation_idle"] is None and em["max_idle"] is None and em["max_neurons"] >= 50_000
     h = len(log) // 2
     assert saved["estimate"] == "particles"             # fitted on the mapped half's odometry
     assert saved["trans_noise"] == pytest.approx(motion_noise(log.poses[:h], log.odometry[:h])["trans_noise"], abs=1e-5)

@@ -27,6 +27,11 @@ FEATURES_FILE = "features.json"
 LOG_MIN_RANGE = 0.02
 #: metres of the location-coherent EML for log maps (docs/real_logs.md)
 DEFAULT_LOCATION_MISMATCH = 0.5
+#: the episodic layer of a log map keeps every place it learned: a log is one mapping run, and
+#: with the lifelong bounds (a 1,000-neuron cap, neurons never regular removed after 2,500
+#: idle steps) a long log loses its first places (docs/real_logs.md: the 10x-rate variant
+#: of ACES hit the cap at 1,000 of its 2,196 mapped scans)
+LOG_EPISODIC: dict[str, Any] = {"max_neurons": 50_000, "probation_idle": None, "max_idle": None}
 LOCALIZER_FILE = "localizer.json"
 #: particle-filter settings for logs (docs/real_logs.md); the motion noise is fitted on the
 #: mapped part of the log (:func:`localizer_options`)

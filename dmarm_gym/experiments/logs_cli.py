@@ -111,7 +111,8 @@ def run_map(args: argparse.Namespace) -> int:
             print(f"\rmapping {log.source}: {i}/{total} scans", end="" if i < total else "\n",
                   file=sys.stderr, flush=True)
 
-    mem = L.map_log(X, log.poses[:n], config={"location_mismatch": lm or None}, seed=args.seed,
+    mem = L.map_log(X, log.poses[:n], config={"location_mismatch": lm or None,
+                                              "episodic": dict(L.LOG_EPISODIC)}, seed=args.seed,
                     calibrate=args.calibrate, progress=progress)
     out.mkdir(parents=True, exist_ok=True)
     mem.save(out / "map.npz")
