@@ -52,3 +52,14 @@ def test_flaser_variant_and_nan_convention(log: LaserLog, tmp_path) -> None:
 def test_bad_terms(log: LaserLog, spec: str) -> None:
     with pytest.raises(ValueError):
         make_variant(log, spec) if "=" in spec and spec.split("=")[0] in ("invalid", "odom") else parse_variant(spec)
+
+
+def test_pairwise_measures_in_blocks_equal_one_block(monkeypatch) -> None:
+    """Long logs: the 1-NN reference and the revisit mask work in row blocks (bounded memory)."""
+    rng = np.random.default_rng(1)
+    X, P = rng.random((50, 6)), np.column_stack([rng.uniform(0, 5, (50, 2)), rng.uniform(-3, 3, 50)])
+    whole = L.nn_reference(X[:30], P[:30], X[30:], chunk=1000), L.revisits(P, 30)
+    monkeypatch.setattr(L, "CHUNK", 3)
+    np.testing.assert_array_equal(L.nn_reference(X[:30], P[:30], X[30:], chunk=3), whole[0])
+    np.testing.assert_array_equal(L.revisits(P, 30), whole[1])
+    assert whole[1].any() and not whole[1].all()

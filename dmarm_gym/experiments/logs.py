@@ -164,10 +164,17 @@ def odometry_steps(log: LaserLog) -> np.ndarray:
     return d
 
 
-def nn_reference(X_train: np.ndarray, P_train: np.ndarray, X_test: np.ndarray) -> np.ndarray:
+#: rows per block of the pairwise computations below (bounded memory on long logs)
+CHUNK = 1024
+
+
+def nn_reference(X_train: np.ndarray, P_train: np.ndarray, X_test: np.ndarray,
+                 chunk: int = CHUNK) -> np.ndarray:
     """Raw single-scan 1-NN: each test scan takes the pose of the nearest training feature."""
     xx = np.einsum("ij,ij->i", X_train, X_train)
-    nn = np.argmin(xx[None, :] - 2.0 * X_test @ X_train.T, axis=1)
+    nn = np.empty(X_test.shape[0], dtype=np.int64)
+    for a in range(0, X_test.shape[0], chunk):
+        nn[a:a + chunk] = np.argmin(xx[None, :] - 2.0 * X_test[a:a + chunk] @ X_train.T, axis=1)
     return P_train[nn, :2].copy()
 
 
@@ -176,11 +183,15 @@ def revisits(poses: np.ndarray, split: int, radius: float = 1.0,
     """Mask over scans ``split:`` that revisit a place of scans ``:split`` (a first-part pose
     within ``radius`` metres and ``angle`` radians of heading)."""
     A, B = poses[:split], poses[split:]
+    out = np.zeros(B.shape[0], dtype=bool)
     if A.shape[0] == 0 or B.shape[0] == 0:
-        return np.zeros(B.shape[0], dtype=bool)
-    d = np.hypot(B[:, None, 0] - A[None, :, 0], B[:, None, 1] - A[None, :, 1])
-    dth = np.abs((B[:, None, 2] - A[None, :, 2] + np.pi) % (2 * np.pi) - np.pi)
-    return ((d <= radius) & (dth <= angle)).any(axis=1)
+        return out
+    for a in range(0, B.shape[0], CHUNK):
+        b = B[a:a + CHUNK]
+        d = np.hypot(b[:, None, 0] - A[None, :, 0], b[:, None, 1] - A[None, :, 1])
+        dth = np.abs((b[:, None, 2] - A[None, :, 2] + np.pi) % (2 * np.pi) - np.pi)
+        out[a:a + CHUNK] = ((d <= radius) & (dth <= angle)).any(axis=1)
+    return out
 
 
 def near_map(mem: DMARM, poses: np.ndarray, radius: float = 1.0,
@@ -192,11 +203,15 @@ def near_map(mem: DMARM, poses: np.ndarray, radius: float = 1.0,
     loc, hdg = em.extra("loc")[has], em.extra("hdg")[has]
     if loc.shape[0] == 0:
         return np.zeros(poses.shape[0], dtype=bool)
-    d = np.hypot(poses[:, None, 0] - loc[None, :, 0], poses[:, None, 1] - loc[None, :, 1])
     hn = np.hypot(hdg[:, 0], hdg[:, 1])
-    c = np.cos(poses[:, 2])[:, None] * hdg[None, :, 0] + np.sin(poses[:, 2])[:, None] * hdg[None, :, 1]
-    ok_h = (hn[None, :] == 0) | (c >= math.cos(angle) * hn[None, :])
-    return ((d <= radius) & ok_h).any(axis=1)
+    out = np.zeros(poses.shape[0], dtype=bool)
+    for a in range(0, poses.shape[0], CHUNK):
+        q = poses[a:a + CHUNK]
+        d = np.hypot(q[:, None, 0] - loc[None, :, 0], q[:, None, 1] - loc[None, :, 1])
+        c = np.cos(q[:, 2])[:, None] * hdg[None, :, 0] + np.sin(q[:, 2])[:, None] * hdg[None, :, 1]
+        ok_h = (hn[None, :] == 0) | (c >= math.cos(angle) * hn[None, :])
+        out[a:a + CHUNK] = ((d <= radius) & ok_h).any(axis=1)
+    return out
 
 
 def rates(est: np.ndarray, truth: np.ndarray, mask: np.ndarray | None = None,
