@@ -217,8 +217,8 @@ def _at_scans(t: np.ndarray, P: np.ndarray, T: np.ndarray, before: list[int]) ->
 
 def _constant(odo: list, poses: list) -> bool:
     """Odometry fields that never change while the pose does (a logger that left them 0)."""
-    O, P = np.asarray(odo, dtype=float), np.asarray(poses, dtype=float)
-    return len(O) > 1 and bool(np.all(O == O[0])) and not bool(np.all(P == P[0]))
+    Q, P = np.asarray(odo, dtype=float), np.asarray(poses, dtype=float)
+    return len(Q) > 1 and bool(np.all(Q == Q[0])) and not bool(np.all(P == P[0]))
 
 
 def _beam_count(tok: str, where: str, tag: str) -> int:
