@@ -147,6 +147,28 @@ def test_on_its_own_log_localize_skips_the_learned_scans_by_default(loop_log, bu
     assert res["revisits"] == 0 and res["on_revisits"]["loc_1"] is None
 
 
+def test_a_biased_odometry_is_calibrated_on_the_mapped_half(loop_log, tmp_path, capsys) -> None:
+    """Odometry 8 % long with 0.03 rad/m of drift: `dmarm map --log` fits it on the mapped half
+    (localizer.json) and `dmarm localize` corrects the log's odometry with it."""
+    from dmarm_gym.experiments import logs as L
+
+    _, log = loop_log
+    bad = log.subset(slice(None))
+    bad.odometry = L.correct_odometry(log.odometry, {"scale": 1.08, "turn_scale": 1.08, "drift": 0.03})
+    p = tmp_path / "biased.log"
+    write_carmen(bad, p)
+    out = tmp_path / "bm"
+    assert main(["map", "--log", str(p), "--fraction", "0.5", "--out", str(out), "--quiet"]) == 0
+    saved = json.loads((out / L.LOCALIZER_FILE).read_text())
+    assert saved[L.BIAS_KEY]["scale"] == pytest.approx(1 / 1.08, abs=0.01)
+    assert main(["localize", "--map", str(out / "map.npz"), "--log", str(p), "--json"]) == 0
+    fixed = json.loads(capsys.readouterr().out)["on_revisits"]["loc_0.5"]
+    del saved[L.BIAS_KEY]
+    (out / L.LOCALIZER_FILE).write_text(json.dumps(saved))
+    assert main(["localize", "--map", str(out / "map.npz"), "--log", str(p), "--json"]) == 0
+    assert fixed > json.loads(capsys.readouterr().out)["on_revisits"]["loc_0.5"]
+
+
 def test_nan_ranges_are_no_return_with_a_note_or_refused(loop_log, built_map, tmp_path, capsys) -> None:
     """NaN readings (ROS's invalid-reading convention) are read as no return by default, with a
     note naming the first line; ``--nan error`` refuses the log in one line, exit 2."""

@@ -63,3 +63,24 @@ def test_pairwise_measures_in_blocks_equal_one_block(monkeypatch) -> None:
     np.testing.assert_array_equal(L.nn_reference(X[:30], P[:30], X[30:], chunk=3), whole[0])
     np.testing.assert_array_equal(L.revisits(P, 30), whole[1])
     assert whole[1].any() and not whole[1].all()
+
+
+def test_odometry_bias_is_fitted_on_the_mapped_scans_and_undone(log: LaserLog) -> None:
+    """A systematic odometry error (3 % scale, 0.012 rad/m drift): fitted on known poses and
+    corrected, the odometry's increments are the poses' again."""
+    from dmarm_gym.memory.localize import _increments
+
+    P = np.column_stack([np.cumsum(np.full(40, 0.8)), np.sin(np.arange(40) / 4.0), np.cos(np.arange(40) / 3.0)])
+    bias = {"scale": 1.03, "turn_scale": 1.03, "drift": 0.012}
+    Q = L.correct_odometry(P, bias)
+    assert np.abs(_increments(Q) - _increments(P)).max() > 0.01
+    fit = L.odometry_bias(P, Q)
+    assert fit["scale"] == pytest.approx(1 / 1.03, abs=1e-6) and fit["turn_scale"] == pytest.approx(1 / 1.03, abs=1e-3)
+    np.testing.assert_allclose(_increments(L.correct_odometry(Q, fit)), _increments(P), atol=1e-3)
+    assert L.odometry_bias(P[:3], Q[:3]) is None                           # too little travel to fit
+    assert L.odometry_bias(P, P) == pytest.approx({"scale": 1.0, "turn_scale": 1.0, "drift": 0.0}, abs=1e-12)
+    opts = L.localizer_options(P, Q)
+    assert opts[L.BIAS_KEY]["scale"] == pytest.approx(1 / 1.03, abs=1e-5)
+    assert opts["trans_noise"] < L.localizer_options(P, Q, calibrate=False)["trans_noise"]
+    with pytest.raises(ValueError, match="scale, turn_scale, drift"):
+        L.correct_odometry(P, {"scale": 1.0})

@@ -33,19 +33,28 @@ DEFAULT_LOCATION_MISMATCH = 0.5
 #: of ACES hit the cap at 1,000 of its 2,196 mapped scans)
 LOG_EPISODIC: dict[str, Any] = {"max_neurons": 50_000, "probation_idle": None, "max_idle": None}
 LOCALIZER_FILE = "localizer.json"
+#: key of ``localizer.json`` holding the odometry's systematic error (:func:`odometry_bias`)
+BIAS_KEY = "odometry_bias"
 #: particle-filter settings for logs (docs/real_logs.md); the motion noise is fitted on the
 #: mapped part of the log (:func:`localizer_options`)
 LOG_PARTICLES: dict[str, Any] = {"estimate": "particles", "unmapped": 0.05, "sharpness": 0.3,
                                  "min_travel": 0.4, "particles": 3000}
 
 
-def localizer_options(poses: np.ndarray, odometry: np.ndarray | None, floor: float = 0.01) -> dict[str, Any]:
+def localizer_options(poses: np.ndarray, odometry: np.ndarray | None, floor: float = 0.01,
+                      calibrate: bool = True) -> dict[str, Any]:
     """:data:`LOG_PARTICLES` plus the motion noise fitted on the mapped scans' poses and
-    odometry (:func:`~dmarm_gym.memory.localize.motion_noise`; none without odometry)."""
+    odometry (:func:`~dmarm_gym.memory.localize.motion_noise`; none without odometry); with
+    ``calibrate`` the odometry's systematic error first (:func:`odometry_bias`, saved under
+    :data:`BIAS_KEY`: ``dmarm localize`` corrects the log's odometry with it)."""
     from dmarm_gym.memory.localize import motion_noise
 
     out = dict(LOG_PARTICLES)
     if odometry is not None and len(poses) >= 2:
+        bias = odometry_bias(poses, odometry) if calibrate else None
+        if bias is not None:   # the noise left after the systematic error is taken out
+            odometry = correct_odometry(odometry, bias)
+            out[BIAS_KEY] = {k: round(v, 6) for k, v in bias.items()}
         out.update({k: round(v, 6) for k, v in motion_noise(poses, odometry, floor=floor).items()})
     return out
 
@@ -130,6 +139,52 @@ def localize(mem: DMARM, X: np.ndarray, method: str = "filter",
                 est[i], conf[i] = lr.location, lr.confidence
     mem.reset_context()
     return est, conf
+
+
+def correct_odometry(odometry: np.ndarray, bias: dict[str, float]) -> np.ndarray:
+    """Odometry ``(n, 3)`` integrated again from its robot-frame increments, each scaled:
+    translation by ``bias["scale"]``, turn by ``bias["turn_scale"]`` plus ``bias["drift"]``
+    rad per metre (from its first pose; only increments matter to the filters)."""
+    from dmarm_gym.memory.localize import _increments
+
+    Q0 = np.asarray(odometry, dtype=float)
+    try:
+        k, kt, c = (float(bias[key]) for key in ("scale", "turn_scale", "drift"))
+    except (KeyError, TypeError, ValueError):
+        raise ValueError(f"odometry bias must hold numbers scale, turn_scale, drift; got {bias!r}") from None
+    if not all(math.isfinite(v) for v in (k, kt, c)):
+        raise ValueError(f"odometry bias must be finite, got {bias!r}")
+    b = _increments(Q0)
+    d = np.hypot(b[:, 0], b[:, 1])
+    f, lat, t = k * b[:, 0], k * b[:, 1], kt * b[:, 2] + c * d
+    Q = np.zeros_like(Q0)
+    Q[0] = Q0[0]
+    for i in range(b.shape[0]):
+        cs, sn = math.cos(Q[i, 2]), math.sin(Q[i, 2])
+        Q[i + 1] = (Q[i, 0] + cs * f[i] - sn * lat[i], Q[i, 1] + sn * f[i] + cs * lat[i], Q[i, 2] + t[i])
+    Q[:, 2] = (Q[:, 2] + np.pi) % (2 * np.pi) - np.pi
+    return Q
+
+
+def odometry_bias(poses: np.ndarray, odometry: np.ndarray, min_travel: float = 2.0) -> dict[str, float] | None:
+    """The odometry's systematic error on mapping data (known poses): least-squares factors
+    with ``true translation ~ scale * odometry translation`` and ``true turn ~ turn_scale *
+    odometry turn + drift * metres`` (:func:`correct_odometry` undoes them). ``None`` with
+    under ``min_travel`` metres of odometry; factors clamped to [0.8, 1.25], drift to
+    +-0.2 rad/m (a fit beyond is a log whose odometry is not the robot's)."""
+    from dmarm_gym.memory.localize import _increments
+
+    a, b = _increments(np.asarray(poses, dtype=float)), _increments(np.asarray(odometry, dtype=float))
+    d = np.hypot(b[:, 0], b[:, 1])
+    if float(d.sum()) < min_travel:
+        return None
+    k = float((a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1]).sum() / max(float((d ** 2).sum()), 1e-12))
+    if float(np.abs(b[:, 2]).sum()) >= 1.0:
+        (kt, c), *_ = np.linalg.lstsq(np.column_stack([b[:, 2], d]), a[:, 2], rcond=None)
+    else:
+        kt, c = 1.0, float(((a[:, 2] - b[:, 2]) * d).sum() / max(float((d ** 2).sum()), 1e-12))
+    return {"scale": float(np.clip(k, 0.8, 1.25)), "turn_scale": float(np.clip(kt, 0.8, 1.25)),
+            "drift": float(np.clip(c, -0.2, 0.2))}
 
 
 def perturb_odometry(poses: np.ndarray, noise: float, seed: int = 0) -> np.ndarray:

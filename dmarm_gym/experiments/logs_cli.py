@@ -248,6 +248,11 @@ def run(args: argparse.Namespace) -> int:
             if not isinstance(saved, dict):
                 raise ValueError(f"{lp}: localizer settings must be a JSON object")
             opts.update(saved)
+        bias = opts.pop(L.BIAS_KEY, None)
+        if bias is not None:   # the systematic odometry error fitted on the mapped scans
+            fixed = L.correct_odometry(log.odometry, bias)
+            odo = fixed[k:]
+            start_odo = fixed[s0] if start_odo is not None else None
     est, conf = L.localize(mem, X, method, localizer=opts, displacements=disp, odometry=odo,
                            start=start, start_odometry=start_odo)
     if k > 0:

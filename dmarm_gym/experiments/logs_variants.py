@@ -25,7 +25,8 @@ higher scan rate), ``noise=F`` (the odometry
 fields: the corrected poses' increments with relative noise F, in another frame),
 ``truepos=F`` (a simulator-style log: the laser lines carry the noisy odometry of ``noise=F``
 as the robot pose, the corrected poses are ``TRUEPOS`` lines), ``raw=F`` (an uncorrected log:
-the noisy odometry is the only pose), ``odom=none`` (no odometry at all; ``ROBOTLASER1``
+the noisy odometry is the only pose), ``bias=F`` (a systematic odometry error: translations
+and turns scaled by 1 + F, plus 0.4 F rad of drift per metre; after ``noise``), ``odom=none`` (no odometry at all; ``ROBOTLASER1``
 without ``ODOM``).
 """
 
@@ -49,7 +50,7 @@ import numpy as np
 from dmarm_gym.logs import LaserLog, read_log
 
 TERMS = ("beams", "fov", "maxrange", "invalid", "dropout", "every", "repeat", "noise", "truepos",
-         "raw", "odom")
+         "raw", "bias", "odom")
 
 
 def parse_variant(spec: str) -> dict[str, str]:
@@ -173,6 +174,13 @@ def make_variant(log: LaserLog, spec: str, seed: int = 1) -> tuple[LaserLog, dic
                 poses = noisy
             else:
                 odo, poses = noisy, noisy
+    if "bias" in v:   # systematic odometry error: translation and turns (1 + F) x, 0.4 F rad/m drift
+        if "truepos" in v or "raw" in v:
+            raise ValueError("bias=F combines with noise=F only")
+        from dmarm_gym.experiments.logs import correct_odometry
+
+        F = float(v["bias"])
+        odo = correct_odometry(poses if odo is None else odo, {"scale": 1 + F, "turn_scale": 1 + F, "drift": 0.4 * F})
     if v.get("odom") == "none":
         odo = None
         how["laser"] = "ROBOTLASER1"
