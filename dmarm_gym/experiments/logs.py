@@ -35,6 +35,8 @@ LOG_EPISODIC: dict[str, Any] = {"max_neurons": 50_000, "probation_idle": None, "
 LOCALIZER_FILE = "localizer.json"
 #: key of ``localizer.json`` holding the odometry's systematic error (:func:`odometry_bias`)
 BIAS_KEY = "odometry_bias"
+#: share of the odometry's error variance a fitted bias must explain to be used
+BIAS_GAIN = 0.1
 #: particle-filter settings for logs (docs/real_logs.md); the motion noise is fitted on the
 #: mapped part of the log (:func:`localizer_options`)
 LOG_PARTICLES: dict[str, Any] = {"estimate": "particles", "unmapped": 0.05, "sharpness": 0.3,
@@ -45,16 +47,23 @@ def localizer_options(poses: np.ndarray, odometry: np.ndarray | None, floor: flo
                       calibrate: bool = True) -> dict[str, Any]:
     """:data:`LOG_PARTICLES` plus the motion noise fitted on the mapped scans' poses and
     odometry (:func:`~dmarm_gym.memory.localize.motion_noise`; none without odometry); with
-    ``calibrate`` the odometry's systematic error first (:func:`odometry_bias`, saved under
-    :data:`BIAS_KEY`: ``dmarm localize`` corrects the log's odometry with it)."""
+    ``calibrate`` the odometry's systematic error first (:func:`odometry_bias`, kept when it
+    explains at least :data:`BIAS_GAIN` of the error variance; saved under :data:`BIAS_KEY`:
+    ``dmarm localize`` corrects the log's odometry with it)."""
     from dmarm_gym.memory.localize import motion_noise
 
     out = dict(LOG_PARTICLES)
     if odometry is not None and len(poses) >= 2:
         bias = odometry_bias(poses, odometry) if calibrate else None
-        if bias is not None:   # the noise left after the systematic error is taken out
-            odometry = correct_odometry(odometry, bias)
-            out[BIAS_KEY] = {k: round(v, 6) for k, v in bias.items()}
+        if bias is not None:
+            fixed = correct_odometry(odometry, bias)
+            e0, e1 = (sum(v ** 2 for k, v in motion_noise(poses, o, floor=0.0).items() if k != "turn_per_m")
+                      for o in (odometry, fixed))
+            # kept when it explains at least BIAS_GAIN of the odometry's error (zero-mean noise:
+            # the fit is noise itself, and correcting by it only perturbs the path)
+            if e0 > 0 and e1 <= (1.0 - BIAS_GAIN) * e0:
+                odometry = fixed   # the noise left after the systematic error is taken out
+                out[BIAS_KEY] = {k: round(v, 6) for k, v in bias.items()}
         out.update({k: round(v, 6) for k, v in motion_noise(poses, odometry, floor=floor).items()})
     return out
 
