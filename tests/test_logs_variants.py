@@ -82,5 +82,7 @@ def test_odometry_bias_is_fitted_on_the_mapped_scans_and_undone(log: LaserLog) -
     opts = L.localizer_options(P, Q)
     assert opts[L.BIAS_KEY]["scale"] == pytest.approx(1 / 1.03, abs=1e-5)
     assert opts["trans_noise"] < L.localizer_options(P, Q, calibrate=False)["trans_noise"]
+    assert L.BIAS_KEY not in L.localizer_options(P, L.perturb_odometry(P, 0.05, seed=0))   # noise, no bias
+    assert L.BIAS_KEY not in L.localizer_options(P, P)                                     # exact odometry
     with pytest.raises(ValueError, match="scale, turn_scale, drift"):
         L.correct_odometry(P, {"scale": 1.0})
