@@ -90,6 +90,39 @@ def test_bad_carmen_logs_name_the_line(tmp_path, text: str, match: str) -> None:
         read_carmen(p)
 
 
+def test_robotlaser1_with_truepos_and_no_odom_lines_has_the_laser_pose_as_odometry(tmp_path) -> None:
+    """A simulator-style log: TRUEPOS is the truth, the ROBOTLASER1 robot pose the odometry."""
+    def rl1(pose, t):
+        x, y, th = pose
+        return (f"ROBOTLASER1 0 -1.5 3.0 1.0 8.0 0.01 0 3 1 2 3 0 {x} {y} {th} {x} {y} {th} "
+                f"0 0 0 0 0 {t} h {t}")
+    p = tmp_path / "s.log"
+    p.write_text("TRUEPOS 0 0 0 0 0 0 0.0 h 0\n" + rl1((5.0, 5.0, 1.0), 1.0) + "\n"
+                 + "TRUEPOS 2 4 0.2 0 0 0 2.0 h 0\n" + rl1((6.0, 5.5, 1.1), 2.0) + "\n")
+    log = read_carmen(p)
+    np.testing.assert_allclose(log.poses[:, :2], [[1.0, 2.0], [2.0, 4.0]])
+    np.testing.assert_allclose(log.odometry, [[5.0, 5.0, 1.0], [6.0, 5.5, 1.1]])
+    assert read_carmen(p, pose="scan").odometry is None        # the laser pose is the pose there
+
+
+def test_flaser_odometry_fields_left_at_zero_are_no_odometry(tmp_path) -> None:
+    p = tmp_path / "z.log"
+    p.write_text(flaser([1.0, 1.0], (1.0, 2.0, 0.5), t=1.0) + "\n" + flaser([1.0, 1.0], (2.0, 2.0, 0.5), t=2.0) + "\n")
+    assert read_carmen(p).odometry is None
+    p.write_text(p.read_text() + "ODOM 0 0 0 0 0 0 1.0 h 1\nODOM 1 0 0 0 0 0 2.0 h 2\n")
+    np.testing.assert_allclose(read_carmen(p).odometry, [[0, 0, 0], [1, 0, 0]])   # ODOM lines instead
+
+
+def test_repeated_time_stamps_take_truepos_and_odom_in_file_order(tmp_path) -> None:
+    """Stamps printed with too few digits (all equal): the pose lines above each scan count."""
+    p = tmp_path / "t.log"
+    p.write_text("TRUEPOS 1 2 0.1 0 0 0 1e9 h 1e9\nODOM 5 5 0 0 0 0 1e9 h 1e9\n"
+                 + flaser([1.0, 1.0], t=1e9) + "\n" + "TRUEPOS 3 4 0.2 0 0 0 1e9 h 1e9\n"
+                 + flaser([1.0, 1.0], t=1e9) + "\n")
+    log = read_carmen(p)
+    np.testing.assert_allclose(log.poses, [[1, 2, 0.1], [3, 4, 0.2]])
+
+
 def test_nan_policy_max_reads_no_return(tmp_path) -> None:
     p = tmp_path / "n.log"
     p.write_text(flaser([1.0, float("nan"), 3.0]) + "\n")
@@ -126,6 +159,8 @@ def test_bag_round_trip(sim_log: LaserLog, tmp_path, ros: int, pose_as: str) -> 
     back = read_log(p)
     assert_same(sim_log, back, atol=1e-5)  # float32 ranges, ns stamps, quaternion yaw
     assert "/scan" in back.source
+    # the robot's odometry: the Odometry pose topic itself, or TF's odom -> base_link edge
+    np.testing.assert_allclose(back.odometry, back.poses, atol=1e-9)
 
 
 def test_bag_errors_name_the_topic(sim_log: LaserLog, tmp_path) -> None:

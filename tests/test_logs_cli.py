@@ -103,6 +103,10 @@ def test_the_default_is_the_particle_filter_from_the_last_mapped_pose(loop_log, 
     from dmarm_gym.memory.localize import motion_noise
 
     saved = json.loads((built_map / L.LOCALIZER_FILE).read_text())
+    from dmarm_gym.memory import DMARM
+
+    em = DMARM.load(m).config["episodic"]            # a log map keeps every place it learned
+    assert em["probation_idle"] is None and em["max_idle"] is None and em["max_neurons"] >= 50_000
     h = len(log) // 2
     assert saved["estimate"] == "particles"             # fitted on the mapped half's odometry
     assert saved["trans_noise"] == pytest.approx(motion_noise(log.poses[:h], log.odometry[:h])["trans_noise"], abs=1e-5)
@@ -121,6 +125,88 @@ def test_the_default_is_the_particle_filter_from_the_last_mapped_pose(loop_log, 
     fitted = L.localizer_options(log.poses, Q)
     assert fitted["trans_noise"] > 0.02                          # the fit sees the noise
     assert L.localizer_options(log.poses, log.poses)["trans_noise"] == 0.01   # exact: the floor
+
+
+def test_on_its_own_log_localize_skips_the_learned_scans_by_default(loop_log, built_map, capsys) -> None:
+    path, log = loop_log
+    m = str(built_map / "map.npz")
+    assert main(["localize", "--map", m, "--log", path, "--reference", "--json"]) == 0
+    out = capsys.readouterr()
+    assert f"learned the first {len(log) // 2} of this log's {len(log)} scans" in out.err
+    assert main(["localize", "--map", m, "--log", path, "--reference", "--json", "--skip-fraction", "0.5"]) == 0
+    explicit = json.loads(capsys.readouterr().out)
+    assert json.loads(out.out) == explicit and explicit["scans"] == len(log) - len(log) // 2
+    assert main(["localize", "--map", m, "--log", path, "--json", "--skip-fraction", "0"]) == 0
+    assert json.loads(capsys.readouterr().out)["scans"] == len(log)
+    far = log.subset(slice(None))
+    far.poses[:, 0] += 1000.0                    # nowhere near the map: no revisits
+    p = built_map.parent / "far.log"
+    write_carmen(far, p)
+    assert main(["localize", "--map", m, "--log", str(p), "--json"]) == 0
+    res = json.loads(capsys.readouterr().out, parse_constant=lambda c: pytest.fail(f"non-JSON {c}"))
+    assert res["revisits"] == 0 and res["on_revisits"]["loc_1"] is None
+
+
+def test_a_biased_odometry_is_calibrated_on_the_mapped_half(loop_log, tmp_path, capsys) -> None:
+    """Odometry 8 % long with 0.03 rad/m of drift: `dmarm map --log` fits it on the mapped half
+    (localizer.json) and `dmarm localize` corrects the log's odometry with it."""
+    from dmarm_gym.experiments import logs as L
+
+    _, log = loop_log
+    bad = log.subset(slice(None))
+    bad.odometry = L.correct_odometry(log.odometry, {"scale": 1.08, "turn_scale": 1.08, "drift": 0.03})
+    p = tmp_path / "biased.log"
+    write_carmen(bad, p)
+    out = tmp_path / "bm"
+    assert main(["map", "--log", str(p), "--fraction", "0.5", "--out", str(out), "--quiet"]) == 0
+    saved = json.loads((out / L.LOCALIZER_FILE).read_text())
+    assert saved[L.BIAS_KEY]["scale"] == pytest.approx(1 / 1.08, abs=0.01)
+    assert main(["localize", "--map", str(out / "map.npz"), "--log", str(p), "--json"]) == 0
+    fixed = json.loads(capsys.readouterr().out)["on_revisits"]["loc_0.5"]
+    del saved[L.BIAS_KEY]
+    (out / L.LOCALIZER_FILE).write_text(json.dumps(saved))
+    assert main(["localize", "--map", str(out / "map.npz"), "--log", str(p), "--json"]) == 0
+    assert fixed > json.loads(capsys.readouterr().out)["on_revisits"]["loc_0.5"]
+
+
+def test_nan_ranges_are_no_return_with_a_note_or_refused(loop_log, built_map, tmp_path, capsys) -> None:
+    """NaN readings (ROS's invalid-reading convention) are read as no return by default, with a
+    note naming the first line; ``--nan error`` refuses the log in one line, exit 2."""
+    from dmarm_gym.logs import read_log
+
+    path, log = loop_log
+    bad = log.subset(slice(None))
+    bad.ranges[len(log) - 3, 5:9] = np.nan
+    p = tmp_path / "nan.log"
+    write_carmen(bad, p)
+    line = 2 + 2 * (len(log) - 3) + 2            # two header lines, ODOM + ROBOTLASER1 per scan
+    m = str(built_map / "map.npz")
+    assert main(["localize", "--map", m, "--log", str(p), "--skip-fraction", "0.5", "--json"]) == 0
+    out = capsys.readouterr()
+    assert f"nan.log:{line}: ROBOTLASER1 has NaN ranges" in out.err and "no return" in out.err
+    clean = log.subset(slice(None))
+    clean.ranges[len(log) - 3, 5:9] = np.inf
+    q = tmp_path / "inf.log"
+    write_carmen(clean, q)
+    assert main(["localize", "--map", m, "--log", str(q), "--skip-fraction", "0.5", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["on_revisits"] == json.loads(out.out)["on_revisits"]
+    assert np.isinf(read_log(p, nan="max").ranges[len(log) - 3, 5])
+    assert main(["localize", "--map", m, "--log", str(p), "--nan", "error"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"dmarm: error: nan.log:{line}: ROBOTLASER1 has NaN ranges") and "\n" not in err
+
+
+def test_zero_readings_of_a_log_are_no_return() -> None:
+    """Lasers that write 0 (or error codes under 2 cm) for no return: log features read them as
+    the max range does."""
+    from dmarm_gym.experiments import logs as L
+
+    R = np.array([[1.0, 2.0, 30.0, 3.0, 0.5, 4.0], [1.0, 2.0, 0.0, 3.0, 0.5, 0.004]])
+    log = LaserLog([0.0, 1.0], R, np.linspace(-1.0, 1.0, 6), 30.0, np.zeros((2, 3)))
+    X = L.make_features(log).batch(R)
+    np.testing.assert_allclose(X[1], L.make_features(log).batch(np.array([[1.0, 2.0, 30.0, 3.0, 0.5, 30.0]]))[0])
+    assert not np.allclose(X[0], X[1])
+    np.testing.assert_allclose(L.make_features(log, {"min_range": 0.0}).clean(R)[1, 2], 0.0)
 
 
 @pytest.mark.parametrize("argv, match", [

@@ -22,22 +22,48 @@ RADII = (0.5, 1.0, 2.0)
 #: feature settings for real logs (docs/real_logs.md, chosen by measurement)
 DEFAULT_FEATURES: dict[str, Any] = {"kind": "hist+fft", "bins": 48, "clip": 5.6}
 FEATURES_FILE = "features.json"
+#: metres: shorter readings of a log are invalid (lasers that write 0, or error codes under
+#: 2 cm, for no return; the log's own ``min_range`` when larger)
+LOG_MIN_RANGE = 0.02
 #: metres of the location-coherent EML for log maps (docs/real_logs.md)
 DEFAULT_LOCATION_MISMATCH = 0.5
+#: the episodic layer of a log map keeps every place it learned: a log is one mapping run, and
+#: with the lifelong bounds (a 1,000-neuron cap, neurons never regular removed after 2,500
+#: idle steps) a long log loses its first places (docs/real_logs.md: the 10x-rate variant
+#: of ACES hit the cap at 1,000 of its 2,196 mapped scans)
+LOG_EPISODIC: dict[str, Any] = {"max_neurons": 50_000, "probation_idle": None, "max_idle": None}
 LOCALIZER_FILE = "localizer.json"
+#: key of ``localizer.json`` holding the odometry's systematic error (:func:`odometry_bias`)
+BIAS_KEY = "odometry_bias"
+#: share of the odometry's error variance a fitted bias must explain to be used
+BIAS_GAIN = 0.1
 #: particle-filter settings for logs (docs/real_logs.md); the motion noise is fitted on the
 #: mapped part of the log (:func:`localizer_options`)
 LOG_PARTICLES: dict[str, Any] = {"estimate": "particles", "unmapped": 0.05, "sharpness": 0.3,
-                                 "min_travel": 0.0}
+                                 "min_travel": 0.4, "particles": 3000}
 
 
-def localizer_options(poses: np.ndarray, odometry: np.ndarray | None, floor: float = 0.01) -> dict[str, Any]:
+def localizer_options(poses: np.ndarray, odometry: np.ndarray | None, floor: float = 0.01,
+                      calibrate: bool = True) -> dict[str, Any]:
     """:data:`LOG_PARTICLES` plus the motion noise fitted on the mapped scans' poses and
-    odometry (:func:`~dmarm_gym.memory.localize.motion_noise`; none without odometry)."""
+    odometry (:func:`~dmarm_gym.memory.localize.motion_noise`; none without odometry); with
+    ``calibrate`` the odometry's systematic error first (:func:`odometry_bias`, kept when it
+    explains at least :data:`BIAS_GAIN` of the error variance; saved under :data:`BIAS_KEY`:
+    ``dmarm localize`` corrects the log's odometry with it)."""
     from dmarm_gym.memory.localize import motion_noise
 
     out = dict(LOG_PARTICLES)
     if odometry is not None and len(poses) >= 2:
+        bias = odometry_bias(poses, odometry) if calibrate else None
+        if bias is not None:
+            fixed = correct_odometry(odometry, bias)
+            e0, e1 = (sum(v ** 2 for k, v in motion_noise(poses, o, floor=0.0).items() if k != "turn_per_m")
+                      for o in (odometry, fixed))
+            # kept when it explains at least BIAS_GAIN of the odometry's error (zero-mean noise:
+            # the fit is noise itself, and correcting by it only perturbs the path)
+            if e0 > 0 and e1 <= (1.0 - BIAS_GAIN) * e0:
+                odometry = fixed   # the noise left after the systematic error is taken out
+                out[BIAS_KEY] = {k: round(v, 6) for k, v in bias.items()}
         out.update({k: round(v, 6) for k, v in motion_noise(poses, odometry, floor=floor).items()})
     return out
 
@@ -48,7 +74,8 @@ def make_features(log: LaserLog, settings: dict[str, Any] | None = None) -> Scan
     s.update(settings or {})
     s.pop("n_beams", None)
     s.pop("max_range", None)
-    return ScanFeatures(log.n_beams, log.max_range, min_range=s.pop("min_range", log.min_range), **s)
+    mr = s.pop("min_range", max(log.min_range, LOG_MIN_RANGE))
+    return ScanFeatures(log.n_beams, log.max_range, min_range=mr, **s)
 
 
 def map_log(X: np.ndarray, poses: np.ndarray, config: dict[str, Any] | None = None,
@@ -123,6 +150,52 @@ def localize(mem: DMARM, X: np.ndarray, method: str = "filter",
     return est, conf
 
 
+def correct_odometry(odometry: np.ndarray, bias: dict[str, float]) -> np.ndarray:
+    """Odometry ``(n, 3)`` integrated again from its robot-frame increments, each scaled:
+    translation by ``bias["scale"]``, turn by ``bias["turn_scale"]`` plus ``bias["drift"]``
+    rad per metre (from its first pose; only increments matter to the filters)."""
+    from dmarm_gym.memory.localize import _increments
+
+    Q0 = np.asarray(odometry, dtype=float)
+    try:
+        k, kt, c = (float(bias[key]) for key in ("scale", "turn_scale", "drift"))
+    except (KeyError, TypeError, ValueError):
+        raise ValueError(f"odometry bias must hold numbers scale, turn_scale, drift; got {bias!r}") from None
+    if not all(math.isfinite(v) for v in (k, kt, c)):
+        raise ValueError(f"odometry bias must be finite, got {bias!r}")
+    b = _increments(Q0)
+    d = np.hypot(b[:, 0], b[:, 1])
+    f, lat, t = k * b[:, 0], k * b[:, 1], kt * b[:, 2] + c * d
+    Q = np.zeros_like(Q0)
+    Q[0] = Q0[0]
+    for i in range(b.shape[0]):
+        cs, sn = math.cos(Q[i, 2]), math.sin(Q[i, 2])
+        Q[i + 1] = (Q[i, 0] + cs * f[i] - sn * lat[i], Q[i, 1] + sn * f[i] + cs * lat[i], Q[i, 2] + t[i])
+    Q[:, 2] = (Q[:, 2] + np.pi) % (2 * np.pi) - np.pi
+    return Q
+
+
+def odometry_bias(poses: np.ndarray, odometry: np.ndarray, min_travel: float = 2.0) -> dict[str, float] | None:
+    """The odometry's systematic error on mapping data (known poses): least-squares factors
+    with ``true translation ~ scale * odometry translation`` and ``true turn ~ turn_scale *
+    odometry turn + drift * metres`` (:func:`correct_odometry` undoes them). ``None`` with
+    under ``min_travel`` metres of odometry; factors clamped to [0.8, 1.25], drift to
+    +-0.2 rad/m (a fit beyond is a log whose odometry is not the robot's)."""
+    from dmarm_gym.memory.localize import _increments
+
+    a, b = _increments(np.asarray(poses, dtype=float)), _increments(np.asarray(odometry, dtype=float))
+    d = np.hypot(b[:, 0], b[:, 1])
+    if float(d.sum()) < min_travel:
+        return None
+    k = float((a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1]).sum() / max(float((d ** 2).sum()), 1e-12))
+    if float(np.abs(b[:, 2]).sum()) >= 1.0:
+        (kt, c), *_ = np.linalg.lstsq(np.column_stack([b[:, 2], d]), a[:, 2], rcond=None)
+    else:
+        kt, c = 1.0, float(((a[:, 2] - b[:, 2]) * d).sum() / max(float((d ** 2).sum()), 1e-12))
+    return {"scale": float(np.clip(k, 0.8, 1.25)), "turn_scale": float(np.clip(kt, 0.8, 1.25)),
+            "drift": float(np.clip(c, -0.2, 0.2))}
+
+
 def perturb_odometry(poses: np.ndarray, noise: float, seed: int = 0) -> np.ndarray:
     """Odometry ``(n, 3)`` integrated from ``poses``' robot-frame increments with noise: s.d.
     ``noise`` of the distance (forward and lateral) and of the turn, plus ``0.4 * noise`` rad
@@ -155,10 +228,17 @@ def odometry_steps(log: LaserLog) -> np.ndarray:
     return d
 
 
-def nn_reference(X_train: np.ndarray, P_train: np.ndarray, X_test: np.ndarray) -> np.ndarray:
+#: rows per block of the pairwise computations below (bounded memory on long logs)
+CHUNK = 1024
+
+
+def nn_reference(X_train: np.ndarray, P_train: np.ndarray, X_test: np.ndarray,
+                 chunk: int = CHUNK) -> np.ndarray:
     """Raw single-scan 1-NN: each test scan takes the pose of the nearest training feature."""
     xx = np.einsum("ij,ij->i", X_train, X_train)
-    nn = np.argmin(xx[None, :] - 2.0 * X_test @ X_train.T, axis=1)
+    nn = np.empty(X_test.shape[0], dtype=np.int64)
+    for a in range(0, X_test.shape[0], chunk):
+        nn[a:a + chunk] = np.argmin(xx[None, :] - 2.0 * X_test[a:a + chunk] @ X_train.T, axis=1)
     return P_train[nn, :2].copy()
 
 
@@ -167,11 +247,15 @@ def revisits(poses: np.ndarray, split: int, radius: float = 1.0,
     """Mask over scans ``split:`` that revisit a place of scans ``:split`` (a first-part pose
     within ``radius`` metres and ``angle`` radians of heading)."""
     A, B = poses[:split], poses[split:]
+    out = np.zeros(B.shape[0], dtype=bool)
     if A.shape[0] == 0 or B.shape[0] == 0:
-        return np.zeros(B.shape[0], dtype=bool)
-    d = np.hypot(B[:, None, 0] - A[None, :, 0], B[:, None, 1] - A[None, :, 1])
-    dth = np.abs((B[:, None, 2] - A[None, :, 2] + np.pi) % (2 * np.pi) - np.pi)
-    return ((d <= radius) & (dth <= angle)).any(axis=1)
+        return out
+    for a in range(0, B.shape[0], CHUNK):
+        b = B[a:a + CHUNK]
+        d = np.hypot(b[:, None, 0] - A[None, :, 0], b[:, None, 1] - A[None, :, 1])
+        dth = np.abs((b[:, None, 2] - A[None, :, 2] + np.pi) % (2 * np.pi) - np.pi)
+        out[a:a + CHUNK] = ((d <= radius) & (dth <= angle)).any(axis=1)
+    return out
 
 
 def near_map(mem: DMARM, poses: np.ndarray, radius: float = 1.0,
@@ -183,11 +267,15 @@ def near_map(mem: DMARM, poses: np.ndarray, radius: float = 1.0,
     loc, hdg = em.extra("loc")[has], em.extra("hdg")[has]
     if loc.shape[0] == 0:
         return np.zeros(poses.shape[0], dtype=bool)
-    d = np.hypot(poses[:, None, 0] - loc[None, :, 0], poses[:, None, 1] - loc[None, :, 1])
     hn = np.hypot(hdg[:, 0], hdg[:, 1])
-    c = np.cos(poses[:, 2])[:, None] * hdg[None, :, 0] + np.sin(poses[:, 2])[:, None] * hdg[None, :, 1]
-    ok_h = (hn[None, :] == 0) | (c >= math.cos(angle) * hn[None, :])
-    return ((d <= radius) & ok_h).any(axis=1)
+    out = np.zeros(poses.shape[0], dtype=bool)
+    for a in range(0, poses.shape[0], CHUNK):
+        q = poses[a:a + CHUNK]
+        d = np.hypot(q[:, None, 0] - loc[None, :, 0], q[:, None, 1] - loc[None, :, 1])
+        c = np.cos(q[:, 2])[:, None] * hdg[None, :, 0] + np.sin(q[:, 2])[:, None] * hdg[None, :, 1]
+        ok_h = (hn[None, :] == 0) | (c >= math.cos(angle) * hn[None, :])
+        out[a:a + CHUNK] = ((d <= radius) & ok_h).any(axis=1)
+    return out
 
 
 def rates(est: np.ndarray, truth: np.ndarray, mask: np.ndarray | None = None,

@@ -23,6 +23,12 @@ def add_log_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--scan-topic", default=None, help="bag: sensor_msgs/LaserScan topic (default: the only one)")
     g.add_argument("--pose-topic", default=None,
                    help="bag: nav_msgs/Odometry, PoseStamped or /tf topic (default: the only pose topic, else /tf)")
+    g.add_argument("--odom-topic", default=None,
+                   help="bag: nav_msgs/Odometry topic of the odometry (default: the only other "
+                        "Odometry topic, else the pose topic if it is one, else TF's odom frame)")
+    g.add_argument("--nan", choices=("max", "error"), default="max",
+                   help="NaN ranges: max (default): no return (the ROS convention), with a note "
+                        "naming the first one; error: refuse the log")
     g.add_argument("--odometry-noise", type=float, default=None,
                    help="replace the log's odometry by its poses' increments with this relative noise "
                         "(seed 0; for corrected logs whose odometry fields are the corrected poses)")
@@ -46,10 +52,20 @@ def add_map_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _read(args: argparse.Namespace) -> Any:
     from dmarm_gym.errors import UserError
-    from dmarm_gym.logs import read_log
+    from dmarm_gym.logs import NaNRangeError, read_log
 
     try:
-        log = read_log(args.log, scan_topic=args.scan_topic, pose_topic=args.pose_topic)
+        try:
+            log = read_log(args.log, scan_topic=args.scan_topic, pose_topic=args.pose_topic,
+                           odom_topic=args.odom_topic)
+        except NaNRangeError as exc:
+            what = str(exc).split(" (pass nan=")[0]
+            if getattr(args, "nan", "max") == "error":
+                raise ValueError(f"{what} (--nan max reads them as no return)") from None
+            log = read_log(args.log, scan_topic=args.scan_topic, pose_topic=args.pose_topic,
+                           odom_topic=args.odom_topic, nan="max")
+            print(f"dmarm: note: {what} (first of them); NaN ranges read as no return "
+                  "(--nan error refuses such logs)", file=sys.stderr)
     except ImportError as exc:       # a bag without the `logs` extra: a user error, one line
         raise UserError(str(exc)) from None
     noise = getattr(args, "odometry_noise", None)
@@ -95,7 +111,8 @@ def run_map(args: argparse.Namespace) -> int:
             print(f"\rmapping {log.source}: {i}/{total} scans", end="" if i < total else "\n",
                   file=sys.stderr, flush=True)
 
-    mem = L.map_log(X, log.poses[:n], config={"location_mismatch": lm or None}, seed=args.seed,
+    mem = L.map_log(X, log.poses[:n], config={"location_mismatch": lm or None,
+                                              "episodic": dict(L.LOG_EPISODIC)}, seed=args.seed,
                     calibrate=args.calibrate, progress=progress)
     out.mkdir(parents=True, exist_ok=True)
     mem.save(out / "map.npz")
@@ -115,13 +132,38 @@ def run_map(args: argparse.Namespace) -> int:
     return 0
 
 
+def _no_nan(v: Any) -> Any:
+    """``v`` with NaN floats as ``None`` (strict JSON: a rate over no scans is null)."""
+    if isinstance(v, dict):
+        return {k: _no_nan(x) for k, x in v.items()}
+    if isinstance(v, list):
+        return [_no_nan(x) for x in v]
+    return None if isinstance(v, float) and math.isnan(v) else v
+
+
+def _learned_scans(map_path: Path, log_path: str, n: int) -> int:
+    """Scans of ``log_path`` the map learned (its ``summary.json``: the same file, or the same
+    name and scan count), else 0."""
+    p = map_path.parent / "summary.json"
+    try:
+        s = json.loads(p.read_text(encoding="utf-8"))
+        same = int(s["scans"]) == n and (Path(s["log"]).resolve() == Path(log_path).resolve()
+                                         or Path(s["log"]).name == Path(log_path).name)
+        k = int(s["learned_scans"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return 0
+    return k if same and 0 < k <= n else 0
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``dmarm localize``."""
     parser.add_argument("--map", required=True, help="map.npz written by `dmarm map --log`")
     add_log_arguments(parser)
-    parser.add_argument("--skip-fraction", type=float, default=0.0,
+    parser.add_argument("--skip-fraction", type=float, default=None,
                         help="localize only the scans after the first SKIP share (e.g. 0.5 when the "
-                             "map learned the first half); revisits are then judged against them")
+                             "map learned the first half); revisits are then judged against them. "
+                             "Default: on the log the map was learned from (its summary.json), the "
+                             "scans it did not learn; else 0")
     parser.add_argument("--method", choices=("auto", "filter", "bmu", "particles"), default="auto",
                         help="auto (default): the particle filter on the log's odometry with the "
                              "settings the map saved (localizer.json), the graph sequence filter "
@@ -149,7 +191,8 @@ def run(args: argparse.Namespace) -> int:
     # user errors raise (ValueError / OSError): cli.main prints one line and exits with 2
     if args.log is None:
         raise ValueError("--log is required")
-    _check_fraction("--skip-fraction", args.skip_fraction, False)
+    if args.skip_fraction is not None:
+        _check_fraction("--skip-fraction", args.skip_fraction, False)
     if args.out is not None:
         check_output_file(args.out, "--out")
     mem = DMARM.load(args.map)
@@ -164,7 +207,17 @@ def run(args: argparse.Namespace) -> int:
             raise ValueError(f"--reference needs {rp} (written by `dmarm map --log`)")
         with np.load(rp) as z:
             ref = (z["features"], z["poses"])
-    k = int(round(args.skip_fraction * len(log)))
+    if args.skip_fraction is not None:
+        k = int(round(args.skip_fraction * len(log)))
+    else:
+        k = _learned_scans(Path(args.map), args.log, len(log))
+        if k == len(log):
+            k = 0
+            print("dmarm: note: the map learned every scan of this log, so these rates measure "
+                  "recall (map part of a log with `dmarm map --log L --fraction 0.5`)", file=sys.stderr)
+        elif k:
+            print(f"dmarm: note: the map learned the first {k} of this log's {len(log)} scans; "
+                  f"localizing the other {len(log) - k} (--skip-fraction 0: all)", file=sys.stderr)
     X = sf.batch(log.ranges[k:])
     truth = log.poses[k:, :2]
     if args.odometry and log.odometry is None:
@@ -195,6 +248,11 @@ def run(args: argparse.Namespace) -> int:
             if not isinstance(saved, dict):
                 raise ValueError(f"{lp}: localizer settings must be a JSON object")
             opts.update(saved)
+        bias = opts.pop(L.BIAS_KEY, None)
+        if bias is not None:   # the systematic odometry error fitted on the mapped scans
+            fixed = L.correct_odometry(log.odometry, bias)
+            odo = fixed[k:]
+            start_odo = fixed[s0] if start_odo is not None else None
     est, conf = L.localize(mem, X, method, localizer=opts, displacements=disp, odometry=odo,
                            start=start, start_odometry=start_odo)
     if k > 0:
@@ -222,7 +280,7 @@ def run(args: argparse.Namespace) -> int:
                             "" if math.isnan(y) else f"{y:.4f}", f"{c:.4f}"])
         res["csv"] = str(p)
     if args.json:
-        print(json.dumps(res, indent=1))
+        print(json.dumps(_no_nan(res), indent=1, allow_nan=False))
     else:
         print(f"{res['scans']} scans, {res['revisits']} revisits ({rev_def}); method {method}"
               f"{' + odometry' if res['odometry'] else ''}")

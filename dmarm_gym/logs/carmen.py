@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dmarm_gym.logs.base import LaserLog, LogError, interpolate_poses
+from dmarm_gym.logs.base import LaserLog, LogError, NaNRangeError, interpolate_poses
 
 POSE_SOURCES = ("auto", "scan", "truepos", "odom")
 NAN_POLICIES = ("error", "max")
@@ -51,6 +51,9 @@ def read_carmen(path: str | os.PathLike, pose: str = "auto", max_range: float | 
     :param pose: pose of each scan: ``"scan"`` (the pose in the laser line: the corrected pose
         in a corrected log), ``"truepos"`` (TRUEPOS lines, interpolated at the scan times),
         ``"odom"`` (odometry) or ``"auto"`` (TRUEPOS if the log has any, else ``"scan"``).
+        Odometry: the ``FLASER`` odometry fields (unless they never change while the pose
+        does), else ``ODOM`` lines interpolated at the scan times, else (with TRUEPOS poses)
+        the ``ROBOTLASER1`` lines' robot pose, else none.
     :param max_range: laser maximum range (m); ``None``: ROBOTLASER1's field, else a
         ``robot_front_laser_max``-like PARAM, else the largest reading of the log.
     :param nan: ``"error"`` (a NaN range is an error naming the line) or ``"max"`` (no return).
@@ -72,6 +75,8 @@ def read_carmen(path: str | os.PathLike, pose: str = "auto", max_range: float | 
     true_t: list[float] = []
     true_p: list[list[float]] = []
     angles: np.ndarray | None = None
+    odo_before: list[int] = []     # ODOM / TRUEPOS lines above each scan (file order)
+    true_before: list[int] = []
     line_max: list[float] = []
     params: dict[str, str] = {}
     try:
@@ -153,13 +158,15 @@ def read_carmen(path: str | os.PathLike, pose: str = "auto", max_range: float | 
                            f"({angles.shape[0]} beams); one laser per log is read")
         if any(math.isnan(x) for x in r):
             if nan == "error":
-                raise LogError(f"{where}: {tag} has NaN ranges (pass nan='max' to read them as no return)")
+                raise NaNRangeError(f"{where}: {tag} has NaN ranges (pass nan='max' to read them as no return)")
         if not all(math.isfinite(x) for x in pose_line) or not math.isfinite(t):
             raise LogError(f"{where}: {tag} has a non-finite pose or time stamp")
         times.append(t)
         ranges.append(r)
         scan_pose.append(pose_line)
         scan_odo.append(odo_line)
+        odo_before.append(len(odo_t))
+        true_before.append(len(true_t))
     if not ranges:
         raise LogError(f"{path}: no FLASER or ROBOTLASER1 lines (not a CARMEN laser log?)")
     T = np.asarray(times)
@@ -175,24 +182,43 @@ def read_carmen(path: str | os.PathLike, pose: str = "auto", max_range: float | 
                 max_range = float(mr) if mr is not None else float(np.nanmax(R[np.isfinite(R)]))
             except ValueError:
                 raise LogError(f"{path}: cannot tell the laser's max range; pass max_range") from None
+    src = pose if pose != "auto" else ("truepos" if true_t else "scan")
     odometry = None
-    if all(o is not None for o in scan_odo):
+    if all(o is not None for o in scan_odo) and not _constant(scan_odo, scan_pose):
         odometry = np.asarray(scan_odo, dtype=float)
     elif odo_t:
-        odometry = interpolate_poses(np.asarray(odo_t), np.asarray(odo_p), T)
-    src = pose if pose != "auto" else ("truepos" if true_t else "scan")
+        odometry = _at_scans(np.asarray(odo_t), np.asarray(odo_p), T, odo_before)
+    elif src == "truepos":
+        # ROBOTLASER1 without ODOM lines: with TRUEPOS as the truth, the laser lines' robot
+        # pose is the robot's own (odometry) estimate
+        odometry = np.asarray(scan_pose, dtype=float)
     if src == "scan":
         P = np.asarray(scan_pose, dtype=float)
     elif src == "truepos":
         if not true_t:
             raise LogError(f"{path}: pose='truepos' but the log has no TRUEPOS lines")
-        P = interpolate_poses(np.asarray(true_t), np.asarray(true_p), T)
+        P = _at_scans(np.asarray(true_t), np.asarray(true_p), T, true_before)
     else:
         if odometry is None:
             raise LogError(f"{path}: pose='odom' but the log has no odometry")
         P = odometry
     assert angles is not None
     return LaserLog(T, R, angles, max_range, P, odometry, 0.0, source=name)
+
+
+def _at_scans(t: np.ndarray, P: np.ndarray, T: np.ndarray, before: list[int]) -> np.ndarray:
+    """Poses ``P`` (stamped ``t``) at the scan times ``T``: interpolated when both sets of time
+    stamps increase; else (stamps repeated, as when a logger printed them with too few digits)
+    the last such line above each scan in the file (the first one for scans above them all)."""
+    if np.all(np.diff(t) > 0) and np.all(np.diff(T) > 0):
+        return interpolate_poses(t, P, T)
+    return P[np.maximum(np.asarray(before, dtype=np.int64) - 1, 0)].copy()
+
+
+def _constant(odo: list, poses: list) -> bool:
+    """Odometry fields that never change while the pose does (a logger that left them 0)."""
+    Q, P = np.asarray(odo, dtype=float), np.asarray(poses, dtype=float)
+    return len(Q) > 1 and bool(np.all(Q == Q[0])) and not bool(np.all(P == P[0]))
 
 
 def _beam_count(tok: str, where: str, tag: str) -> int:
