@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
 
@@ -38,3 +39,123 @@ def nearest_segment(ax, ay, vx, vy, len2, x, y):  # pragma: no cover - compiled
         if dx * dx + dy * dy <= lim:
             return k, t
     return n - 1, 0.0      # unreachable for finite input
+
+
+@njit(cache=True, nogil=True)
+def nearest_point(px, py, x, y):  # pragma: no cover - compiled
+    """Index of the point ``(px[i], py[i])`` nearest ``(x, y)`` (the first on ties): the sums
+    ``(px - x)**2 + (py - y)**2`` of :meth:`TopoPlanner.nearest_node`, rounded the same way."""
+    best = 0
+    bd = math.inf
+    for i in range(px.shape[0]):
+        dx = px[i] - x
+        dy = py[i] - y
+        d2 = dx * dx + dy * dy
+        if d2 < bd:
+            bd = d2
+            best = i
+    return best
+
+
+@njit(cache=True, nogil=True)
+def _before(kd, kc, a, b):  # pragma: no cover - compiled
+    """Node ``a``'s key ``(distance, push number)`` is smaller than node ``b``'s."""
+    return kd[a] < kd[b] or (kd[a] == kd[b] and kc[a] < kc[b])
+
+
+@njit(cache=True, nogil=True)
+def _sift_up(heap, pos, kd, kc, i):  # pragma: no cover - compiled
+    v = heap[i]
+    while i > 0:
+        p = (i - 1) >> 1
+        u = heap[p]
+        if not _before(kd, kc, v, u):
+            break
+        heap[i] = u
+        pos[u] = i
+        i = p
+    heap[i] = v
+    pos[v] = i
+
+
+@njit(cache=True, nogil=True)
+def _sift_down(heap, pos, kd, kc, i, size):  # pragma: no cover - compiled
+    v = heap[i]
+    while True:
+        a = 2 * i + 1
+        if a >= size:
+            break
+        b = a + 1
+        m = b if b < size and _before(kd, kc, heap[b], heap[a]) else a
+        u = heap[m]
+        if not _before(kd, kc, u, v):
+            break
+        heap[i] = u
+        pos[u] = i
+        i = m
+    heap[i] = v
+    pos[v] = i
+
+
+@njit(cache=True, nogil=True)
+def dijkstra(indptr, indices, weights, sources):  # pragma: no cover - compiled
+    """Multi-source Dijkstra on a CSR graph, step for step the heap algorithm of
+    :func:`dmarm_gym.navigation.planner.shortest_path_tree`.
+
+    That search pushes ``(distance, push number, node)`` on every improvement and skips stale
+    entries; here each node waiting has one entry keyed by its latest ``(distance, push
+    number)`` (an indexed heap with decrease-key). The keys are unique and an improvement
+    always lowers a node's key, so the nodes are settled in the same order; a node's
+    distance is ``d + w`` of the settled node that first gave it its smallest tentative
+    distance (strict ``<``), its hop that node.
+
+    :return: ``(order, dist, hop, n_settled)``: ``order[:n_settled]`` the nodes in the order
+        they were settled, ``dist`` and ``hop`` (-1: a source or unreached) indexed by node.
+    """
+    n = indptr.shape[0] - 1
+    kd = np.full(n, np.inf)          # tentative distance (the search's ``seen``)
+    kc = np.zeros(n, np.int64)       # push number of that distance
+    pos = np.full(n, -1, np.int64)   # place in the heap (-1: not waiting)
+    done = np.zeros(n, np.bool_)
+    hop = np.full(n, -1, np.int64)
+    order = np.empty(n, np.int64)
+    dist = np.full(n, np.inf)
+    heap = np.empty(n, np.int64)
+    size = 0
+    pushes = 0
+    for g in sources:
+        if pos[g] < 0 and not kd[g] == 0.0:   # a repeated source: its first push wins
+            kd[g] = 0.0
+            kc[g] = pushes
+            heap[size] = g
+            size += 1
+            _sift_up(heap, pos, kd, kc, size - 1)
+        pushes += 1
+    settled = 0
+    while size > 0:
+        v = heap[0]
+        size -= 1
+        pos[v] = -1
+        if size > 0:
+            heap[0] = heap[size]
+            _sift_down(heap, pos, kd, kc, 0, size)
+        d = kd[v]
+        done[v] = True
+        dist[v] = d
+        order[settled] = v
+        settled += 1
+        for k in range(indptr[v], indptr[v + 1]):
+            u = indices[k]
+            vu = d + weights[k]
+            if not done[u] and vu < kd[u]:
+                kd[u] = vu
+                kc[u] = pushes
+                pushes += 1
+                hop[u] = v
+                if pos[u] < 0:
+                    heap[size] = u
+                    size += 1
+                    _sift_up(heap, pos, kd, kc, size - 1)
+                else:
+                    _sift_up(heap, pos, kd, kc, pos[u])
+    return order, dist, hop, settled

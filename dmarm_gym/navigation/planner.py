@@ -99,6 +99,57 @@ def shortest_path_tree(
     return dist, next_hop
 
 
+def _csr_of(graph: nx.Graph, weight: str) -> tuple[list[Hashable], dict[Hashable, int], np.ndarray, np.ndarray,
+                                                np.ndarray] | None:
+    """``graph``'s adjacency as CSR arrays for :func:`_kernels.dijkstra`: ``(nodes, index,
+    indptr, indices, weights)`` in the graph's node order, each node's neighbours in its
+    adjacency order (the order :func:`shortest_path_tree` relaxes them), weights converted as
+    there. None for a multigraph or when an edge has a bad weight: then the Python search
+    runs (and raises only if it reaches that edge, as before)."""
+    if graph.is_multigraph():
+        return None
+    nodes = list(graph)
+    index = {n: i for i, n in enumerate(nodes)}
+    adj = graph._adj                   # the dicts behind graph.adj (same order, no view objects)
+    counts = [0]
+    cols: list[int] = []
+    ws: list[Any] = []
+    for v in nodes:
+        nbrs = adj[v]
+        cols.extend(map(index.__getitem__, nbrs))
+        ws.extend([d.get(weight, 1.0) for d in nbrs.values()])
+        counts.append(len(nbrs))
+    indptr = np.cumsum(np.array(counts, dtype=np.int64))
+    if set(map(type, ws)) - {float}:
+        try:
+            ws = [w if type(w) is float else _edge_weight({weight: w}, weight) for w in ws]
+        except ValueError:
+            return None
+    w_arr = np.array(ws, dtype=np.float64)
+    if not np.all((w_arr >= 0.0) & (w_arr < math.inf)):
+        return None
+    return nodes, index, indptr, np.array(cols, dtype=np.int64), w_arr
+
+
+def _tree_from_csr(csr: tuple[list[Hashable], dict[Hashable, int], np.ndarray, np.ndarray, np.ndarray],
+                   goals: list[Hashable]) -> tuple[dict[Hashable, float], dict[Hashable, Hashable | None]]:
+    """:func:`shortest_path_tree` on the CSR arrays of :func:`_csr_of` (the same dicts, in the
+    same key order, with the same float distances)."""
+    nodes, index, indptr, indices, weights = csr
+    src = np.array([index[g] for g in goals], dtype=np.int64)
+    order, dist, hop, k = _kernels.dijkstra(indptr, indices, weights, src)
+    settled = order[:k]
+    keys = [nodes[i] for i in settled.tolist()]
+    out: dict[Hashable, float] = dict(zip(keys, dist[settled].tolist(), strict=True))
+    for g in goals:
+        out[g] = 0                       # the Python search stores the goals' int 0
+    next_hop: dict[Hashable, Hashable | None] = dict.fromkeys(goals)
+    for v, h in zip(keys, hop[settled].tolist(), strict=True):
+        if v not in next_hop:
+            next_hop[v] = nodes[h]
+    return out, next_hop
+
+
 def _follow(next_hop: dict[Hashable, Hashable | None], start: Hashable) -> list[Hashable]:
     path = [start]
     hop = next_hop[start]
@@ -251,6 +302,7 @@ class TopoPlanner:
             # every pos is a finite (x, y) plus extra coordinates (mixed lengths, or a non-finite
             # third entry): only (x, y) is used
             arr = np.array([_as_xy(p) for p in xy]).reshape(len(ids), 2)
+        self._csr: Any = False           # built at the first tree (None: the Python search)
         self._pos_ids = ids
         self._pos_xy = arr[:, :2].copy()
         self._pos_x = self._pos_xy[:, 0].copy()
@@ -365,17 +417,19 @@ class TopoPlanner:
         x, y = _xy_floats(position)
         if not self._pos_ids:
             return None
-        d2 = self._pos_x - x                 # same sums as ((xy - p) ** 2).sum(axis=1)
-        d2 *= d2
-        dy = self._pos_y - y
-        dy *= dy
-        d2 += dy
-        return self._pos_ids[int(d2.argmin())]
+        # same sums and first-on-ties argmin as ((xy - p) ** 2).sum(axis=1).argmin(), compiled
+        return self._pos_ids[_kernels.nearest_point(self._pos_x, self._pos_y, x, y)]
 
     def _tree(self, key: Hashable, goals: list[Hashable]) -> tuple[dict, dict]:
         tree = self._trees.get(key)
         if tree is None:
-            tree = shortest_path_tree(self.graph, goals, self._cost)
+            if self._csr is False:
+                self._csr = _csr_of(self.graph, self._cost)
+            if self._csr is None:
+                tree = shortest_path_tree(self.graph, goals, self._cost)
+            else:
+                _check_graph(self.graph)
+                tree = _tree_from_csr(self._csr, _goal_set(self.graph, list(goals)))
             self._trees[key] = tree
         return tree
 
