@@ -11,6 +11,7 @@ from typing import Any
 
 import networkx as nx
 import numpy as np
+from numba import njit
 
 from dmarm_gym.memory import _kernels as _k
 from dmarm_gym.memory.soarin import MAX_ABS_INPUT, SOARIN, LayerParams, check_input_range
@@ -136,6 +137,93 @@ def label_of(labels: tuple[str, ...], belief: np.ndarray) -> tuple[str | None, f
         conf = max(bl)
         return labels[bl.index(conf)], conf
     return None, 0.0
+
+
+def _weight_distances(layer: SOARIN, q: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """Squared Euclidean distances from the input block of the scaled query ``q`` to the weight
+    blocks of ``rows`` (the readouts' "nearest by weight"; a row's value does not depend on
+    the other rows)."""
+    diff = layer._S[rows, :layer.dim] - q[:layer.dim]  # block 0 of a row is the weight times one constant
+    return np.einsum("ij,ij->i", diff, diff)
+
+
+#: labelled rows from which the readouts screen before the exact distances (below: all exact)
+_SCREEN_MIN_ROWS = 64
+
+
+def _first_nearest(lab: np.ndarray, approx: np.ndarray, slack: float,
+                   exact: Any) -> int:
+    """The row of ``lab`` with the smallest ``exact(rows)`` value, the first in ``lab`` order
+    on ties, as ``lab[argmin(exact(lab))]``, from ``approx``: values within ``slack`` of the
+    exact ones. Only the rows within ``2 * slack`` of the smallest approximation can be (or
+    tie with) the nearest; they keep their ``lab`` order, so the first nearest among them is
+    the first nearest of all."""
+    cand = lab[approx <= approx.min() + 2.0 * slack]
+    if cand.size == 1:
+        return int(cand[0])
+    return int(cand[int(np.argmin(exact(cand)))])
+
+
+def _nearest_by_weight_row(layer: SOARIN, lab: np.ndarray, q: np.ndarray) -> int:
+    """``lab[argmin(_weight_distances(layer, q, lab))]`` without the distances of every row:
+    ``||w_j||^2 - 2 w_j.q + ||q||^2`` from the layer's cached block norms and compiled dot
+    products screen the rows (float64 rounding of those terms is below 1e-13 of their sum; the
+    slack allows 1e-10), then the few rows that can be nearest get the exact distances."""
+    if lab.size < _SCREEN_MIN_ROWS:
+        return int(lab[int(np.argmin(_weight_distances(layer, q, lab)))])
+    d = layer.dim
+    q0 = np.ascontiguousarray(q[:d])
+    qq = float(q0 @ q0)
+    approx, bmax = _weight_screen(layer._S, layer._bn, lab, q0)
+    slack = 1e-10 * (bmax + qq + 2.0 * math.sqrt(bmax * qq)) + 1e-300
+    return _first_nearest(lab, approx, slack, lambda rows: _weight_distances(layer, q, rows))
+
+
+@njit(cache=True, nogil=True)
+def _weight_screen(S, bn, lab, q0):  # pragma: no cover - compiled
+    """``(||w_j||^2 - 2 w_j.q0 for j in lab, max ||w_j||^2)`` (``bn[:, 0]``: the weights'
+    squared norms), without the constant ``||q0||^2``."""
+    d = q0.shape[0]
+    out = np.empty(lab.shape[0])
+    bmax = 0.0
+    for k in range(lab.shape[0]):
+        j = lab[k]
+        a0 = 0.0
+        a1 = 0.0
+        a2 = 0.0
+        a3 = 0.0
+        i = 0
+        while i + 4 <= d:
+            a0 += S[j, i] * q0[i]
+            a1 += S[j, i + 1] * q0[i + 1]
+            a2 += S[j, i + 2] * q0[i + 2]
+            a3 += S[j, i + 3] * q0[i + 3]
+            i += 4
+        while i < d:
+            a0 += S[j, i] * q0[i]
+            i += 1
+        b = bn[j, 0]
+        out[k] = b - 2.0 * ((a0 + a1) + (a2 + a3))
+        if b > bmax:
+            bmax = b
+    return out, bmax
+
+
+def _nearest_by_distance_row(layer: SOARIN, lab: np.ndarray, q: np.ndarray, T: np.ndarray | None) -> int:
+    """``lab[argmin(layer.distances(q, lab))]``; with ``T``, the distances of every row that the
+    layer's BMU search for this ``q`` wrote (:meth:`SOARIN.match` of a Gamma-distance layer
+    that has not changed since), only the rows that can be nearest get the exact distances.
+
+    The search's values are exact but for rows it screened in float32, which are off by at
+    most its bound ``E = f32_err * sqrt(max ||S_j||^2 * ||q||^2) + 1e-12 (1 + ...)``
+    (``memory._kernels.gamma_search``); the slack is twice that."""
+    if T is None or T.shape[0] != layer.n or layer._gwr or layer.params.distance != "gamma" \
+            or lab.size < _SCREEN_MIN_ROWS:
+        return int(lab[int(np.argmin(layer.distances(q, lab)))])
+    qq = float(q @ q)
+    sq_max = float(layer._sq[:layer.n].max())
+    slack = 2.0 * (layer._f32_err * math.sqrt(sq_max * qq) + 1e-12 * (1.0 + qq + sq_max))
+    return _first_nearest(lab, T[lab], slack, lambda rows: layer.distances(q, rows))
 
 
 def _check_dim(x: Any, dim: int, name: str = "x") -> np.ndarray:
@@ -336,9 +424,12 @@ class DMARM:
                 self._wm_cache = cache
         return cache[1]
 
-    def _own_or_nearest(self, layer: SOARIN, which: str, row: int, q: np.ndarray | None) -> np.ndarray | None:
+    def _own_or_nearest(self, layer: SOARIN, which: str, row: int, q: np.ndarray | None,
+                        T: np.ndarray | None = None) -> np.ndarray | None:
         """Normalised label counts of ``row`` of ``layer``; if it has none, those of the labelled
-        neuron nearest to the query ``q`` (the layer's distance); ``None`` if nothing is labelled."""
+        neuron nearest to the query ``q`` (the layer's distance); ``None`` if nothing is labelled.
+        ``T``: the distances the layer's BMU search for ``q`` wrote, if the layer is unchanged
+        since (they screen the labelled neurons; the same neuron as without)."""
         L = len(self.labels)
         ev = layer.extra("votes")[:, :L]
         if row >= 0:
@@ -351,7 +442,7 @@ class DMARM:
         lab = self._labelled_rows(layer, which)
         if lab.size == 0:
             return None
-        v = ev[lab[int(np.argmin(layer.distances(q, lab)))]]
+        v = ev[_nearest_by_distance_row(layer, lab, q, T)]
         return v / v.sum()
 
     def _nearest_by_weight(self, layer: SOARIN, which: str, q: np.ndarray | None) -> np.ndarray | None:
@@ -363,9 +454,7 @@ class DMARM:
         lab = self._labelled_rows(layer, which)
         if lab.size == 0:
             return None
-        d = layer.dim
-        diff = layer._S[lab, :d] - q[:d]  # block 0 of a row is the weight times one constant
-        v = layer.extra("votes")[lab[int(np.argmin(np.einsum("ij,ij->i", diff, diff)))], :len(self.labels)]
+        v = layer.extra("votes")[_nearest_by_weight_row(layer, lab, q), :len(self.labels)]
         return v / v.sum()
 
     def _episodic_knn(self, q: np.ndarray | None) -> np.ndarray | None:
@@ -397,7 +486,8 @@ class DMARM:
 
     def _belief(self, T: np.ndarray | None, b: int = -1, e_row: int = -1,
                 e_q: np.ndarray | None = None, w_row: int = -1,
-                w_q: np.ndarray | None = None) -> np.ndarray:
+                w_q: np.ndarray | None = None, e_T: np.ndarray | None = None,
+                w_T: np.ndarray | None = None) -> np.ndarray:
         """Label belief of ``config["readout"]`` (docs/model.md, "Label readout").
 
         ``"nearest"`` (the paper's): the labelled semantic neurons nearest to the input (``T``:
@@ -415,7 +505,9 @@ class DMARM:
         (the working BMU's counts first) and ``"working-weight-and-episodic"`` (the default:
         the mean of ``working-weight`` and the same rule in the episodic layer, whose input is
         the working BMU's weight). Each falls back to the semantic ``nearest`` while its layers
-        hold no label.
+        hold no label. ``e_T``/``w_T``: the episodic / working BMU searches' distances for
+        ``e_q``/``w_q`` when those layers have not changed since (a frozen step): the nearest
+        labelled neurons are then found from them (the same neurons, fewer distances).
         """
         L = len(self.labels)
         if T is None or L == 0:
@@ -441,20 +533,20 @@ class DMARM:
             elif mode == "episodic-neighbourhood":
                 out = self._episodic_neighbourhood(e_row)
                 if out is None:
-                    out = self._own_or_nearest(self.em, "episodic", e_row, e_q)
+                    out = self._own_or_nearest(self.em, "episodic", e_row, e_q, e_T)
             elif mode == "working":
-                out = self._own_or_nearest(self.wm, "working", w_row, w_q)
+                out = self._own_or_nearest(self.wm, "working", w_row, w_q, w_T)
             elif mode == "working-episodic":  # the working BMU's own counts, else episodic-nearest
                 out = self._own_or_nearest(self.wm, "working", w_row, None)
                 if out is None:
-                    out = self._own_or_nearest(self.em, "episodic", e_row, e_q)
+                    out = self._own_or_nearest(self.em, "episodic", e_row, e_q, e_T)
             elif mode == "working-and-episodic":  # mean of the working and episodic-nearest beliefs
-                pw = self._own_or_nearest(self.wm, "working", w_row, w_q)
-                pe = self._own_or_nearest(self.em, "episodic", e_row, e_q)
+                pw = self._own_or_nearest(self.wm, "working", w_row, w_q, w_T)
+                pe = self._own_or_nearest(self.em, "episodic", e_row, e_q, e_T)
                 out = pe if pw is None else pw if pe is None else (pw + pe) * 0.5
             else:  # "layers": mean of the working, episodic and semantic nearest-labelled beliefs
-                parts = [p for p in (self._own_or_nearest(self.wm, "working", w_row, w_q),
-                                     self._own_or_nearest(self.em, "episodic", e_row, e_q)) if p is not None]
+                parts = [p for p in (self._own_or_nearest(self.wm, "working", w_row, w_q, w_T),
+                                     self._own_or_nearest(self.em, "episodic", e_row, e_q, e_T)) if p is not None]
                 saved = self.config["readout"]
                 self.config["readout"] = "nearest"
                 try:
@@ -478,7 +570,7 @@ class DMARM:
                     self._ep_cache = (key, np.flatnonzero(ev.sum(axis=1) > 0))
                 lab = self._ep_cache[1]
                 if lab.size:
-                    v = ev[lab[int(np.argmin(self.em.distances(e_q, lab)))]]
+                    v = ev[_nearest_by_distance_row(self.em, lab, e_q, e_T)]
                     return v / v.sum()
         elif mode == "neighbourhood" and b >= 0:
             sm = self.sm
@@ -640,7 +732,9 @@ class DMARM:
         location = loc[e_row].copy() if loc_n[e_row] > 0 else None
         # semantic memory
         ms = sm.match(x_sm)
-        belief = self._belief(ms.T, ms.b, e_row, me.q, wm.row_of(w_id), mw.q)
+        # frozen: the working and episodic layers are as their searches saw them
+        belief = self._belief(ms.T, ms.b, e_row, me.q, wm.row_of(w_id), mw.q,
+                              None if learn else me.T, None if learn else mw.T)
         if learn:
             pred = self._bmu_label(ms.b)
             allow = li < 0 or pred != li
