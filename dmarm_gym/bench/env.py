@@ -1,6 +1,7 @@
 """Environment benchmark: ``DMARMOffice-v0`` steps per second beside the world alone.
 
-``python -m dmarm_gym.bench env [--quick] [--json]``. Also ``DMARMNav-v0`` rows (frozen map).
+``python -m dmarm_gym.bench env [--quick] [--json]``. Also ``DMARMNav-v0`` rows: frozen office_loop
+maps of 1 and 5 traverses (``--quick``: 1), the memory every control step and every 5.
 Single process, memory learning on
 (fresh map), the route driven with the paper's region rule (fast in the corridor, obstacle
 avoidance elsewhere). Rates are in process CPU time (best of several repeats, so other jobs on a
@@ -58,12 +59,19 @@ def _env_run(
     return run
 
 
-def _nav_run(n_steps: int, memory_interval: int = 1) -> Callable[[], tuple[int, float, float]]:
-    """``DMARMNav-v0`` at decision_interval=1 on a frozen 1-traverse map of office_loop (built
-    before timing), modes from the map's rules (obstacle avoidance where they say slow)."""
+#: traverses of the frozen office_loop maps of the DMARMNav-v0 rows: 1 (about 650 episodic
+#: neurons) and the nav benchmark's 5 (about 2,600; the map ``dmarm map --traverses 5
+#: --location-mismatch 0.5`` builds, with the rule tour), each built once before timing
+NAV_TRAVERSES = (1, 5)
+
+
+def _nav_run(n_steps: int, memory_interval: int = 1, traverses: int = 1) -> Callable[[], tuple[int, float, float]]:
+    """``DMARMNav-v0`` at decision_interval=1 on a frozen ``traverses``-traverse map of
+    office_loop (built before timing), modes from the map's rules (obstacle avoidance where
+    they say slow)."""
     from dmarm_gym.envs.nav import DMARMNavEnv
 
-    env = DMARMNavEnv(config={"decision_interval": 1, "map_traverses": 1, "memory_interval": memory_interval})
+    env = DMARMNavEnv(config={"decision_interval": 1, "map_traverses": traverses, "memory_interval": memory_interval})
 
     def run() -> tuple[int, float, float]:
         obs, _ = env.reset(seed=0)
@@ -74,6 +82,7 @@ def _nav_run(n_steps: int, memory_interval: int = 1) -> Callable[[], tuple[int, 
                 obs, _ = env.reset()
         return n_steps, time.process_time() - c0, time.perf_counter() - w0
 
+    run.n_neurons = env.memory.n_neurons  # type: ignore[attr-defined]
     return run
 
 
@@ -151,11 +160,20 @@ def run(quick: bool = False) -> dict[str, Any]:
                      "steps": steps, "steps_per_s": steps / cpu, "steps_per_s_wall": steps / wall,
                      "control_steps_per_s": steps * interval / cpu,
                      "n_neurons": dict(fn.n_neurons)})  # type: ignore[attr-defined]
-    for mi in (1, 5):
-        cpu, wall, steps = _time(_nav_run(n, mi), repeats)
-        rows.append({"name": f"DMARMNav-v0, frozen map, interval=1, memory every {mi}", "interval": 1,
-                     "steps": steps, "steps_per_s": steps / cpu, "steps_per_s_wall": steps / wall,
-                     "control_steps_per_s": steps / cpu, "n_neurons": {}})
+    office_rate = rows[1]["steps_per_s"]
+    nav: dict[tuple[int, int], float] = {}
+    for traverses in (NAV_TRAVERSES[:1] if quick else NAV_TRAVERSES):
+        for mi in (1, 5):
+            fn = _nav_run(n, mi, traverses)
+            cpu, wall, steps = _time(fn, repeats)
+            nav[traverses, mi] = steps / cpu
+            rows.append({"name": f"DMARMNav-v0, {traverses}-traverse map, memory every {mi}", "interval": 1,
+                         "steps": steps, "steps_per_s": steps / cpu, "steps_per_s_wall": steps / wall,
+                         "control_steps_per_s": steps / cpu, "n_neurons": dict(fn.n_neurons),  # type: ignore[attr-defined]
+                         "nav": {"traverses": traverses, "memory_interval": mi},
+                         "ratio_to_office": steps / cpu / office_rate,
+                         "ratio_to_1_traverse": steps / cpu / nav[1, mi] if (1, mi) in nav else None,
+                         "meets_target": bool(steps / cpu >= TARGET_ENV_STEPS_PER_S)})
     acc: dict[str, float] = {}
     _time(_env_run(1, n, acc), 1)
     breakdown = {k: 1e3 * v / n for k, v in sorted(acc.items(), key=lambda kv: -kv[1])}
@@ -167,7 +185,7 @@ def run(quick: bool = False) -> dict[str, Any]:
         "rows": rows,
         "target_env_steps_per_s": TARGET_ENV_STEPS_PER_S,
         "meets_target": bool(env_rate >= TARGET_ENV_STEPS_PER_S),
-        "nav_meets_target": bool(rows[3]["steps_per_s"] >= TARGET_ENV_STEPS_PER_S),
+        "nav_meets_target": {r["name"]: r["meets_target"] for r in rows if "nav" in r},
         "breakdown_ms_per_step": breakdown,
         "loadavg": list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
         "quick": bool(quick),
@@ -177,21 +195,24 @@ def run(quick: bool = False) -> dict[str, Any]:
 def table(results: dict[str, Any]) -> str:
     """Format :func:`run`'s results as a text table."""
     lines = [
-        f"{'row':44s} {'steps/s cpu':>12s} {'steps/s wall':>13s} {'control steps/s':>16s}",
-        "-" * 88,
+        f"{'row':48s} {'steps/s cpu':>12s} {'steps/s wall':>13s} {'control steps/s':>16s} {'/ office':>9s}",
+        "-" * 102,
     ]
     for r in results["rows"]:
-        lines.append(f"{r['name']:44s} {r['steps_per_s']:12.0f} {r['steps_per_s_wall']:13.0f} "
-                     f"{r['control_steps_per_s']:16.0f}")
+        ratio = f"{r['ratio_to_office']:9.2f}" if "ratio_to_office" in r else ""
+        lines.append(f"{r['name']:48s} {r['steps_per_s']:12.0f} {r['steps_per_s_wall']:13.0f} "
+                     f"{r['control_steps_per_s']:16.0f} {ratio}")
     target = results["target_env_steps_per_s"]
     verdict = "met" if results["meets_target"] else "NOT met"
-    lines.append(f"target: >= {target:.0f} env steps/s at decision_interval=1 ({verdict}; "
-                 f"DMARMNav-v0 with the memory every step: {'met' if results.get('nav_meets_target') else 'NOT met'})")
+    lines.append(f"target: >= {target:.0f} env steps/s at decision_interval=1 (office env: {verdict})")
+    for name, ok in (results.get("nav_meets_target") or {}).items():
+        lines.append(f"  {name}: {'met' if ok else 'NOT met'}")
     lines.append("CPU ms per env step at decision_interval=1, by part:")
     for k, v in results["breakdown_ms_per_step"].items():
         lines.append(f"  {k:40s} {v:7.3f}")
-    for r in results["rows"][1:3]:
-        lines.append(f"map after {r['name']}: {r['n_neurons']}")
+    for r in results["rows"][1:]:
+        if r.get("n_neurons"):
+            lines.append(f"map of {r['name']}: {r['n_neurons']}")
     if results.get("loadavg"):
         lines.append("load average: " + " ".join(f"{x:.2f}" for x in results["loadavg"]))
     if "vector" in results:
