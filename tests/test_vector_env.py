@@ -461,6 +461,32 @@ def test_screened_nearest_rows_give_the_exact_argmin_with_ties_and_near_ties() -
     assert hits["tie"] > 100
 
 
+def test_batched_weight_readout_gives_the_einsum_argmin_with_ties_and_near_ties() -> None:
+    from dmarm_gym.memory.batched import _TIE_RTOL, _weight_nearest_all
+    from dmarm_gym.memory.soarin import _U32
+
+    rng = np.random.default_rng(5)
+    W = rng.random((300, 64))
+    W[17] = W[5]                   # an exact tie: the lower row must win, as np.argmin does
+    W[40] = W[33] * (1 + 1e-15)    # a near tie: must be left to the caller (or decided right)
+    centres = [5, 33, 100]
+    Q = np.stack([W[centres[t % 3]] + 10.0 ** -rng.integers(1, 9) * rng.standard_normal(64) for t in range(240)])
+    Q[7] = W[5]                    # a query on a row
+    j = np.empty(len(Q), dtype=np.int64)
+    ok = np.empty(len(Q), dtype=np.bool_)
+    err = 2.0 * 1.01 * 66 * _U32 / (1.0 - 66 * _U32)
+    _weight_nearest_all(W, W.astype(np.float32), np.einsum("ij,ij->i", W, W), Q, err, _TIE_RTOL, j, ok)
+    for r in range(len(Q)):
+        d = W - Q[r]
+        want = int(np.argmin(np.einsum("ij,ij->i", d, d)))
+        if ok[r]:
+            assert j[r] == want
+        else:                      # only near ties are handed back
+            assert want in (5, 17, 33, 40)
+    assert not ok[7]               # the exact tie 5 / 17 is handed back
+    assert ok[2::3].all()          # queries near row 100 (no tie) are all decided here
+
+
 def test_bench_phases_time_the_parts_and_restore_them() -> None:
     import dmarm_gym.memory.batched as mb
     import dmarm_gym.world.batched as wb

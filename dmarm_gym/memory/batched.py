@@ -33,7 +33,7 @@ from numba import njit, prange
 
 from dmarm_gym.memory import _kernels as _k
 from dmarm_gym.memory.dmarm import DMARM, StepResult, _check_dim, label_of
-from dmarm_gym.memory.soarin import F32_MIN_ROWS, SOARIN, Match
+from dmarm_gym.memory.soarin import _U32, F32_MIN_ROWS, SOARIN, Match
 
 __all__ = ["SharedMapError", "frozen_step_batch", "shared_views"]
 
@@ -339,6 +339,108 @@ def _match_all(layers: Sequence[SOARIN], X: np.ndarray, hints: list | None = Non
     return out
 
 
+@njit(cache=True, nogil=True)
+def _weight_nearest_all(W, W32, sqw, Q, f32_err, rtol, out_j, out_ok):  # pragma: no cover - compiled
+    """Per query row ``Q[r]``: the row ``j`` of ``W`` nearest in squared Euclidean distance
+    (``out_j[r]``), the argmin of ``einsum("ij,ij->i", W - q, W - q)``.
+
+    A float32 matrix product screens all rows for all queries (``|Ta_j - T_j| <= E``, the bound
+    of :func:`_screened_bmus` for ``d`` columns); the rows within ``min(Ta) + 2E`` plus a margin
+    of ``2 * rtol * (1 + min(Ta) + E)`` are summed exactly (sequentially). Every row left out is
+    then farther than the best kept one by more than ``rtol`` relative, and ``out_ok[r]`` is
+    False (the caller sums as the single env does) when float32 could overflow or two kept rows
+    lie within ``rtol`` of each other: numpy's sums (another order, at most ~``d * 1.1e-16``
+    relative apart) could then pick the other row.
+    """
+    N, d = Q.shape
+    m = W.shape[0]
+    sq_max = 0.0
+    for j in range(m):
+        if sqw[j] > sq_max:
+            sq_max = sqw[j]
+    Qt = np.ascontiguousarray(Q.astype(np.float32).T)        # (d, N)
+    dots = np.dot(W32, Qt)                                   # (m, N)
+    Ta = np.empty(m)
+    for r in range(N):
+        q = Q[r]
+        qq = 0.0
+        for i in range(d):
+            qq += q[i] * q[i]
+        if not sq_max * qq < 1e60:
+            out_ok[r] = False
+            continue
+        E = f32_err * math.sqrt(sq_max * qq) + 1e-12 * (1.0 + qq + sq_max)
+        ma = math.inf
+        for j in range(m):
+            t = -2.0 * np.float64(dots[j, r]) + sqw[j] + qq
+            Ta[j] = t
+            if t < ma:
+                ma = t
+        lim = ma + 2.0 * E + 2.0 * rtol * (1.0 + abs(ma) + E)
+        best = math.inf
+        second = math.inf
+        bj = -1
+        for j in range(m):   # ascending rows: a strict < keeps the lowest row on ties
+            if Ta[j] <= lim:
+                t = 0.0
+                for i in range(d):
+                    e = W[j, i] - q[i]
+                    t += e * e
+                if t < best:
+                    second = best
+                    best = t
+                    bj = j
+                elif t < second:
+                    second = t
+        out_j[r] = bj
+        out_ok[r] = bj >= 0 and not (second - best <= rtol * (1.0 + best))
+
+
+#: weight-readout data of a frozen layer's labelled rows, by ``id(layer._S)``:
+#: ``(S, key, W, W32, sqw)`` (``W = S[lab, :d]`` contiguous, its float32 copy, row norms)
+_WEIGHT_ROWS: dict[int, tuple] = {}
+
+
+def _weight_rows(layer: SOARIN, lab: np.ndarray, key: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(W, W32, sqw)`` of the labelled rows ``lab`` of a frozen ``layer`` (kept between steps)."""
+    got = _WEIGHT_ROWS.get(id(layer._S))
+    if got is None or got[0] is not layer._S or got[1] != key:
+        W = np.ascontiguousarray(layer._S[lab, : layer.dim])
+        got = (layer._S, key, W, W.astype(np.float32), np.einsum("ij,ij->i", W, W))
+        if len(_WEIGHT_ROWS) >= 16:
+            _WEIGHT_ROWS.clear()
+        _WEIGHT_ROWS[id(layer._S)] = got
+    return got[2], got[3], got[4]
+
+
+def _nearest_by_weight_all(views: Sequence[DMARM], which: str, Q: np.ndarray) -> list[np.ndarray | None]:
+    """``[v._nearest_by_weight(layer, which, q) for v, q in zip(views, Q)]`` (the layer ``wm``
+    or ``em`` of each view; ``Q[r]`` the view's scaled query), batched by
+    :func:`_weight_nearest_all`; robots it cannot decide take the single env's code."""
+    base = views[0]
+    layer = base.wm if which == "working" else base.em
+    lab = base._labelled_rows(layer, which)
+    if lab.size == 0:
+        return [None] * len(views)
+    d = layer.dim
+    W, W32, sqw = _weight_rows(layer, lab, (layer.version, base._label_version, layer.n, lab.size))
+    N = len(views)
+    Qd = np.ascontiguousarray(Q[:, :d])
+    j = np.empty(N, dtype=np.int64)
+    ok = np.empty(N, dtype=np.bool_)
+    _weight_nearest_all(W, W32, sqw, Qd, 2.0 * 1.01 * (d + 2) * _U32 / (1.0 - (d + 2) * _U32), _TIE_RTOL, j, ok)
+    votes = layer.extra("votes")
+    L = len(base.labels)
+    out: list[np.ndarray | None] = []
+    for r, v in enumerate(views):
+        if ok[r]:
+            row = votes[lab[j[r]], :L]
+            out.append(row / row.sum())
+        else:
+            out.append(v._nearest_by_weight(v.wm if which == "working" else v.em, which, Q[r]))
+    return out
+
+
 #: readouts (``DMARM.config["readout"]``) that use a working or episodic layer's distances to
 #: its labelled rows only through their argmin (``DMARM._own_or_nearest``), so the screen's
 #: distances may stand in for rows that cannot be the nearest (:func:`_argmin_distances`)
@@ -392,6 +494,13 @@ def frozen_step_batch(views: Sequence[DMARM], X: np.ndarray, threads: bool = Fal
         mss = _match_all_cosine(sm_layers, X_sm, threads)
     else:
         mss = [layer.match(X_sm[r]) for r, layer in enumerate(sm_layers)]
+    # the default readout: both weight-nearest searches batched over the robots
+    weight_beliefs = None
+    if base.config["readout"] == "working-weight-and-episodic" and len(base.labels):
+        pws = _nearest_by_weight_all(views, "working", np.stack([m.q for m in mw]))
+        pes = _nearest_by_weight_all(views, "episodic", np.stack([m.q for m in me]))
+        weight_beliefs = [pe if pw is None else pw if pe is None else (pw + pe) * 0.5
+                          for pw, pe in zip(pws, pes, strict=True)]
     parts = []
     for r, v in enumerate(views):
         e_row = e_rows[r]
@@ -400,7 +509,9 @@ def frozen_step_batch(views: Sequence[DMARM], X: np.ndarray, threads: bool = Fal
         qe = math.sqrt(float(diff @ diff))
         location = loc[e_row].copy() if loc_n[e_row] > 0 else None
         ms = mss[r]
-        if argmin_only:
+        if weight_beliefs is not None and weight_beliefs[r] is not None and ms.T is not None and e_row >= 0:
+            belief = weight_beliefs[r]   # DMARM._belief's "working-weight-and-episodic" branch
+        elif argmin_only:
             wd, ed = v.wm.distances, v.em.distances
             if isinstance(wd, _FrozenDistances) and isinstance(ed, _FrozenDistances):
                 wd.hint, ed.hint = w_hints[r], e_hints[r]   # type: ignore[index]
