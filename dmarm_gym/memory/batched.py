@@ -413,15 +413,16 @@ def _weight_rows(layer: SOARIN, lab: np.ndarray, key: tuple) -> tuple[np.ndarray
     return got[2], got[3], got[4]
 
 
-def _nearest_by_weight_all(views: Sequence[DMARM], which: str, Q: np.ndarray) -> list[np.ndarray | None]:
-    """``[v._nearest_by_weight(layer, which, q) for v, q in zip(views, Q)]`` (the layer ``wm``
-    or ``em`` of each view; ``Q[r]`` the view's scaled query), batched by
-    :func:`_weight_nearest_all`; robots it cannot decide take the single env's code."""
+def _nearest_by_weight_all(views: Sequence[DMARM], which: str, Q: np.ndarray) -> np.ndarray | None:
+    """``[v._nearest_by_weight(layer, which, q) for v, q in zip(views, Q)]`` as one ``(N, L)``
+    array (the layer ``wm`` or ``em`` of each view; ``Q[r]`` the view's scaled query), or None
+    if the layer holds no label. Batched by :func:`_weight_nearest_all`; robots it cannot decide
+    take the single env's code. The row sums and divisions are numpy's per row, as there."""
     base = views[0]
     layer = base.wm if which == "working" else base.em
     lab = base._labelled_rows(layer, which)
     if lab.size == 0:
-        return [None] * len(views)
+        return None
     d = layer.dim
     W, W32, sqw = _weight_rows(layer, lab, (layer.version, base._label_version, layer.n, lab.size))
     N = len(views)
@@ -429,15 +430,14 @@ def _nearest_by_weight_all(views: Sequence[DMARM], which: str, Q: np.ndarray) ->
     j = np.empty(N, dtype=np.int64)
     ok = np.empty(N, dtype=np.bool_)
     _weight_nearest_all(W, W32, sqw, Qd, 2.0 * 1.01 * (d + 2) * _U32 / (1.0 - (d + 2) * _U32), _TIE_RTOL, j, ok)
-    votes = layer.extra("votes")
     L = len(base.labels)
-    out: list[np.ndarray | None] = []
-    for r, v in enumerate(views):
-        if ok[r]:
-            row = votes[lab[j[r]], :L]
-            out.append(row / row.sum())
-        else:
-            out.append(v._nearest_by_weight(v.wm if which == "working" else v.em, which, Q[r]))
+    j[~ok] = 0
+    rows = layer.extra("votes")[lab[j], :L]
+    out = rows / rows.sum(axis=1, keepdims=True)
+    if not ok.all():
+        for r in np.flatnonzero(~ok).tolist():
+            v = views[r]
+            out[r] = v._nearest_by_weight(v.wm if which == "working" else v.em, which, Q[r])
     return out
 
 
@@ -497,10 +497,10 @@ def frozen_step_batch(views: Sequence[DMARM], X: np.ndarray, threads: bool = Fal
     # the default readout: both weight-nearest searches batched over the robots
     weight_beliefs = None
     if base.config["readout"] == "working-weight-and-episodic" and len(base.labels):
-        pws = _nearest_by_weight_all(views, "working", np.stack([m.q for m in mw]))
-        pes = _nearest_by_weight_all(views, "episodic", np.stack([m.q for m in me]))
-        weight_beliefs = [pe if pw is None else pw if pe is None else (pw + pe) * 0.5
-                          for pw, pe in zip(pws, pes, strict=True)]
+        pw = _nearest_by_weight_all(views, "working", np.stack([m.q for m in mw]))
+        pe = _nearest_by_weight_all(views, "episodic", np.stack([m.q for m in me]))
+        both = pe if pw is None else pw if pe is None else (pw + pe) * 0.5
+        weight_beliefs = [None] * N if both is None else list(both)
     parts = []
     for r, v in enumerate(views):
         e_row = e_rows[r]
