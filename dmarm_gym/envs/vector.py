@@ -230,7 +230,7 @@ class DMARMVectorEnv(VectorEnv):
             return [i for i in active if not envs[i]._control_step(modes[i], accs[i])]
         for i in active:
             envs[i]._before_control_step()
-        cmds = [envs[i]._control_command(modes[i]) for i in active]
+        cmds = self._commands(active, modes)
         worlds = [envs[i].world for i in active]
         speeds = [w.velocity[0] for w in worlds]
         if self.batch_world:
@@ -252,6 +252,20 @@ class DMARMVectorEnv(VectorEnv):
                 for j, r in zip(due, stepped, strict=True):
                     results[j] = r
         return [i for i, r in zip(active, results, strict=True) if not envs[i]._after_memory_step(accs[i], r)]
+
+    def _commands(self, active: list[int], modes: list[int]) -> list[tuple[float, float]]:
+        """``[envs[i]._control_command(modes[i]) for i in active]``: robots that keep
+        ``DMARMEnv._control_command`` get their behaviour commands in one batched call
+        (:func:`dmarm_gym.control.batched.commands`, the same values)."""
+        envs = self.envs
+        if len(active) < 2 or type(envs[active[0]])._control_command is not DMARMEnv._control_command:
+            return [envs[i]._control_command(modes[i]) for i in active]
+        from dmarm_gym.control.batched import commands
+
+        goals = [envs[i]._steer_goal() for i in active]
+        return commands([envs[i].behaviours for i in active], [modes[i] for i in active],
+                        [envs[i].world._ranges for i in active], [envs[i]._angles for i in active],
+                        [g[0] for g in goals], [g[1] for g in goals])
 
     def _memory_steps(self, ids: list[int], worlds: list[Any], labels: list[str | None]) -> list[Any]:
         """The memory step of robots ``ids`` (one batched search per layer on a shared map)."""
