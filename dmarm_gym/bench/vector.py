@@ -190,7 +190,7 @@ _PHASES: tuple[tuple[str, str, str], ...] = (
     ("dmarm_gym.world.world:World", "features", "world: features"),
     ("dmarm_gym.world.world:World", "_step_info", "world: step info"),
     ("dmarm_gym.envs.office:DMARMEnv", "_step_result", "env: observation, rewards, info"),
-    ("dmarm_gym.envs.office:DMARMEnv", "_control_command", "env: behaviour command"),
+    ("dmarm_gym.envs.vector:DMARMVectorEnv", "_commands", "env: behaviour commands"),
     ("dmarm_gym.envs.office:DMARMEnv", "_after_world_step", "env: contacts, utterance"),
     ("dmarm_gym.envs.office:DMARMEnv", "_after_memory_step", "env: route"),
     ("dmarm_gym.envs.office:DMARMEnv", "_end_simulate", "env: end of step (plan, tallies)"),

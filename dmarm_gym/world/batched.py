@@ -47,6 +47,47 @@ def _space_step(space: object, h: float) -> None:
                            "use World._advance)")
 
 
+def _space_steps(space: object, h: float, n: int) -> None:
+    """``n`` x :func:`_space_step` (``space.step(h)``): the wrapper's conditions tested once,
+    then again after every direct step (a collision callback may queue work)."""
+    sp = space
+    if (_cp is None or sp._bodies_to_check or sp._add_later or sp._remove_later   # type: ignore[attr-defined]
+            or sp._post_step_callbacks or sp.threaded):                            # type: ignore[attr-defined]
+        for _ in range(n):
+            _space_step(sp, h)
+        return
+    step = _cp.cpSpaceStep
+    handle = sp._space                                                             # type: ignore[attr-defined]
+    removed = sp._removed_shapes                                                   # type: ignore[attr-defined]
+    for _ in range(n):
+        try:
+            sp._locked = True                                                      # type: ignore[attr-defined]
+            step(handle, h)
+            removed.clear()
+        finally:
+            sp._locked = False                                                     # type: ignore[attr-defined]
+        if sp._add_later or sp._remove_later or sp._post_step_callbacks:           # type: ignore[attr-defined]
+            raise RuntimeError("a pymunk callback queued changes during a direct space step (a bug: "
+                               "use World._advance)")
+
+
+#: per world (by id): ``(its person body lists, controller handles, body handles)``, the lists
+#: kept alive so the identity test cannot match new lists at a reused id
+_HANDLES: dict[int, tuple] = {}
+
+
+def _handles(w: World) -> tuple[list, list]:
+    """The cffi handles of ``w``'s person controllers and bodies (cached while its lists stay)."""
+    got = _HANDLES.get(id(w))
+    if got is None or got[0] is not w._person_ctrls or got[1] is not w._person_bodies:
+        if len(_HANDLES) >= 4096:
+            _HANDLES.clear()
+        got = (w._person_ctrls, w._person_bodies, [c._body for c in w._person_ctrls],
+               [b._body for b in w._person_bodies])
+        _HANDLES[id(w)] = got
+    return got[2], got[3]
+
+
 def advance_world(w: World, v: float, omega: float) -> None:
     """``w._advance(v, omega)`` with pymunk's C calls made directly (the same values in the same
     order: bit-identical; ``tests/test_vector_env.py``). Worlds of a subclass that overrides
@@ -65,25 +106,24 @@ def advance_world(w: World, v: float, omega: float) -> None:
     set_vel = _cp.cpBodySetVelocity
     people = w.people
     if people.n:
+        ctrls, bodies = _handles(w)
         pc = cfg["people"]
         vel = people.velocities(w._people_pos, dt, w._pose[:2], cfg["robot"]["radius"], pc["yield_gap"])
-        for ctrl, ab in zip(w._person_ctrls, vel.tolist(), strict=True):
-            set_vel(ctrl._body, ab)
-    body = w._body
+        for ctrl, ab in zip(ctrls, vel.tolist(), strict=True):
+            set_vel(ctrl, ab)
+    body = w._body._body
     set_vel(w._robot_ctrl._body, w._chord_velocity(v, omega, dt))
-    _cp.cpBodySetAngularVelocity(body._body, omega)
-    space = w.space
-    for _ in range(n_sub):
-        _space_step(space, h)
+    _cp.cpBodySetAngularVelocity(body, omega)
+    _space_steps(w.space, h, n_sub)
     if people.n:
         get_pos = _cp.cpBodyGetPosition
         pts = []
-        for pb in w._person_bodies:
-            p = get_pos(pb._body)
+        for pb in bodies:
+            p = get_pos(pb)
             pts.append((p.x, p.y))
         w._people_pos = np.array(pts)
-    p = _cp.cpBodyGetPosition(body._body)
-    w._finish_step(p.x, p.y, _cp.cpBodyGetAngle(body._body), dt)
+    p = _cp.cpBodyGetPosition(body)
+    w._finish_step(p.x, p.y, _cp.cpBodyGetAngle(body), dt)
 
 
 class LaserBatch:
