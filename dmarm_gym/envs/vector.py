@@ -269,15 +269,17 @@ class DMARMVectorEnv(VectorEnv):
 
     def _memory_steps(self, ids: list[int], worlds: list[Any], labels: list[str | None]) -> list[Any]:
         """The memory step of robots ``ids`` (one batched search per layer on a shared map)."""
+        from dmarm_gym.world.batched import features_many
+
         envs = self.envs
+        X = features_many(worlds)   # all robots' features in one compiled call (the same values)
         if self.share_map:
             from dmarm_gym.memory.batched import frozen_step_batch
 
-            X = np.stack([w.features() for w in worlds])
             return frozen_step_batch([envs[i].memory for i in ids], X, threads=self.threads)
         learn = bool(self.config["learn"])
-        return [envs[i].memory.step(w.features(), label=lab, pose=w.pose, learn=learn)
-                for i, w, lab in zip(ids, worlds, labels, strict=True)]
+        return [envs[i].memory.step(X[j], label=lab, pose=w.pose, learn=learn)
+                for j, (i, w, lab) in enumerate(zip(ids, worlds, labels, strict=True))]
 
     def _limit_blas(self) -> None:
         """Set the BLAS thread count once (threadpoolctl; re-entering it per step costs more
