@@ -28,7 +28,7 @@ def test_batched_commands_equal_single_commands(monkeypatch: pytest.MonkeyPatch)
     warm = np.full(180, 5.0)
     for b in batched + single:      # a known beam layout (as after the env's first step)
         b.command(Mode.FAST, warm, angles, 0.0, 1.0)
-    for t in range(30):
+    for _ in range(30):
         ranges = [np.where(rng.random(180) < 0.1, np.inf, rng.uniform(0.05, 6.0, 180)) for _ in range(n)]
         ranges[3][40:60] = 0.7      # a plateau: equal minima in several pieces
         modes = [int(m) for m in rng.integers(0, 3, n)]

@@ -10,7 +10,9 @@ so every observation, reward and info comes from the single env's own code. A su
 that overrides ``_control_step`` itself is stepped robot by robot with it (same results, no
 batching), so per-step work belongs in ``_before_control_step`` and the pieces. Between the phases the world
 steps (:func:`dmarm_gym.world.batched.step_worlds`: physics per robot, the laser of all robots in
-one compiled call) and the memory steps: with a frozen map (``learn=False``) all robots share it
+one compiled call; the behaviour commands of the sector modes and the memory features are
+batched too: :func:`dmarm_gym.control.batched.commands`,
+:func:`dmarm_gym.world.batched.features_many`) and the memory steps: with a frozen map (``learn=False``) all robots share it
 (:func:`dmarm_gym.memory.batched.shared_views`: one copy of the weights, own contexts) and the
 working and episodic BMU searches of all robots are one matrix product per layer
 (:func:`~dmarm_gym.memory.batched.frozen_step_batch`). With ``learn=True`` every robot has its

@@ -7,7 +7,8 @@ arithmetic of ``World._advance`` with pymunk's C functions called directly, skip
 Python wrappers); the scans are then cast for all worlds together (:func:`cast_worlds`): the
 numpy parts (beam directions, bearings of segment ends and people) on stacked arrays, the pair
 loops in one compiled call (:mod:`dmarm_gym.world._laser_batch_kernel`), the noise from each
-world's own generator.
+world's own generator. :func:`features_many` computes the memory features of many worlds'
+scans in one compiled call (the kernel of ``World.features``).
 """
 
 from __future__ import annotations
@@ -16,7 +17,6 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
-
 from numba import njit
 
 from dmarm_gym.world import _laser_batch_kernel as _bk
