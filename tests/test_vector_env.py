@@ -250,7 +250,7 @@ def test_ppo_trains_the_same_on_the_vector_env_as_on_dummy_vec_env(big_map: str)
 
 def test_batched_world_step_gives_the_single_worlds_features_with_the_people_filter() -> None:
     from dmarm_gym.world import World
-    from dmarm_gym.world.batched import features_many, step_worlds
+    from dmarm_gym.world.batched import step_worlds
 
     cfg = {"features": {"people_filter": True}, "people": {"count": {"study": 6}}}
     batched = [World("office", config=cfg, seed=s) for s in (0, 1)]
@@ -261,12 +261,8 @@ def test_batched_world_step_gives_the_single_worlds_features_with_the_people_fil
         step_worlds(batched, cmds)
         for w, (v, om) in zip(single, cmds, strict=True):
             w.step(v, om)
-        if t % 3 == 1:
-            batched[1].features()     # one world's features already computed: kept as they are
-        got = features_many(batched)  # the others in one compiled call
-        for a, b, row in zip(batched, single, got, strict=True):
+        for a, b in zip(batched, single, strict=True):
             np.testing.assert_array_equal(a.scan(), b.scan())
-            np.testing.assert_array_equal(row, b.features())
             np.testing.assert_array_equal(a.features(), b.features())
             filtered += int(np.any(a._feat_ranges != a._ranges))
     assert filtered > 0       # the filter replaced some person beams: the case is exercised

@@ -187,7 +187,7 @@ _PHASES: tuple[tuple[str, str, str], ...] = (
     ("dmarm_gym.memory.batched", "_nearest_by_weight_all", "memory: label readout (batched)"),
     ("dmarm_gym.world.batched", "advance_world", "world: people, motors, pymunk"),
     ("dmarm_gym.world.batched", "cast_worlds", "world: laser"),
-    ("dmarm_gym.world.batched", "features_many", "world: features"),
+    ("dmarm_gym.world.world:World", "features", "world: features"),
     ("dmarm_gym.world.world:World", "_step_info", "world: step info"),
     ("dmarm_gym.envs.office:DMARMEnv", "_step_result", "env: observation, rewards, info"),
     ("dmarm_gym.envs.vector:DMARMVectorEnv", "_commands", "env: behaviour commands"),

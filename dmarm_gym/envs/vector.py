@@ -10,9 +10,8 @@ so every observation, reward and info comes from the single env's own code. A su
 that overrides ``_control_step`` itself is stepped robot by robot with it (same results, no
 batching), so per-step work belongs in ``_before_control_step`` and the pieces. Between the phases the world
 steps (:func:`dmarm_gym.world.batched.step_worlds`: physics per robot, the laser of all robots in
-one compiled call; the behaviour commands of the sector modes and the memory features are
-batched too: :func:`dmarm_gym.control.batched.commands`,
-:func:`dmarm_gym.world.batched.features_many`) and the memory steps: with a frozen map (``learn=False``) all robots share it
+one compiled call; the behaviour commands of the sector modes are batched too:
+:func:`dmarm_gym.control.batched.commands`) and the memory steps: with a frozen map (``learn=False``) all robots share it
 (:func:`dmarm_gym.memory.batched.shared_views`: one copy of the weights, own contexts) and the
 working and episodic BMU searches of all robots are one matrix product per layer
 (:func:`~dmarm_gym.memory.batched.frozen_step_batch`). With ``learn=True`` every robot has its
@@ -271,17 +270,15 @@ class DMARMVectorEnv(VectorEnv):
 
     def _memory_steps(self, ids: list[int], worlds: list[Any], labels: list[str | None]) -> list[Any]:
         """The memory step of robots ``ids`` (one batched search per layer on a shared map)."""
-        from dmarm_gym.world.batched import features_many
-
         envs = self.envs
-        X = features_many(worlds)   # all robots' features in one compiled call (the same values)
         if self.share_map:
             from dmarm_gym.memory.batched import frozen_step_batch
 
+            X = np.stack([w.features() for w in worlds])
             return frozen_step_batch([envs[i].memory for i in ids], X, threads=self.threads)
         learn = bool(self.config["learn"])
-        return [envs[i].memory.step(X[j], label=lab, pose=w.pose, learn=learn)
-                for j, (i, w, lab) in enumerate(zip(ids, worlds, labels, strict=True))]
+        return [envs[i].memory.step(w.features(), label=lab, pose=w.pose, learn=learn)
+                for i, w, lab in zip(ids, worlds, labels, strict=True)]
 
     def _limit_blas(self) -> None:
         """Set the BLAS thread count once (threadpoolctl; re-entering it per step costs more

@@ -7,8 +7,7 @@ arithmetic of ``World._advance`` with pymunk's C functions called directly, skip
 Python wrappers); the scans are then cast for all worlds together (:func:`cast_worlds`): the
 numpy parts (beam directions, bearings of segment ends and people) on stacked arrays, the pair
 loops in one compiled call (:mod:`dmarm_gym.world._laser_batch_kernel`), the noise from each
-world's own generator. :func:`features_many` computes the memory features of many worlds'
-scans in one compiled call (the kernel of ``World.features``).
+world's own generator.
 """
 
 from __future__ import annotations
@@ -17,10 +16,8 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
-from numba import njit
 
 from dmarm_gym.world import _laser_batch_kernel as _bk
-from dmarm_gym.world import _laser_kernel as _lk
 from dmarm_gym.world.world import StepInfo, World
 
 try:   # pymunk's cffi library: the C calls behind Body.velocity / Space.step (same results)
@@ -28,7 +25,7 @@ try:   # pymunk's cffi library: the C calls behind Body.velocity / Space.step (s
 except ImportError:  # pragma: no cover - another pymunk layout: the wrappers are used
     _cp = None
 
-__all__ = ["LaserBatch", "advance_world", "cast_worlds", "features_many", "step_worlds"]
+__all__ = ["LaserBatch", "advance_world", "cast_worlds", "step_worlds"]
 
 
 def _space_step(space: object, h: float) -> None:
@@ -237,31 +234,3 @@ def step_worlds(worlds: Sequence[World], commands: Sequence[tuple[float, float]]
         advance_world(w, v, omega)
     cast_worlds(worlds, batch)
     return [w._step_info() for w in worlds]
-
-
-@njit(cache=True, nogil=True)
-def _features_rows(R, T, starts, max_range, app_bins, out):  # pragma: no cover - compiled
-    """``scan_features(R[r], T[r], ...)`` into ``out[r]`` for every row (the same kernel)."""
-    for r in range(R.shape[0]):
-        _lk.scan_features(R[r], T[r], starts, max_range, app_bins, out[r])
-
-
-def features_many(worlds: Sequence[World]) -> np.ndarray:
-    """``np.stack([w.features() for w in worlds])``: the worlds whose features of the current
-    scan are not computed yet get them in one compiled call (the kernel of
-    :meth:`World.features`, so the same values; each world keeps its row, as ``features()`` does)."""
-    todo = [w for w in worlds if w._features is None]
-    if len(todo) > 1:
-        w0 = todo[0]
-        n, bins, app, mr = w0._feat_ranges.shape[0], w0._bins, w0._app_bins, float(w0.laser.max_range)
-        starts = w0._bin_starts
-        if all(type(w).features is World.features and w._feat_ranges.shape[0] == n and w._bins == bins
-               and w._app_bins == app and float(w.laser.max_range) == mr
-               and (w._bin_starts is starts or np.array_equal(w._bin_starts, starts)) for w in todo):
-            R = np.stack([w._feat_ranges for w in todo]).astype(np.float64, copy=False)
-            T = np.stack([w._feat_tex for w in todo]).astype(np.int64, copy=False)
-            out = np.empty((len(todo), bins + app))
-            _features_rows(R, T, starts, mr, app, out)
-            for w, row in zip(todo, out, strict=True):
-                w._features = row
-    return np.stack([w.features() for w in worlds])
