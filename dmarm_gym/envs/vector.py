@@ -10,7 +10,8 @@ so every observation, reward and info comes from the single env's own code. A su
 that overrides ``_control_step`` itself is stepped robot by robot with it (same results, no
 batching), so per-step work belongs in ``_before_control_step`` and the pieces. Between the phases the world
 steps (:func:`dmarm_gym.world.batched.step_worlds`: physics per robot, the laser of all robots in
-one compiled call) and the memory steps: with a frozen map (``learn=False``) all robots share it
+one compiled call; the behaviour commands of the sector modes are batched too:
+:func:`dmarm_gym.control.batched.commands`) and the memory steps: with a frozen map (``learn=False``) all robots share it
 (:func:`dmarm_gym.memory.batched.shared_views`: one copy of the weights, own contexts) and the
 working and episodic BMU searches of all robots are one matrix product per layer
 (:func:`~dmarm_gym.memory.batched.frozen_step_batch`). With ``learn=True`` every robot has its
@@ -230,7 +231,7 @@ class DMARMVectorEnv(VectorEnv):
             return [i for i in active if not envs[i]._control_step(modes[i], accs[i])]
         for i in active:
             envs[i]._before_control_step()
-        cmds = [envs[i]._control_command(modes[i]) for i in active]
+        cmds = self._commands(active, modes)
         worlds = [envs[i].world for i in active]
         speeds = [w.velocity[0] for w in worlds]
         if self.batch_world:
@@ -252,6 +253,20 @@ class DMARMVectorEnv(VectorEnv):
                 for j, r in zip(due, stepped, strict=True):
                     results[j] = r
         return [i for i, r in zip(active, results, strict=True) if not envs[i]._after_memory_step(accs[i], r)]
+
+    def _commands(self, active: list[int], modes: list[int]) -> list[tuple[float, float]]:
+        """``[envs[i]._control_command(modes[i]) for i in active]``: robots that keep
+        ``DMARMEnv._control_command`` get their behaviour commands in one batched call
+        (:func:`dmarm_gym.control.batched.commands`, the same values)."""
+        envs = self.envs
+        if len(active) < 2 or type(envs[active[0]])._control_command is not DMARMEnv._control_command:
+            return [envs[i]._control_command(modes[i]) for i in active]
+        from dmarm_gym.control.batched import commands
+
+        goals = [envs[i]._steer_goal() for i in active]
+        return commands([envs[i].behaviours for i in active], [modes[i] for i in active],
+                        [envs[i].world._ranges for i in active], [envs[i]._angles for i in active],
+                        [g[0] for g in goals], [g[1] for g in goals])
 
     def _memory_steps(self, ids: list[int], worlds: list[Any], labels: list[str | None]) -> list[Any]:
         """The memory step of robots ``ids`` (one batched search per layer on a shared map)."""
