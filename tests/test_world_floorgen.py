@@ -166,3 +166,27 @@ def test_corridor_like_places_get_the_corridor_rule_and_long_routes_more_steps()
         route = np.array([[0.0, 0.0], [100.0, 0.0], [100.0, 50.0]])
 
     assert default_max_steps(Long()) == 6000 > DEFAULT_MAX_STEPS
+
+
+def test_generated_tour_drives_every_corridor_end_to_end() -> None:
+    """Each corridor's two ends (0.8 m in from them, on its axis) lie within 1.5 m of the route,
+    so the map has a path along every leg of the ring and the cross corridor (generate_floor(11),
+    with a cross corridor, never drove the north corridor's east end)."""
+    crossed = 0
+    for seed in range(12):
+        layout = generate_layout(seed)
+        fl = Floor.from_dict(generate_floor(seed), source=f"generated_{seed}")
+        route = _dense(np.asarray(fl.route, dtype=float))
+        for p in layout["places"]:
+            if p.get("kind") != "corridor":
+                continue
+            x0, y0, x1, y1 = p["rect"]
+            if x1 - x0 >= y1 - y0:
+                ends = [(x0 + 0.8, (y0 + y1) / 2), (x1 - 0.8, (y0 + y1) / 2)]
+            else:
+                ends = [((x0 + x1) / 2, y0 + 0.8), ((x0 + x1) / 2, y1 - 0.8)]
+            for end in ends:
+                gap = float(np.hypot(*(route - np.array(end)).T).min())
+                assert gap <= 1.5, (seed, p["name"], end, gap)
+        crossed += any(p["name"] == "cross corridor" for p in layout["places"])
+    assert crossed >= 3                                   # the case that failed is covered

@@ -523,7 +523,17 @@ def generate_layout(seed: int, rooms: int = 6, lookalike: bool = True) -> dict[s
     home["furniture"] = [f for f in home["furniture"] if f["kind"] != "shelf"]
     home.pop("people", None)
     dock = {"pose": [hx0 + 0.6, hy0 + depth / 2 + 0.5, 0.0]}
-    # rooms in ring order; the legs between them run along the corridors
+    # rooms in ring order; the legs between them run along the corridors. The east corridor is
+    # driven end to end (south to north) and the cross corridor north to south, so that every
+    # corridor leg of the ring is on the tour: a map that never drove the north corridor's east
+    # end has no path along it, and the plan to the east corridor from the north went round
+    # by the slow south corridor (docs/nav.md, "Generated floors")
+    east = next(p for p in places if p["name"] == "east corridor")
+    ex = (east["rect"][0] + east["rect"][2]) / 2
+    east["visit"] = [[ex, y0 + 2.5], [ex, y1 - 2.5]]
+    if cross:
+        cross_p = next(p for p in places if p["name"] == "cross corridor")
+        cross_p["visit"] = [[cx + 1.0, y1 - 2.5], [cx + 1.0, y0 + 2.5]]
     tour = ["west corridor", *south, "east corridor", *(["cross corridor"] if cross else []), *north[::-1]]
     return {"name": f"generated_{seed}", "description": f"generate_layout(seed={seed}, rooms={rooms})",
             "places": places, "doors": doors, "dock": dock, "tour": tour}
