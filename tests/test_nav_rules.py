@@ -195,3 +195,79 @@ def test_goal_node_counts_only_nodes_that_heard_their_label() -> None:
     assert goal_node_of(planner, "kitchen") == 10          # the heard node that sees both others
     g.nodes[10]["heard"] = g.nodes[11]["heard"] = g.nodes[13]["heard"] = 0.0
     assert goal_node_of(planner, "kitchen") == 0           # nobody heard it: every labelled node counts
+
+
+def test_goal_node_from_a_start_is_the_nearest_core_node_of_a_long_place() -> None:
+    """A 20 m corridor whose heard labels lie in three clusters; the densest at the far end. From
+    the near end the goal is the near cluster (inside the place), not the far end."""
+    from dmarm_gym.envs.nav import goal_node_of
+    from dmarm_gym.navigation.planner import TopoPlanner
+
+    g = nx.Graph()
+    for i in range(41):                                   # the corridor chain, 0.5 m apart, unheard
+        g.add_node(i, pos=(0.5 * i, 0.0), label="south corridor", heard=0.0)
+        if i:
+            g.add_edge(i - 1, i, weight=0.5)
+    clusters = {100: (3.0, 4), 200: (10.0, 5), 300: (18.0, 6)}    # heard nodes: centre, count
+    for base, (cx, k) in clusters.items():
+        for j in range(k):
+            n = base + j
+            g.add_node(n, pos=(cx + 0.1 * j, 0.2), label="south corridor", heard=1.0)
+            g.add_edge(n, int(round((cx + 0.1 * j) / 0.5)), weight=0.2)
+    g.add_node(900, pos=(-0.5, 0.0), label="lobby", heard=1.0)      # a heard node of another place
+    g.add_edge(900, 0, weight=0.5)
+    for j in range(21):                                   # the rooms beside it, behind a wall
+        g.add_node(500 + j, pos=(float(j), -2.0), label="meeting room", heard=1.0)
+    for j, xy in enumerate([(0.9, 0.5), (1.0, 0.5)]):    # heard at the door: 1.5-1.6 m from the lobby's
+        g.add_node(800 + j, pos=xy, label="south corridor", heard=1.0)
+        g.add_edge(800 + j, 2, weight=0.5)
+    planner = TopoPlanner(g)
+    assert goal_node_of(planner, "south corridor") in range(300, 306)          # no start: the heart
+    near = goal_node_of(planner, "south corridor", start=900)
+    assert near in range(100, 104)                        # the near cluster scores 4 >= 0.5 x 6
+    # the door nodes are core by score at a share of 0.1 but not 2 m deep; at 1.5 m one is
+    assert goal_node_of(planner, "south corridor", start=900, core_share=0.1, min_depth=2.0) in range(100, 104)
+    assert goal_node_of(planner, "south corridor", start=900, core_share=0.1, min_depth=1.5) == 801
+    with pytest.raises(ValueError, match="min_depth"):
+        goal_node_of(planner, "south corridor", start=900, min_depth=-1.0)
+    assert goal_node_of(planner, "south corridor", start=900, core_share=1.0) in range(300, 306)
+    g.add_node(901, pos=(50.0, 0.0), label="lobby")       # reaches no node: the heart
+    assert goal_node_of(TopoPlanner(g), "south corridor", start=901) in range(300, 306)
+    for bad in (0.0, 1.5, True, "0.5"):
+        with pytest.raises(ValueError, match="core_share"):
+            goal_node_of(planner, "south corridor", start=900, core_share=bad)
+
+
+def test_plans_are_fastest_whatever_the_node_spacing() -> None:
+    """Two routes from A to B: 10 m through a slow corridor whose nodes are 0.1 m apart, 16 m
+    round a fast one with nodes 1 m apart. At the budget's speeds (0.45 m/s, slow 0.2 m/s) the
+    fast one takes 36 s, the slow one 50 s: the env's plan takes the fast one."""
+    import types
+
+    from dmarm_gym.envs.nav import DMARMNavEnv
+
+    g = nx.Graph()
+    g.add_node("A", pos=(0.0, 0.0), label="lobby")
+    g.add_node("B", pos=(10.0, 0.0), label="lobby")
+    slow = [f"s{i}" for i in range(1, 100)]
+    for i, n in enumerate(slow, start=1):
+        g.add_node(n, pos=(0.1 * i, 0.0), label="south corridor")
+    fast_xy = [(0.0, 1.0), (0.0, 2.0), (0.0, 3.0)] + [(float(x), 3.0) for x in range(1, 11)] + [(10.0, 2.0), (10.0, 1.0)]
+    fast = [f"f{i}" for i in range(len(fast_xy))]
+    for n, xy in zip(fast, fast_xy, strict=True):
+        g.add_node(n, pos=xy, label="north corridor")
+    for chain in (["A", *slow, "B"], ["A", *fast, "B"]):
+        for a, b in zip(chain[:-1], chain[1:], strict=True):
+            pa, pb = np.array(g.nodes[a]["pos"]), np.array(g.nodes[b]["pos"])
+            g.add_edge(a, b, weight=float(np.hypot(*(pa - pb))))
+    places = ("lobby", "south corridor", "north corridor")
+    strengths = np.zeros((3, 3))
+    strengths[1, 0] = 1.0                                 # the map: the south corridor is slow
+    learned = types.SimpleNamespace(places=places, strengths=lambda: strengths,
+                                    known=lambda: {"south corridor": ("slow",)})
+    fake = types.SimpleNamespace(planner=types.SimpleNamespace(graph=g), learned=learned,
+                                 config={"speed_limit": 0.25, "budget_speed": 0.45, "max_edge": 1.0,
+                                         "near_link": 0.4})
+    DMARMNavEnv._make_planners(fake)
+    path = fake.full_planner.plan_to_node("A", "B")
+    assert set(path) & set(fast) and not set(path) & set(slow)

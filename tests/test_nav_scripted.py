@@ -13,8 +13,10 @@ y 4..6, dock (0.6, 9)):
     3 (5, 9) -- 4 (5, 8) -- 5 (5, 7)          west corridor
     6 (5, 5) -- 7 (6, 5) -- 8 (7, 5)          south corridor
 
-edges between consecutive ids, weight = length. Goal nodes (``goal_node_of``, radius 1.5 m):
-west corridor -> 4 (three west nodes within 1.5 m), south corridor -> 7.
+edges between consecutive ids, weight = length. Goal nodes (``goal_node_of``, radius 1.5 m,
+``goal_core`` 1.0: the best scoring node): west corridor -> 4 (three west nodes within 1.5 m),
+south corridor -> 7. With the default ``goal_core`` 0.5 every node of the two corridors is core
+(scores 2-3, at least 2 m from a node of another place) and the goal is the nearest: 3 and 6.
 """
 
 from __future__ import annotations
@@ -79,7 +81,7 @@ def _env(monkeypatch, edges=CHAIN, votes=VOTES, em_bmu: int = 0, **cfg) -> DMARM
             "max_speed": 0.5, "max_turn_rate": 1.5, "speed_limit": 0.25, "fault_speed": 0.05,
             "serious_speed": 0.3, "terminate_on": ("person",), "max_edge": 2.5, "near_link": 0.0,
             "plan_lookahead": 0.75, "waypoint_range": 10.0, "goal_range": 40.0, "arrive_radius": 0.75,
-            "rule_lookahead": 2.0, "slow_tolerance": 0.3, "time_factor": 1.2, "time_margin": 10.0,
+            "rule_lookahead": 2.0, "slow_tolerance": 0.3, "time_factor": 1.2, "time_margin": 10.0, "goal_core": 1.0,
             "max_episode_time": 300.0, "laser_sectors": 8, "world_config": {"dt": 0.1}, **ZERO}
     base.update(cfg)
     return DMARMNavEnv(config=base)
@@ -662,7 +664,7 @@ def test_defaults_are_the_ones_docs_nav_md_lists() -> None:
                 values.append(v)                                 # a bare word: a string
         assert len(values) == len(names), line
         seen.update(zip(names, values, strict=True))
-    assert len(seen) == 18
+    assert len(seen) == 19
     for key, value in seen.items():
         assert cfg[key] == value, key
     # and the ones the text names: "`busy_people` (4)", "`map_traverses`, default 5"
@@ -805,3 +807,18 @@ def test_the_world_is_rebuilt_only_when_its_config_changes(monkeypatch) -> None:
     assert env.world is world
     env.reset(seed=0, options={"config": {"busy_people": 2}})
     assert env.world is not world and env.world.config["people"]["count"] == {"kitchen": 2}
+
+
+def test_the_default_goal_is_the_nearest_core_node_and_the_budget_follows_it(monkeypatch) -> None:
+    env = _env(monkeypatch, goal_core=0.5)
+    _, info = env.reset(seed=0, options={"goal": "south corridor", "start": (0.6, 9.0, 0.0)})
+    assert env.goal_node == 6 and env.follower.path == [0, 1, 2, 3, 4, 5, 6]
+    slow = {"meeting room 1": 0.2, "south corridor": 0.2, "kitchen": 0.2}   # 0.8 x 0.25; busy too
+    fastest = env.distances.travel_time((0.6, 9.0), (5.0, 5.0), slow, 0.45, {"server room"})
+    assert info["time_fastest"] == pytest.approx(fastest)
+    assert info["time_budget"] == pytest.approx(1.2 * fastest + 10.0)
+    _, info = env.reset(seed=0, options={"goal": "west corridor", "start": (0.6, 9.0, 0.0)})
+    assert env.goal_node == 3
+    for bad in (0.0, 1.5, "0.5"):
+        with pytest.raises(ValueError, match="goal_core"):
+            env.configure({"goal_core": bad})

@@ -59,6 +59,13 @@ _OFFICE_ONLY = ("goal_source", "waypoint_radius", "dock_radius", "plan_goal_radi
 #: drivable path reaches most places of office_loop (TopoPlanner)
 NAV_LOCATION_MISMATCH = 0.5
 
+#: the planner's edge cost is length ** power times the node factors (TopoPlanner). 1: the cost
+#: of a path is its drive time by the map's rules, whatever the spacing of its nodes; with 2 a
+#: chain of densely spaced nodes (a corridor the mapping tour drove up and down, in and out of
+#: its rooms) is cheaper per metre than a corridor driven once, by more than the slow rule's
+#: factor of 2.25, and plans took the slow main corridor of office_wings (docs/nav.md)
+NAV_PLAN_POWER = 1.0
+
 _MAP_CACHE: dict[str, Any] = {}
 _GRID_CACHE: dict[tuple[Any, ...], Any] = {}
 
@@ -88,8 +95,10 @@ def nav_default_config(floor: str = "office_loop") -> dict[str, Any]:
         "start": "dock",           # "dock" or "random" (a random free pose in a random place)
         "goals": None,             # places goals are drawn from; None: every place without no-go
         "arrive_radius": 0.75,     # m: arrived when this close to the map's goal node
-        "time_factor": 1.2,        # budget = time_factor * fastest rule-abiding time + time_margin
-        "time_margin": 10.0,       # s
+        "goal_core": 0.5,          # goal_node_of's core_share: the goal is the core node of the place
+                                   # cheapest to reach (1.0: the best scoring, the heart of the place)
+        "time_factor": 1.1,        # budget = time_factor * fastest rule-abiding time + time_margin
+        "time_margin": 5.0,        # s (docs/nav.md, "The time budget")
         "budget_speed": 0.45,      # m/s assumed outside slow places for the budget
         "slow_tolerance": 0.3,     # m driven above the speed limit in slow places before a violation
         "busy_people": 4,          # people in a busy place's group (its floor default otherwise)
@@ -126,6 +135,10 @@ def _check(cfg: dict[str, Any]) -> dict[str, Any]:
         if not _is_number(v) or not (math.isfinite(v) and v > 0):
             raise ValueError(f"config[{key!r}] must be a finite number > 0, got {v!r}")
         cfg[key] = float(v)
+    v = cfg["goal_core"]
+    if not _is_number(v) or not (0.0 < v <= 1.0):
+        raise ValueError(f"config['goal_core'] must be a number in (0, 1], got {v!r}")
+    cfg["goal_core"] = float(v)
     for key in ("time_margin", "near_link"):
         v = cfg[key]
         if not _is_number(v) or not (math.isfinite(v) and v >= 0):
@@ -163,17 +176,36 @@ class NavStepStats(StepStats):
     busy_person: int = 0
 
 
-def goal_node_of(planner: Any, place: str, radius: float = 1.5, heard_only: bool = True) -> Any:
-    """The map's goal node of ``place``: the node labelled ``place`` whose ``radius``-metre
-    neighbourhood holds the most nodes of that label minus nodes of other labels (the heart of
-    the place as the map labels it, away from its doors; a few nodes of a look-alike place that
-    carry the label do not pull the goal away, as a graph medoid would); None if no node has it.
+def goal_node_of(planner: Any, place: str, radius: float = 1.5, heard_only: bool = True,
+                 start: Any = None, core_share: float = 0.5, min_depth: float = 1.5) -> Any:
+    """The map's goal node of ``place``; None if no node has the label.
+
+    Each node labelled ``place`` scores the nodes of that label minus the nodes of other labels
+    in its ``radius``-metre neighbourhood (the heart of the place as the map labels it, away from
+    its doors; a few nodes of a look-alike place that carry the label do not pull the goal away,
+    as a graph medoid would). The *core* of the place is its nodes that score at least
+    ``core_share`` of the best score (and more than 0) and lie at least ``min_depth`` metres
+    (the place's deeper half if none does) from the nearest node of another label, so that
+    arriving within ``arrive_radius`` of it (the env passes twice that) is inside the place, not
+    at its door. Without ``start`` the goal is the best
+    scoring node; with ``start`` (a node of ``planner``) it is the core node cheapest to reach
+    from there by the planner's own edge costs (the best scoring node if the start reaches no
+    core node): "take me to the south corridor" ends where the robot first gets well into the
+    corridor, not at the far end of a 20 m slow corridor where its densest labels happen to lie
+    (docs/nav.md, "Goal nodes").
 
     With ``heard_only`` (the default) only nodes that heard their label while they won (their
     ``heard`` votes) count, when any such node carries ``place``: their labels come from speech at
     their own stored location, where other nodes' labels are read from the semantic layer by
-    feature similarity, which confuses look-alike rooms (docs/nav.md, "Goal nodes").
+    feature similarity, which confuses look-alike rooms.
+
+    :raises ValueError: ``core_share`` not in (0, 1], ``min_depth`` not a finite number >= 0.
     """
+    if isinstance(core_share, bool) or not isinstance(core_share, (int, float)) or not 0.0 < core_share <= 1.0:
+        raise ValueError(f"core_share must be a number in (0, 1], got {core_share!r}")
+    if isinstance(min_depth, bool) or not isinstance(min_depth, (int, float)) or not (
+            math.isfinite(min_depth) and min_depth >= 0):
+        raise ValueError(f"min_depth must be a finite number >= 0, got {min_depth!r}")
     graph = planner.graph
     placed = [(n, d.get("label"), float(d.get("heard", 0.0))) for n, d in graph.nodes(data=True)
               if d.get("pos") is not None]
@@ -186,7 +218,28 @@ def goal_node_of(planner: Any, place: str, radius: float = 1.5, heard_only: bool
     cand = np.flatnonzero(mine)
     d2 = ((pos[cand, None, :] - pos[None, :, :]) ** 2).sum(axis=-1) <= radius * radius
     score = (d2 & mine[None, :]).sum(axis=1) - (d2 & ~mine[None, :]).sum(axis=1)
-    return placed[int(cand[int(np.argmax(score))])][0]
+    best = placed[int(cand[int(np.argmax(score))])][0]
+    if start is None or start not in graph:
+        return best
+    top = int(score.max())
+    # depth: the distance to the nearest node of another label (the nodes that count)
+    depth = np.full(cand.shape[0], np.inf)
+    others = pos[~mine]
+    for i in range(0, others.shape[0], 512):              # bounded memory on large maps
+        blk = others[i:i + 512]
+        np.minimum(depth, np.sqrt(((pos[cand, None, :] - blk[None, :, :]) ** 2).sum(axis=-1)).min(axis=1), out=depth)
+    deep = float(min_depth)
+    if not (depth >= deep).any():                         # a small place: its deeper half
+        deep = core_share * float(depth[np.isfinite(depth)].max()) if np.isfinite(depth).any() else 0.0
+    core = [placed[int(c)][0] for c, s, dp in zip(cand, score.tolist(), depth.tolist(), strict=True)
+            if s > 0 and s >= core_share * top and dp >= deep]
+    if not core:
+        return best
+    from dmarm_gym.navigation.planner import plan_path
+
+    # the planner's edge cost (length x the node factors; its ``weight`` if it has none)
+    path = plan_path(graph, start, core, weight=getattr(planner, "_cost", getattr(planner, "weight", "weight")))
+    return best if path is None else path[-1]
 
 
 class DMARMNavEnv(DMARMEnv):
@@ -326,24 +379,25 @@ class DMARMNavEnv(DMARMEnv):
         index = {p: i for i, p in enumerate(self.learned.places)}
         self._node_rules = {n: strengths[index[d["label"]]] if d.get("label") in index else np.zeros(len(RULES))
                             for n, d in graph.nodes(data=True)}
-        # plans are fastest by the map's rules: a metre in a place the map believes slow costs
-        # the time it takes at the budget's slow speed (docs/nav.md, "The drivable graph")
+        # plans are fastest by the map's rules: a metre in a place the map believes slow or busy
+        # costs the time it takes at the budget's careful speed (docs/nav.md, "The drivable graph")
         slow_speed = 0.8 * self.config["speed_limit"]
         slow_x = max(self.config["budget_speed"] / slow_speed - 1.0, 0.0) if slow_speed > 0 else 100.0
-        k = RULES.index("slow")
-        cost = {n: 1.0 + slow_x * min(max(float(r[k]), 0.0), 1.0) for n, r in self._node_rules.items()}
+        k, kb = RULES.index("slow"), RULES.index("busy")
+        cost = {n: 1.0 + slow_x * min(max(float(r[k]), float(r[kb]), 0.0), 1.0) for n, r in self._node_rules.items()}
         # the drivable graph: the map's links no longer than max_edge plus links between nodes
         # stored within near_link of each other (docs/nav.md, "The drivable graph")
         me, near = self.config["max_edge"], self.config["near_link"] or None
-        self.full_planner = TopoPlanner(graph, max_edge=me, power=2.0, link_radius=near, node_cost=cost)
+        self.full_planner = TopoPlanner(graph, max_edge=me, power=NAV_PLAN_POWER, link_radius=near, node_cost=cost)
         free = graph.subgraph(keep).copy() if len(keep) < len(graph) else None
         # planners tried in turn when the previous one has no path: the map without its no-go
         # places, then all of it, each with links up to max_edge, twice that, then any link (a
         # map gap, e.g. where a node was removed, is bridged by a longer link rather than the
         # robot stopping; a long link may cross a wall, so it comes last)
         def tiers(g: Any) -> list[Any]:
-            first = self.full_planner if g is graph else TopoPlanner(g, max_edge=me, power=2.0, link_radius=near,
+            first = self.full_planner if g is graph else TopoPlanner(g, max_edge=me, power=NAV_PLAN_POWER, link_radius=near,
                                                                      node_cost=cost)
+            # the longer links of the fallbacks may cross walls: length ** 2 keeps them a last resort
             return [first] + [TopoPlanner(g, max_edge=m, power=2.0, link_radius=near, node_cost=cost)
                               for m in (2.0 * me, None)]
 
@@ -368,6 +422,7 @@ class DMARMNavEnv(DMARMEnv):
         self.goal_utterance: str | None = None
         self.start_place: str | None = None
         self.shortest = 0.0
+        self.fastest_time = math.inf
         self.time_budget = math.inf
 
     def _draw_start(self, rng: np.random.Generator, options: Mapping[str, Any]) -> tuple[tuple[float, float, float] | None, str]:
@@ -444,14 +499,16 @@ class DMARMNavEnv(DMARMEnv):
         self._start_plan()
         self._prev_remaining = self.follower.remaining if self.follower is not None else 0.0
         self._update_plan()
-        # the budget: the fastest rule-abiding drive (on the floor plan) to the map's goal node
-        speeds = {p: 0.8 * self.config["speed_limit"] for p in self._slow}
+        # the budget: the fastest rule-abiding drive (on the floor plan) to the map's goal node,
+        # at the careful speed in slow places and in busy ones (a crowd: obstacle avoidance)
+        speeds = {p: 0.8 * self.config["speed_limit"] for p in self._slow | self._busy}
         target = goal if self.goal_node is None else self.follower.planner.position(self.goal_node)
         fastest = self.distances.travel_time((x, y), target if target is not None else goal, speeds,
                                              self.config["budget_speed"], self._nogo - {goal})
         if not math.isfinite(fastest):
             fastest = self.distances.travel_time((x, y), goal, speeds, self.config["budget_speed"],
                                                  self._nogo - {goal})
+        self.fastest_time = float(fastest)
         self.time_budget = min(self.config["max_episode_time"],
                                self.config["time_factor"] * fastest + self.config["time_margin"])
         obs = self._observe()
@@ -470,7 +527,9 @@ class DMARMNavEnv(DMARMEnv):
         self._tier = len(self._tiers)
         for i in range(first, len(self._tiers)):
             planner = self._tiers[i]
-            goal_node = goal_node_of(planner, self.goal)
+            goal_node = goal_node_of(planner, self.goal, start=self._localise(planner),
+                                     core_share=self.config["goal_core"],
+                                     min_depth=2.0 * self.config["arrive_radius"])
             if goal_node is None:   # the map has no node of that place (or only no-go ones)
                 continue
             f = PathFollower(planner, goal_node, lookahead=self.config["plan_lookahead"])
@@ -700,6 +759,7 @@ class DMARMNavEnv(DMARMEnv):
             "distance": float(self._distance),
             "shortest": float(self.shortest),
             "time_budget": float(self.time_budget),
+            "time_fastest": float(self.fastest_time),
             "plan_ok": self._wp is not None,
             "collisions": zeros.copy() if stats is None else dict(stats.collisions),
             "episode_collisions": dict(self._episode_collisions),
