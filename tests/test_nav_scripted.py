@@ -822,3 +822,15 @@ def test_the_default_goal_is_the_nearest_core_node_and_the_budget_follows_it(mon
     for bad in (0.0, 1.5, "0.5"):
         with pytest.raises(ValueError, match="goal_core"):
             env.configure({"goal_core": bad})
+
+
+def test_the_budget_drives_busy_places_at_the_careful_speed(monkeypatch) -> None:
+    """The kitchen is busy (the default rules): the budget's drive into it is at 0.8 x the limit."""
+    env = _env(monkeypatch)
+    _, info = env.reset(seed=0, options={"goal": "kitchen", "start": (0.6, 9.0, 0.0)})
+    assert env.goal_node is None                   # the stand-in map has no kitchen node: the place
+    careful = {"meeting room 1": 0.2, "south corridor": 0.2, "kitchen": 0.2}
+    fastest = env.distances.travel_time((0.6, 9.0), "kitchen", careful, 0.45, {"server room"})
+    fast_kitchen = env.distances.travel_time((0.6, 9.0), "kitchen", {**careful, "kitchen": 0.45}, 0.45,
+                                             {"server room"})
+    assert info["time_fastest"] == pytest.approx(fastest) and fastest > fast_kitchen
