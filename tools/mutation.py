@@ -176,7 +176,11 @@ class Mutant:
 
     def apply(self, source: str) -> tuple[str | None, str]:
         """The mutated module (None if the mutation changes nothing) and its changed line(s)."""
-        code = mutate_code(source, operators()[self.operator], self.occurrence)
+        try:
+            code = mutate_code(source, operators()[self.operator], self.occurrence)
+        except (AttributeError, IndexError, TypeError, ValueError):
+            # cosmic-ray's ExceptionReplacer fails on dotted names (``except zipfile.BadZipFile``)
+            return None, ""
         if code is None or code == source:
             return None, ""
         new = code.splitlines()
@@ -369,6 +373,8 @@ def run_module(module: str, sample: int, seed: int, out_dir: Path, survivors: bo
             for i, m in enumerate(chosen, 1):
                 code, after = m.apply(source)
                 if code is None:
+                    print(f"  {module}:{m.line} {m.operator}: no mutant (nothing changes, or cosmic-ray "
+                          "cannot apply it): skipped", flush=True)
                     continue
                 target.write_text(code, encoding="utf-8")
                 try:
