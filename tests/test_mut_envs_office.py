@@ -1,0 +1,66 @@
+"""``envs/office.py`` behaviour found unpinned by mutation samples (``tools/mutation.py``).
+
+Scripted scenes as in ``test_env_scripted.py``: the world's step is replaced by a script of
+contacts, speeds and regions, so every expected value is worked out by hand.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from dmarm_gym.envs.office import DMARMOfficeEnv
+from dmarm_gym.world.world import StepInfo
+
+KINDS = ("wall", "furniture", "person")
+
+
+def _env(**cfg) -> DMARMOfficeEnv:
+    base = {"learn": False, "label_rate": 0.0, "decision_interval": 2, "terminate_on": ("person",),
+            "slow_places": (), "goal_source": "route", "world_config": {"dt": 0.1}}
+    base.update(cfg)
+    return DMARMOfficeEnv(config=base)
+
+
+def _script(env: DMARMOfficeEnv, monkeypatch, steps: list[dict], v0: float = 0.0) -> None:
+    """Replace ``env.world.step`` by ``steps`` (``contacts``, ``v``, ``region``)."""
+    world = env.world
+    world._velocity = (v0, 0.0)
+    it = iter(steps)
+    region0 = world.region
+
+    def step(v: float, omega: float) -> StepInfo:
+        s = next(it)
+        world.time += world.config["dt"]
+        world._velocity = (s.get("v", 0.0), 0.0)
+        contacts = dict.fromkeys(KINDS, 0)
+        contacts.update(s.get("contacts", {}))
+        return StepInfo(contacts, world.time, s.get("region", region0), 1.0)
+
+    monkeypatch.setattr(world, "step", step)
+
+
+@pytest.fixture()
+def env():
+    e = _env()
+    yield e
+    e.close()
+
+
+def test_reset_info_reports_no_collision_before_and_after_a_serious_one(env, monkeypatch) -> None:
+    _, info = env.reset(seed=0)
+    assert info["serious_collision"] is False and info["docked"] is False
+    assert info["progress"] == 0.0 and info["replayed"] == 0
+    assert info["collisions"] == dict.fromkeys(KINDS, 0) == info["episode_collisions"]
+    assert info["at_fault"] == dict.fromkeys(KINDS, 0) == info["episode_at_fault"]
+    assert "rewards" not in info and "is_success" not in info
+    # a serious person contact (robot at 1 m/s straight into the person's side) ends the episode
+    x, y, _ = env.world.pose
+    monkeypatch.setattr(type(env.world), "people_positions", property(lambda self: np.array([[x + 0.4, y]])))
+    _script(env, monkeypatch, [{"contacts": {"person": 1}, "v": 0.0}, {}], v0=1.0)
+    _, _, terminated, _, info = env.step(0)
+    assert terminated and info["serious_collision"] is True
+    monkeypatch.undo()
+    _, info = env.reset(seed=1)                       # the next episode starts clean
+    assert info["serious_collision"] is False
+    assert info["episode_collisions"] == dict.fromkeys(KINDS, 0)
