@@ -5,8 +5,11 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+import numpy as np
 import pytest
+from map_files import read_map_arrays, write_map_arrays
 
+from dmarm_gym.errors import MapFormatError
 from dmarm_gym.memory import DMARM
 
 
@@ -18,3 +21,40 @@ def test_saving_onto_a_directory_names_the_path(tmp_path: Path) -> None:
         DMARM(3, seed=0).save(os.fspath(tmp_path / "d"))
     assert os.listdir(tmp_path) == ["d"]
     assert os.listdir(tmp_path / "d") == []
+
+
+@pytest.fixture(scope="module")
+def saved(tmp_path_factory) -> Path:
+    rng = np.random.default_rng(5)
+    mem = DMARM(3, labels=["a", "b"], seed=1)
+    for t in range(30):
+        mem.step(rng.random(3), label="a" if t % 10 == 0 else None, pose=(0.1 * t, 0.0))
+    path = tmp_path_factory.mktemp("maps") / "m.npz"
+    mem.save(path)
+    return path
+
+
+@pytest.mark.parametrize("key, dtype", [
+    ("working__S", np.complex128),     # not castable to float64 without loss, and not float64
+    ("episodic__r", np.dtype("<U4")),
+    ("semantic__context", np.int64),
+    ("working__r", np.float16),
+])
+def test_float_arrays_must_be_exactly_float64(saved: Path, tmp_path: Path, key: str, dtype) -> None:
+    header, arrays = read_map_arrays(saved)
+    arrays[key] = arrays[key].astype(dtype)
+    bad = write_map_arrays(tmp_path / "bad.npz", header, arrays)
+    layer, field = key.split("__")
+    with pytest.raises(MapFormatError, match=rf"{layer}\.{field}: expected float64, got {np.dtype(dtype)}"):
+        DMARM.load(bad)
+
+
+@pytest.mark.parametrize("key, dtype", [("working__ids", np.uint64), ("episodic__edges", np.complex128),
+                                        ("episodic__tlinks", np.int32)])
+def test_integer_arrays_must_be_exactly_int64(saved: Path, tmp_path: Path, key: str, dtype) -> None:
+    header, arrays = read_map_arrays(saved)
+    arrays[key] = arrays[key].astype(dtype)
+    bad = write_map_arrays(tmp_path / "bad.npz", header, arrays)
+    layer, field = key.split("__")
+    with pytest.raises(MapFormatError, match=rf"{layer}\.{field}: expected int64, got {np.dtype(dtype)}"):
+        DMARM.load(bad)
