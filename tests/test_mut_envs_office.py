@@ -64,3 +64,31 @@ def test_reset_info_reports_no_collision_before_and_after_a_serious_one(env, mon
     _, info = env.reset(seed=1)                       # the next episode starts clean
     assert info["serious_collision"] is False
     assert info["episode_collisions"] == dict.fromkeys(KINDS, 0)
+
+
+@pytest.mark.parametrize("how", ["terminated", "truncated"])
+def test_a_step_after_a_real_end_warns_once(monkeypatch, how: str) -> None:
+    import warnings
+
+    e = _env(max_episode_time=0.2)                  # two control steps of 0.1 s: one env step
+    try:
+        e.reset(seed=0)
+        if how == "terminated":                     # a serious person contact at 1 m/s
+            x, y, _ = e.world.pose
+            monkeypatch.setattr(type(e.world), "people_positions",
+                                property(lambda self: np.array([[x + 0.4, y]])))
+            _script(e, monkeypatch, [{"contacts": {"person": 1}}, {}, {}, {}], v0=1.0)
+        else:
+            _script(e, monkeypatch, [{}, {}, {}, {}])
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            _, _, terminated, truncated, _ = e.step(0)
+        assert (terminated, truncated) == ((True, False) if how == "terminated" else (False, True))
+        with pytest.warns(UserWarning, match=r"step\(\) called after the episode ended"):
+            e.step(0)
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")          # once only
+            e.step(0)
+    finally:
+        monkeypatch.undo()
+        e.close()
