@@ -99,7 +99,7 @@ MODULES: dict[str, tuple[str, ...]] = {
     "envs/nav_observation.py": tuple(f"tests/test_nav_scripted.py::{t}" for t in (
         "test_nav_observation_layout_bounds_and_flat_order", "test_flat_observation_and_the_no_map_ablation",
         "test_the_plan_and_the_map_entries_at_reset")),
-    "envs/rules.py": ("tests/test_nav_rules_core.py", "tests/test_nav_rules.py",
+    "envs/rules.py": ("tests/test_nav_rules_core.py", "tests/test_nav_rules.py", "tests/test_mut_envs_rules.py",
                       *(f"tests/test_nav_scripted.py::{t}" for t in (
                           "test_the_plan_and_the_map_entries_at_reset", "test_contacts_at_fault_and_busy_places_cost_more",
                           "test_speeding_in_a_slow_place_becomes_a_violation_past_the_tolerance",
