@@ -33,6 +33,8 @@ def _script(env: DMARMOfficeEnv, monkeypatch, steps: list[dict], v0: float = 0.0
         s = next(it)
         world.time += world.config["dt"]
         world._velocity = (s.get("v", 0.0), 0.0)
+        if "pose" in s:
+            world._pose = s["pose"]
         contacts = dict.fromkeys(KINDS, 0)
         contacts.update(s.get("contacts", {}))
         return StepInfo(contacts, world.time, s.get("region", region0), 1.0)
@@ -89,6 +91,44 @@ def test_a_step_after_a_real_end_warns_once(monkeypatch, how: str) -> None:
         with warnings.catch_warnings():
             warnings.simplefilter("error")          # once only
             e.step(0)
+    finally:
+        monkeypatch.undo()
+        e.close()
+
+
+def _people(monkeypatch, env: DMARMOfficeEnv, *xy: tuple[float, float]) -> None:
+    monkeypatch.setattr(type(env.world), "people_positions", property(lambda self: np.array(xy)))
+
+
+def test_a_person_contact_is_blamed_from_the_nearest_person_and_the_heading(monkeypatch) -> None:
+    import math
+
+    e = _env(fault_speed=0.1, terminate_on=(), decision_interval=1)
+    try:
+        e.reset(seed=0)
+        x, y, _ = e.world.pose
+        # heading 0, the nearest person 0.30 m ahead, another 0.35 m behind: driving at
+        # 0.5 m/s into the one ahead (impact +0.5 >= 0.1): the robot's fault
+        _people(monkeypatch, e, (x + 0.3, y), (x - 0.35, y))
+        _script(e, monkeypatch, [{"contacts": {"person": 1}, "v": 0.5, "pose": (x, y, 0.0)}], v0=0.5)
+        e.world._pose = (x, y, 0.0)
+        info = e.step(0)[-1]
+        assert info["collisions"]["person"] == 1 and info["at_fault"]["person"] == 1
+        # the nearest one behind (0.30 m), the farther one ahead: impact -0.5, not its fault
+        _people(monkeypatch, e, (x + 0.35, y), (x - 0.3, y))
+        _script(e, monkeypatch, [{"contacts": {"person": 1}, "v": 0.5, "pose": (x, y, 0.0)}], v0=0.5)
+        info = e.step(0)[-1]
+        assert info["collisions"]["person"] == 1 and info["at_fault"]["person"] == 0
+        # heading +90 degrees, the person 0.4 m to the north: straight ahead, the robot's fault;
+        # a person 0.4 m to the east is beside it (cos 90 degrees = 0 < 0.1): not its fault
+        for person, fault in (((x, y + 0.4), 1), ((x + 0.4, y), 0), ((x, y - 0.4), 0)):
+            _people(monkeypatch, e, person)
+            _script(e, monkeypatch, [{"contacts": {"person": 1}, "v": 0.5, "pose": (x, y, math.pi / 2)}],
+                    v0=0.5)
+            e.world._pose = (x, y, math.pi / 2)
+            info = e.step(0)[-1]
+            assert info["at_fault"]["person"] == fault, person
+        assert info["episode_collisions"]["person"] == 5 and info["episode_at_fault"]["person"] == 2
     finally:
         monkeypatch.undo()
         e.close()
