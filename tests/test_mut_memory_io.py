@@ -58,3 +58,24 @@ def test_integer_arrays_must_be_exactly_int64(saved: Path, tmp_path: Path, key: 
     layer, field = key.split("__")
     with pytest.raises(MapFormatError, match=rf"{layer}\.{field}: expected int64, got {np.dtype(dtype)}"):
         DMARM.load(bad)
+
+
+def test_temporal_links_may_include_self_links_up_to_n_squared(tmp_path: Path) -> None:
+    # the same episodic neuron winning twice in a row links it to itself, so a layer of n
+    # neurons can hold n * n temporal links (edges: at most n * (n - 1), no self-edges)
+    mem = DMARM(3, seed=0)
+    for _ in range(6):
+        mem.step(np.full(3, 0.5), pose=(0.0, 0.0))
+    assert mem.n_neurons["episodic"] == 2
+    path = tmp_path / "m.npz"
+    mem.save(path)
+    header, arrays = read_map_arrays(path)
+    ids = arrays["episodic__ids"].tolist()
+    arrays["episodic__tlinks"] = np.array([[a, b, 1] for a in ids for b in ids], dtype=np.int64)
+    full = write_map_arrays(tmp_path / "full.npz", header, arrays)
+    loaded = DMARM.load(full)
+    assert sorted(loaded.em.temporal_links()) == sorted((a, b, 1) for a in ids for b in ids)
+    arrays["episodic__tlinks"] = np.concatenate([arrays["episodic__tlinks"], [[ids[0], ids[1], 1]]])
+    over = write_map_arrays(tmp_path / "over.npz", header, arrays)
+    with pytest.raises(MapFormatError, match=r"episodic.tlinks: 5 rows for 2 neurons \(at most 4\)"):
+        DMARM.load(over)
