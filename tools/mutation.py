@@ -411,18 +411,32 @@ def run_module(module: str, sample: int, seed: int, out_dir: Path, survivors: bo
             "run": len(chosen), **counts, "score": caught / scored if scored else float("nan")}
 
 
+def score_interval(caught: int, scored: int, level: float = 0.95) -> tuple[float, float]:
+    """Clopper-Pearson (exact binomial) interval of the kill rate ``caught / scored``."""
+    from scipy.stats import beta
+
+    if scored <= 0:
+        return float("nan"), float("nan")
+    a = (1.0 - level) / 2.0
+    lo = 0.0 if caught == 0 else float(beta.ppf(a, caught, scored - caught + 1))
+    hi = 1.0 if caught == scored else float(beta.ppf(1.0 - a, caught + 1, scored - caught))
+    return lo, hi
+
+
 def format_table(rows: list[dict]) -> str:
-    """Per-module table (Markdown)."""
-    head = ("| module | sites | mutants run | killed | timeout | survived | equivalent | score |\n"
-            "|---|---:|---:|---:|---:|---:|---:|---:|")
+    """Per-module table (Markdown), with the score's 95 % Clopper-Pearson interval."""
+    head = ("| module | sites | mutants run | killed | timeout | survived | equivalent | score | 95 % interval |\n"
+            "|---|---:|---:|---:|---:|---:|---:|---:|---:|")
     lines = [head]
     for r in rows:
         if r.get("skipped"):
-            lines.append(f"| {r['module']} | - | - | - | - | - | - | not present |")
+            lines.append(f"| {r['module']} | - | - | - | - | - | - | not present | - |")
             continue
         eq = str(r["equivalent"]) + (f" (+{r['equivalent_killed']} killed)" if r["equivalent_killed"] else "")
+        caught = r["killed"] + r["timeout"]
+        lo, hi = score_interval(caught, caught + r["survived"])
         lines.append(f"| {r['module']} | {r['sites']} | {r['run']} | {r['killed']} | {r['timeout']} | "
-                     f"{r['survived']} | {eq} | {100 * r['score']:.0f} % |")
+                     f"{r['survived']} | {eq} | {100 * r['score']:.0f} % | {100 * lo:.0f}-{100 * hi:.0f} % |")
     return "\n".join(lines)
 
 
