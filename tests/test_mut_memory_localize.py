@@ -33,3 +33,12 @@ def test_motion_noise_translation_and_rotation_by_hand() -> None:
     assert fit["rot_noise"] == pytest.approx(math.sqrt(0.04 / 1.25))
     big = motion_noise(P, Q, floor=0.5)                     # the floor wins over both
     assert big == {"trans_noise": 0.5, "rot_noise": 0.5, "turn_per_m": 0.5}
+
+
+@pytest.mark.parametrize("shape", [(3, 4), (3, 2), (1, 3), (3,)])
+def test_motion_noise_needs_two_or_more_3_column_rows(shape: tuple[int, ...]) -> None:
+    P = np.zeros(shape)
+    with pytest.raises(ValueError, match=r"poses and odometry must both be \(n, 3\) with n >= 2"):
+        motion_noise(P, P)
+    with pytest.raises(ValueError, match=r"must both be \(n, 3\)"):
+        motion_noise(np.zeros((3, 3)), np.zeros((4, 3)))
