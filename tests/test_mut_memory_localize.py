@@ -42,3 +42,9 @@ def test_motion_noise_needs_two_or_more_3_column_rows(shape: tuple[int, ...]) ->
         motion_noise(P, P)
     with pytest.raises(ValueError, match=r"must both be \(n, 3\)"):
         motion_noise(np.zeros((3, 3)), np.zeros((4, 3)))
+
+
+def test_motion_noise_of_a_robot_that_never_moved_is_the_floor() -> None:
+    P = np.array([[1.0, 2.0, 0.3]] * 4)          # no distance, no turn: both fits are 0
+    assert motion_noise(P, P, floor=0.0) == {"trans_noise": 0.0, "rot_noise": 0.0, "turn_per_m": 0.0}
+    assert motion_noise(P, P + [0.0, 0.0, 0.0]) == {"trans_noise": 0.01, "rot_noise": 0.01, "turn_per_m": 0.01}
