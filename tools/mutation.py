@@ -234,6 +234,26 @@ def load_equivalents(path: Path = EQUIVALENTS) -> dict[tuple[str, str, str, str]
     return out
 
 
+def _repeat_index(source: str, line: int) -> int:
+    """1-based count of the lines up to ``line`` whose stripped text equals that line's."""
+    lines = source.splitlines()
+    text = lines[line - 1].strip()
+    return sum(1 for t in lines[:line] if t.strip() == text)
+
+
+def equivalent_reason(equivalents: dict, module: str, operator: str, before: str, after: str,
+                      repeat: int | None = None) -> str | None:
+    """The reviewed reason if this mutant is listed as equivalent, else None.
+
+    An entry whose original line ends in ``  #k`` matches only the k-th line of the module with
+    that text (for a line that appears several times, equivalent at one place only)."""
+    if repeat is not None:
+        reason = equivalents.get((module, operator, f"{before}  #{repeat}", after))
+        if reason is not None:
+            return reason
+    return equivalents.get((module, operator, before, after))
+
+
 def sample_sites(sites: list[list[Mutant]], n: int, rng: np.random.Generator) -> list[Mutant]:
     """``n`` sites drawn without replacement and one mutant of each (all mutants if ``n == 0``)."""
     if n <= 0:
@@ -390,14 +410,15 @@ def run_module(module: str, sample: int, seed: int, out_dir: Path, survivors: bo
                 finally:
                     target.write_text(source, encoding="utf-8")
                 # identified by its code, not its line number: edits elsewhere keep entries valid
-                reason = equivalents.get((module, m.operator, m.before, after))
+                dup = _repeat_index(source, m.line)
+                reason = equivalent_reason(equivalents, module, m.operator, m.before, after, dup)
                 if reason is not None:
                     counts["equivalent" if outcome == "survived" else "equivalent_killed"] += 1
                 else:
                     counts[outcome] += 1
                 rec = {"module": module, "operator": m.operator, "occurrence": m.occurrence,
                        "line": m.line, "col": m.col, "before": m.before, "after": after,
-                       "outcome": outcome, "equivalent": reason, "seconds": round(dt, 2)}
+                       "repeat": dup, "outcome": outcome, "equivalent": reason, "seconds": round(dt, 2)}
                 f.write(json.dumps(rec) + "\n")
                 f.flush()
                 if survivors and outcome == "survived" and reason is None:
@@ -473,7 +494,12 @@ def main(argv: list[str] | None = None) -> int:
                                                      "timeout": 0, "survived": 0, "equivalent": 0,
                                                      "equivalent_killed": 0})
                 row["run"] += 1
-                if (r["module"], r["operator"], r["before"], r["after"]) in eq:
+                repeat = r.get("repeat")
+                if repeat is None:   # records from before the "repeat" field: from the current source
+                    src = (ROOT / "dmarm_gym" / r["module"]).read_text(encoding="utf-8").splitlines()
+                    if 0 < r["line"] <= len(src) and src[r["line"] - 1].strip() == r["before"]:
+                        repeat = _repeat_index("\n".join(src), r["line"])
+                if equivalent_reason(eq, r["module"], r["operator"], r["before"], r["after"], repeat):
                     row["equivalent" if r["outcome"] == "survived" else "equivalent_killed"] += 1
                 else:
                     row[r["outcome"]] += 1
