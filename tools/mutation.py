@@ -82,8 +82,10 @@ MODULES: dict[str, tuple[str, ...]] = {
     # test_training_loop.py imports stable-baselines3/torch and trains: its evaluation tests
     # are end-to-end versions of test_training_stats.py's
     "training/evaluate.py": ("tests/test_training_stats.py",),
-    "navigation/planner.py": ("tests/test_navigation_planner_core.py", "tests/test_navigation_planner.py"),
-    "navigation/follow.py": ("tests/test_navigation_follow_core.py", "tests/test_navigation_follow.py"),
+    "navigation/planner.py": ("tests/test_navigation_planner_core.py", "tests/test_navigation_planner.py",
+                              "tests/test_mut_navigation.py"),
+    "navigation/follow.py": ("tests/test_navigation_follow_core.py", "tests/test_navigation_follow.py",
+                             "tests/test_mut_navigation.py"),
     "navigation/metrics.py": ("tests/test_navigation_metrics_core.py", "tests/test_navigation_metrics.py"),
     "memory/calibrate.py": ("tests/test_memory_calibrate.py", "tests/test_memory_localize.py"),
     "memory/metrics.py": ("tests/test_memory_metrics_core.py", "tests/test_memory_metrics.py"),

@@ -1,0 +1,86 @@
+"""``navigation/`` values found unpinned by mutation samples (``tools/mutation.py``)."""
+
+from __future__ import annotations
+
+import networkx as nx
+import numpy as np
+import pytest
+
+from dmarm_gym.navigation.planner import TopoPlanner
+
+
+def _chain() -> nx.Graph:
+    g = nx.Graph()
+    for i, x in enumerate((0.0, 1.0, 2.0, 4.0)):
+        g.add_node(i, pos=(x, 0.0))
+    g.add_edge(0, 1)                 # no weight attribute: 1 per edge
+    g.add_edge(1, 2)
+    g.add_edge(2, 3, weight=2.0)
+    return g
+
+
+def test_an_edge_without_a_weight_counts_one() -> None:
+    p = TopoPlanner(_chain())
+    path = p.plan_to_node(0, 3)
+    assert path == [0, 1, 2, 3]
+    assert p.path_length(path) == pytest.approx(1.0 + 1.0 + 2.0)
+    assert p.path_length([0, 1]) == pytest.approx(1.0)
+    g = _chain()
+    g.add_edge(0, 3)                 # one unweighted hop beats 4 along the chain
+    assert TopoPlanner(g).plan_to_node(0, 3) == [0, 3]
+
+
+def test_a_pose_array_is_a_position() -> None:
+    p = TopoPlanner(_chain())
+    # (x, y, theta) arrays and (x, y) arrays of any dtype name the same nearest node
+    assert p.nearest_node(np.array([3.9, 0.2, 1.5])) == 3
+    assert p.nearest_node(np.array([1.1, -0.3])) == 1
+    assert p.nearest_node(np.array([2, 0])) == 2
+    assert p.nearest_node(np.array([0.2, 0.1], dtype=np.float32)) == 0
+    assert p.nearest_node((2.9, 0.0, 0.0)) == 2
+
+
+def _follower_line(xs, goal, **kw):
+    from dmarm_gym.navigation.follow import PathFollower
+
+    g = nx.Graph()
+    for i, x in enumerate(xs):
+        g.add_node(i, pos=(float(x), 0.0), label=None)
+    for i in range(len(xs) - 1):
+        g.add_edge(i, i + 1, weight=float(xs[i + 1] - xs[i]))
+    return PathFollower(TopoPlanner(g), goal=goal, **kw)
+
+
+def test_progress_on_two_metre_segments() -> None:
+    f = _follower_line([0.0, 2.0, 4.0, 6.0], goal=3)
+    f.replan((3.0, 0.0), start=1)           # joins after the 2-4 segment: robot, 4, 6
+    assert f.points.tolist() == [[3.0, 0.0], [4.0, 0.0], [6.0, 0.0]]
+    f.waypoint((3.0, 0.0), time=0.0)
+    assert f.remaining == pytest.approx(3.0)
+    f.waypoint((5.0, 0.2), time=1.0)        # half way along the 2 m segment 4 -> 6
+    assert f.progress == pytest.approx(1.0 + 0.5 * 2.0)
+    assert f.remaining == pytest.approx(1.0)
+
+
+def test_carrot_on_segments_shorter_than_the_lookahead() -> None:
+    # 0.1 m segments: the lookahead circle (0.75 m) crosses the segment 0.7 -> 0.8 half way
+    f = _follower_line([0.1 * i for i in range(11)], goal=10)
+    f.replan((0.0, 0.0), start=0)
+    wp = f.waypoint((0.0, 0.0), time=0.0)
+    assert wp == pytest.approx([0.75, 0.0])
+    wp = f.waypoint((0.32, 0.0), time=1.0)  # no path point 0.75 m from 0.32 (that is 1.07): the end
+    assert wp == pytest.approx([1.0, 0.0])
+
+
+def test_a_one_point_path_is_left_when_the_robot_is_far_from_it() -> None:
+    from dmarm_gym.navigation.follow import PathFollower
+
+    p = TopoPlanner(nx.Graph([(0, 9)]))
+    p.graph.nodes[0]["pos"] = (0.0, 0.0)
+    f = PathFollower(p, goal=9)                 # the goal has no stored location
+    assert f.replan((0.3, 0.5), start=9) is True
+    assert f.points.tolist() == [[0.3, 0.5]]
+    f.waypoint((0.3, 1.5), time=0.0)            # 1.0 m from the path's one point: kept
+    assert f.replans == 1
+    f.waypoint((0.3, 2.5), time=0.0)            # 2.0 m > replan_distance 1.5: re-planned
+    assert f.replans == 2
