@@ -84,3 +84,20 @@ def test_a_one_point_path_is_left_when_the_robot_is_far_from_it() -> None:
     assert f.replans == 1
     f.waypoint((0.3, 2.5), time=0.0)            # 2.0 m > replan_distance 1.5: re-planned
     assert f.replans == 2
+
+
+def test_free_cells_of_each_place_by_hand() -> None:
+    from test_navigation_metrics_core import _three_rooms
+
+    from dmarm_gym.navigation.metrics import FloorDistances
+
+    floor = _three_rooms()                  # left [0, 4], mid [4, 6], right [6, 10], y in [0, 2]
+    fd = FloorDistances(floor, cell=0.5, clearance=0.0)
+    cells = {p: fd.free_cells(p) for p in ("left", "mid", "right")}
+    # cell centres 0.25, 0.75, ...: 8 x 4 cells left and right, 4 x 4 in the middle
+    assert {p: len(c) for p, c in cells.items()} == {"left": 32, "mid": 16, "right": 32}
+    for p, c in cells.items():
+        assert all(floor.region_at(float(x), float(y)) == p for x, y in c), p
+    np.testing.assert_allclose(sorted(set(cells["mid"][:, 0].tolist())), [4.25, 4.75, 5.25, 5.75])
+    with pytest.raises(ValueError, match="unknown place 'attic'"):
+        fd.free_cells("attic")
