@@ -101,3 +101,35 @@ def test_free_cells_of_each_place_by_hand() -> None:
     np.testing.assert_allclose(sorted(set(cells["mid"][:, 0].tolist())), [4.25, 4.75, 5.25, 5.75])
     with pytest.raises(ValueError, match="unknown place 'attic'"):
         fd.free_cells("attic")
+
+
+def test_replan_joins_the_nearest_segment_on_two_metre_segments() -> None:
+    f = _follower_line([0.0, 2.0, 4.0, 6.0], goal=3)
+    f.replan((3.0, 0.5), start=0)            # 0.5 m above the 2-4 segment, 1.1 m from the others
+    assert f.points.tolist() == [[3.0, 0.5], [4.0, 0.0], [6.0, 0.0]]
+
+
+def test_replan_looks_for_the_join_within_the_window_along_a_path_in_y() -> None:
+    from dmarm_gym.navigation.follow import PathFollower
+
+    g = nx.Graph()
+    for i in range(6):
+        g.add_node(i, pos=(0.0, float(i)), label=None)          # x = 0, y = 0 .. 5
+    for i in range(5):
+        g.add_edge(i, i + 1, weight=1.0)
+    # robot at (0.1, 4.5), 3.5 m from the first segment: the join is looked for among the
+    # segments that end within window + 3.5 m along the path
+    f = PathFollower(TopoPlanner(g), goal=5, window=0.5)
+    f.replan((0.1, 4.5), start=0)            # ends at 1, 2, 3, 4 m <= 4.0: the nearest is 3-4
+    assert f.points.tolist() == [[0.1, 4.5], [0.0, 4.0], [0.0, 5.0]]
+    f = PathFollower(TopoPlanner(g), goal=5, window=1.5)
+    f.replan((0.1, 4.5), start=0)            # 5 m <= 5.0: segment 4-5, 0.1 m away, is in
+    assert f.points.tolist() == [[0.1, 4.5], [0.0, 5.0]]
+
+def test_a_robot_behind_the_path_start_is_off_the_path() -> None:
+    f = _follower_line([0.0, 1.0, 2.0, 3.0], goal=3)
+    f.replan((0.0, 0.0), start=0)
+    f.waypoint((-1.0, 0.0), time=0.0)        # 1 m behind the start: kept (<= 1.5 m)
+    assert f.replans == 1 and f.progress == 0.0
+    f.waypoint((-2.0, 0.0), time=0.0)        # 2 m behind the start: off the path, re-planned
+    assert f.replans == 2
