@@ -133,3 +133,19 @@ def test_a_robot_behind_the_path_start_is_off_the_path() -> None:
     assert f.replans == 1 and f.progress == 0.0
     f.waypoint((-2.0, 0.0), time=0.0)        # 2 m behind the start: off the path, re-planned
     assert f.replans == 2
+
+
+def test_progress_near_the_end_of_a_segment_along_y() -> None:
+    from dmarm_gym.navigation.follow import PathFollower
+
+    g = nx.Graph()
+    for i in range(6):
+        g.add_node(i, pos=(0.0, float(i)), label=None)
+    for i in range(5):
+        g.add_edge(i, i + 1, weight=1.0)
+    f = PathFollower(TopoPlanner(g), goal=5)
+    f.replan((0.0, 0.0), start=0)
+    f.waypoint((0.0, 2.9), time=0.0)         # 0.9 of the way along segment 2-3: 2.9 m, not 3
+    assert f.progress == pytest.approx(2.9) and f.remaining == pytest.approx(2.1)
+    f.waypoint((0.3, 3.2), time=1.0)         # 0.3 m beside the path at 3.2 m
+    assert f.progress == pytest.approx(3.2) and f.replans == 1
