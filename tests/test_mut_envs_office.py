@@ -132,3 +132,12 @@ def test_a_person_contact_is_blamed_from_the_nearest_person_and_the_heading(monk
     finally:
         monkeypatch.undo()
         e.close()
+
+
+def test_an_empty_action_array_is_not_a_mode(env) -> None:
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"action must be a single mode, got array of shape \(0,\)"):
+        env.step(np.array([], dtype=np.int64))
+    with pytest.raises(ValueError, match=r"action must be a single mode, got array of shape \(2,\)"):
+        env.step(np.array([0, 1]))
+    assert env.step(np.array([[2]]))[-1]["time"] > 0.0     # one element of any shape is a mode
