@@ -149,3 +149,11 @@ def test_progress_near_the_end_of_a_segment_along_y() -> None:
     assert f.progress == pytest.approx(2.9) and f.remaining == pytest.approx(2.1)
     f.waypoint((0.3, 3.2), time=1.0)         # 0.3 m beside the path at 3.2 m
     assert f.progress == pytest.approx(3.2) and f.replans == 1
+
+
+def test_a_one_value_position_array_is_refused_by_name() -> None:
+    p = TopoPlanner(_chain())
+    with pytest.raises(ValueError, match=r"position must have at least \(x, y\), got shape \(1,\)"):
+        p.nearest_node(np.array([1.0]))
+    with pytest.raises(ValueError, match="position must be finite"):
+        p.nearest_node(np.array([1.0, np.nan]))
