@@ -64,12 +64,13 @@ MODULES: dict[str, tuple[str, ...]] = {
                         "tests/test_memory_gwr.py"),
     "memory/io.py": ("tests/test_memory_core.py", "tests/test_memory_io_core.py", "tests/test_memory_io_edges.py",
                      "tests/test_memory_io.py",
-                     "tests/test_memory_hostile.py"),
-    "memory/localize.py": ("tests/test_memory_localize_core.py", "tests/test_memory_localize.py"),
+                     "tests/test_memory_hostile.py", "tests/test_mut_memory_io.py"),
+    "memory/localize.py": ("tests/test_memory_localize_core.py", "tests/test_memory_localize.py",
+                           "tests/test_mut_memory_localize.py"),
     "world/laser.py": ("tests/test_world_laser_core.py", "tests/test_world_laser_edges.py", "tests/test_world_laser.py"),
     # test_env_core.py's slow end-to-end tests (fresh interpreter, env checkers, full traverses)
     # are left out: a surviving mutant would cost minutes each
-    "envs/office.py": ("tests/test_env_scripted.py", "tests/test_env_office_core.py", "tests/test_env_configure.py",
+    "envs/office.py": ("tests/test_env_scripted.py", "tests/test_mut_envs_office.py", "tests/test_env_office_core.py", "tests/test_env_configure.py",
                        *(f"tests/test_env_core.py::{t}" for t in (
                            "test_bad_actions_and_step_before_reset", "test_observation_layout_and_bounds",
                            "test_ablation_zeroes_map_entries_only", "test_reward_terms",
@@ -81,21 +82,29 @@ MODULES: dict[str, tuple[str, ...]] = {
     # test_training_loop.py imports stable-baselines3/torch and trains: its evaluation tests
     # are end-to-end versions of test_training_stats.py's
     "training/evaluate.py": ("tests/test_training_stats.py",),
-    "navigation/planner.py": ("tests/test_navigation_planner_core.py", "tests/test_navigation_planner.py"),
-    "navigation/follow.py": ("tests/test_navigation_follow_core.py", "tests/test_navigation_follow.py"),
-    "navigation/metrics.py": ("tests/test_navigation_metrics_core.py", "tests/test_navigation_metrics.py"),
+    "navigation/planner.py": ("tests/test_navigation_planner_core.py", "tests/test_navigation_planner.py",
+                              "tests/test_mut_navigation.py"),
+    "navigation/follow.py": ("tests/test_navigation_follow_core.py", "tests/test_navigation_follow.py",
+                             "tests/test_mut_navigation.py"),
+    "navigation/metrics.py": ("tests/test_navigation_metrics_core.py", "tests/test_navigation_metrics.py",
+                              "tests/test_mut_navigation.py"),
     "memory/calibrate.py": ("tests/test_memory_calibrate.py", "tests/test_memory_localize.py"),
     "memory/metrics.py": ("tests/test_memory_metrics_core.py", "tests/test_memory_metrics.py"),
     "world/scan_features.py": ("tests/test_scan_features_core.py", "tests/test_scan_features.py"),
     "envs/config.py": ("tests/test_env_config_core.py", "tests/test_env_config.py"),
+    "envs/observation.py": ("tests/test_mut_envs_layout.py", "tests/test_env_office_core.py"),
+    "envs/route.py": ("tests/test_mut_envs_layout.py", "tests/test_env_step.py"),
+    "envs/labels.py": ("tests/test_env_labels.py",),
     "envs/step.py": ("tests/test_env_config_core.py", "tests/test_env_step.py", "tests/test_env_scripted.py"),
     # the navigation env on scripted scenes with a hand-made map; test_nav_env.py builds a real
     # map first (minutes per mutant on this machine): left out
-    "envs/nav.py": ("tests/test_nav_scripted.py", "tests/test_nav_rules.py::test_goal_node_is_the_heart_of_the_label"),
+    "envs/nav.py": ("tests/test_nav_scripted.py", "tests/test_nav_rules.py::test_goal_node_is_the_heart_of_the_label",
+                    "tests/test_nav_rules.py::test_goal_node_counts_only_nodes_that_heard_their_label",
+                    "tests/test_mut_envs_nav.py"),
     "envs/nav_observation.py": tuple(f"tests/test_nav_scripted.py::{t}" for t in (
         "test_nav_observation_layout_bounds_and_flat_order", "test_flat_observation_and_the_no_map_ablation",
         "test_the_plan_and_the_map_entries_at_reset")),
-    "envs/rules.py": ("tests/test_nav_rules_core.py", "tests/test_nav_rules.py",
+    "envs/rules.py": ("tests/test_nav_rules_core.py", "tests/test_nav_rules.py", "tests/test_mut_envs_rules.py",
                       *(f"tests/test_nav_scripted.py::{t}" for t in (
                           "test_the_plan_and_the_map_entries_at_reset", "test_contacts_at_fault_and_busy_places_cost_more",
                           "test_speeding_in_a_slow_place_becomes_a_violation_past_the_tolerance",
@@ -173,7 +182,11 @@ class Mutant:
 
     def apply(self, source: str) -> tuple[str | None, str]:
         """The mutated module (None if the mutation changes nothing) and its changed line(s)."""
-        code = mutate_code(source, operators()[self.operator], self.occurrence)
+        try:
+            code = mutate_code(source, operators()[self.operator], self.occurrence)
+        except (AttributeError, IndexError, TypeError, ValueError):
+            # cosmic-ray's ExceptionReplacer fails on dotted names (``except zipfile.BadZipFile``)
+            return None, ""
         if code is None or code == source:
             return None, ""
         new = code.splitlines()
@@ -222,6 +235,26 @@ def load_equivalents(path: Path = EQUIVALENTS) -> dict[tuple[str, str, str, str]
         module, op, before, after, reason = parts
         out[(module, op, before.strip(), after.strip())] = reason.strip()
     return out
+
+
+def _repeat_index(source: str, line: int) -> int:
+    """1-based count of the lines up to ``line`` whose stripped text equals that line's."""
+    lines = source.splitlines()
+    text = lines[line - 1].strip()
+    return sum(1 for t in lines[:line] if t.strip() == text)
+
+
+def equivalent_reason(equivalents: dict, module: str, operator: str, before: str, after: str,
+                      repeat: int | None = None) -> str | None:
+    """The reviewed reason if this mutant is listed as equivalent, else None.
+
+    An entry whose original line ends in ``  #k`` matches only the k-th line of the module with
+    that text (for a line that appears several times, equivalent at one place only)."""
+    if repeat is not None:
+        reason = equivalents.get((module, operator, f"{before}  #{repeat}", after))
+        if reason is not None:
+            return reason
+    return equivalents.get((module, operator, before, after))
 
 
 def sample_sites(sites: list[list[Mutant]], n: int, rng: np.random.Generator) -> list[Mutant]:
@@ -366,6 +399,8 @@ def run_module(module: str, sample: int, seed: int, out_dir: Path, survivors: bo
             for i, m in enumerate(chosen, 1):
                 code, after = m.apply(source)
                 if code is None:
+                    print(f"  {module}:{m.line} {m.operator}: no mutant (nothing changes, or cosmic-ray "
+                          "cannot apply it): skipped", flush=True)
                     continue
                 target.write_text(code, encoding="utf-8")
                 try:
@@ -378,14 +413,15 @@ def run_module(module: str, sample: int, seed: int, out_dir: Path, survivors: bo
                 finally:
                     target.write_text(source, encoding="utf-8")
                 # identified by its code, not its line number: edits elsewhere keep entries valid
-                reason = equivalents.get((module, m.operator, m.before, after))
+                dup = _repeat_index(source, m.line)
+                reason = equivalent_reason(equivalents, module, m.operator, m.before, after, dup)
                 if reason is not None:
                     counts["equivalent" if outcome == "survived" else "equivalent_killed"] += 1
                 else:
                     counts[outcome] += 1
                 rec = {"module": module, "operator": m.operator, "occurrence": m.occurrence,
                        "line": m.line, "col": m.col, "before": m.before, "after": after,
-                       "outcome": outcome, "equivalent": reason, "seconds": round(dt, 2)}
+                       "repeat": dup, "outcome": outcome, "equivalent": reason, "seconds": round(dt, 2)}
                 f.write(json.dumps(rec) + "\n")
                 f.flush()
                 if survivors and outcome == "survived" and reason is None:
@@ -399,18 +435,32 @@ def run_module(module: str, sample: int, seed: int, out_dir: Path, survivors: bo
             "run": len(chosen), **counts, "score": caught / scored if scored else float("nan")}
 
 
+def score_interval(caught: int, scored: int, level: float = 0.95) -> tuple[float, float]:
+    """Clopper-Pearson (exact binomial) interval of the kill rate ``caught / scored``."""
+    from scipy.stats import beta
+
+    if scored <= 0:
+        return float("nan"), float("nan")
+    a = (1.0 - level) / 2.0
+    lo = 0.0 if caught == 0 else float(beta.ppf(a, caught, scored - caught + 1))
+    hi = 1.0 if caught == scored else float(beta.ppf(1.0 - a, caught + 1, scored - caught))
+    return lo, hi
+
+
 def format_table(rows: list[dict]) -> str:
-    """Per-module table (Markdown)."""
-    head = ("| module | sites | mutants run | killed | timeout | survived | equivalent | score |\n"
-            "|---|---:|---:|---:|---:|---:|---:|---:|")
+    """Per-module table (Markdown), with the score's 95 % Clopper-Pearson interval."""
+    head = ("| module | sites | mutants run | killed | timeout | survived | equivalent | score | 95 % interval |\n"
+            "|---|---:|---:|---:|---:|---:|---:|---:|---:|")
     lines = [head]
     for r in rows:
         if r.get("skipped"):
-            lines.append(f"| {r['module']} | - | - | - | - | - | - | not present |")
+            lines.append(f"| {r['module']} | - | - | - | - | - | - | not present | - |")
             continue
         eq = str(r["equivalent"]) + (f" (+{r['equivalent_killed']} killed)" if r["equivalent_killed"] else "")
+        caught = r["killed"] + r["timeout"]
+        lo, hi = score_interval(caught, caught + r["survived"])
         lines.append(f"| {r['module']} | {r['sites']} | {r['run']} | {r['killed']} | {r['timeout']} | "
-                     f"{r['survived']} | {eq} | {100 * r['score']:.0f} % |")
+                     f"{r['survived']} | {eq} | {100 * r['score']:.0f} % | {100 * lo:.0f}-{100 * hi:.0f} % |")
     return "\n".join(lines)
 
 
@@ -447,7 +497,12 @@ def main(argv: list[str] | None = None) -> int:
                                                      "timeout": 0, "survived": 0, "equivalent": 0,
                                                      "equivalent_killed": 0})
                 row["run"] += 1
-                if (r["module"], r["operator"], r["before"], r["after"]) in eq:
+                repeat = r.get("repeat")
+                if repeat is None:   # records from before the "repeat" field: from the current source
+                    src = (ROOT / "dmarm_gym" / r["module"]).read_text(encoding="utf-8").splitlines()
+                    if 0 < r["line"] <= len(src) and src[r["line"] - 1].strip() == r["before"]:
+                        repeat = _repeat_index("\n".join(src), r["line"])
+                if equivalent_reason(eq, r["module"], r["operator"], r["before"], r["after"], repeat):
                     row["equivalent" if r["outcome"] == "survived" else "equivalent_killed"] += 1
                 else:
                     row[r["outcome"]] += 1
