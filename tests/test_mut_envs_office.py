@@ -8,11 +8,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from test_env_scripted import KINDS, _script
 
 from dmarm_gym.envs.office import DMARMOfficeEnv
-from dmarm_gym.world.world import StepInfo
-
-KINDS = ("wall", "furniture", "person")
 
 
 def _env(**cfg) -> DMARMOfficeEnv:
@@ -20,26 +18,6 @@ def _env(**cfg) -> DMARMOfficeEnv:
             "slow_places": (), "goal_source": "route", "world_config": {"dt": 0.1}}
     base.update(cfg)
     return DMARMOfficeEnv(config=base)
-
-
-def _script(env: DMARMOfficeEnv, monkeypatch, steps: list[dict], v0: float = 0.0) -> None:
-    """Replace ``env.world.step`` by ``steps`` (``contacts``, ``v``, ``region``)."""
-    world = env.world
-    world._velocity = (v0, 0.0)
-    it = iter(steps)
-    region0 = world.region
-
-    def step(v: float, omega: float) -> StepInfo:
-        s = next(it)
-        world.time += world.config["dt"]
-        world._velocity = (s.get("v", 0.0), 0.0)
-        if "pose" in s:
-            world._pose = s["pose"]
-        contacts = dict.fromkeys(KINDS, 0)
-        contacts.update(s.get("contacts", {}))
-        return StepInfo(contacts, world.time, s.get("region", region0), 1.0)
-
-    monkeypatch.setattr(world, "step", step)
 
 
 @pytest.fixture()
