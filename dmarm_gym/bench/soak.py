@@ -475,11 +475,20 @@ def _summary(rows: list[dict[str, Any]], step_ms: np.ndarray, replay_times: list
         s["episodic_trend_second_half"] = episodic_trend(em)
     if not frozen:
         checks["episodic_levels_off"] = s["episodic_growth_second_half"] < 0.05
-        if "episodic_last5_growth" in s:
-            checks["episodic_last5_under_5pc"] = s["episodic_last5_growth"] < 0.05
-            if s["episodic_trend_second_half"] is not None:  # robust to traverse-to-traverse noise
-                checks["episodic_trend_under_5pc"] = s["episodic_trend_second_half"]["per5"] < 0.05
-    if "acc_last5" in s and s["acc_last5"] is not None and s["acc_tr6_10"] is not None:
+    checks.update(_level_and_kept_checks(s, frozen))
+    s["checks"] = checks
+    return s
+
+
+def _level_and_kept_checks(s: dict[str, Any], frozen: bool) -> dict[str, bool]:
+    """The checks both summaries make from their figures: the episodic layer levels off (per
+    traverse), place accuracy and localization kept, and the yardstick step ratio."""
+    checks = {}
+    if not frozen and "episodic_last5_growth" in s:
+        checks["episodic_last5_under_5pc"] = s["episodic_last5_growth"] < 0.05
+        if s["episodic_trend_second_half"] is not None:  # robust to traverse-to-traverse noise
+            checks["episodic_trend_under_5pc"] = s["episodic_trend_second_half"]["per5"] < 0.05
+    if s.get("acc_last5") is not None and s.get("acc_tr6_10") is not None:
         checks["place_acc_kept"] = s["acc_last5"] >= s["acc_tr6_10"]  # by the letter: point estimates
         checks["loc_kept"] = (s["loc_last5"] or 0.0) >= (s["loc_tr6_10"] or 0.0)
         for key, name in (("acc", "place_acc"), ("loc", "loc")):  # not shown worse: 0 inside or below the interval
@@ -488,8 +497,7 @@ def _summary(rows: list[dict[str, Any]], step_ms: np.ndarray, replay_times: list
                 checks[f"{name}_not_worse_95ci"] = d["ci_hi"] >= 0.0
     if s["cpu_ref_step_ratio"] is not None:  # the CPU ratio in units of the load-sensitive yardstick
         checks["cpu_ref_step_ratio"] = s["cpu_ref_step_ratio"] <= TARGET_STEP_RATIO
-    s["checks"] = checks
-    return s
+    return checks
 
 
 def summarize_jsonl(path: str, frozen: bool | None = None) -> dict[str, Any]:
@@ -559,19 +567,7 @@ def summarize_jsonl(path: str, frozen: bool | None = None) -> dict[str, Any]:
         "replay_wall_max_1s": s["replay_s_max"] <= TARGET_REPLAY_S,
         "rss_growth_50mb": s["rss_growth_mb"] < TARGET_RSS_MB, "no_nan": s["nan"] == 0,
     }
-    if not frozen and "episodic_last5_growth" in s:
-        checks["episodic_last5_under_5pc"] = s["episodic_last5_growth"] < 0.05
-        if s["episodic_trend_second_half"] is not None:
-            checks["episodic_trend_under_5pc"] = s["episodic_trend_second_half"]["per5"] < 0.05
-    if "acc_tr6_10" in s:
-        checks["place_acc_kept"] = s["acc_last5"] >= s["acc_tr6_10"]
-        checks["loc_kept"] = s["loc_last5"] >= s["loc_tr6_10"]
-        for key, name in (("acc", "place_acc"), ("loc", "loc")):
-            d = s[f"{key}_last10pc_minus_tr6_10"]
-            if d is not None:
-                checks[f"{name}_not_worse_95ci"] = d["ci_hi"] >= 0.0
-    if s["cpu_ref_step_ratio"] is not None:  # the CPU ratio in units of the load-sensitive yardstick
-        checks["cpu_ref_step_ratio"] = s["cpu_ref_step_ratio"] <= TARGET_STEP_RATIO
+    checks.update(_level_and_kept_checks(s, frozen))
     s["checks"] = checks
     return s
 
