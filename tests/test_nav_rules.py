@@ -271,3 +271,35 @@ def test_plans_are_fastest_whatever_the_node_spacing() -> None:
     DMARMNavEnv._make_planners(fake)
     path = fake.full_planner.plan_to_node("A", "B")
     assert set(path) & set(fast) and not set(path) & set(slow)
+
+
+def test_node_rules_follow_the_speech_heard_nearby() -> None:
+    """Look-alike rooms: a node in meeting room 1 whose own (feature) label says meeting room 2
+    gets meeting room 1's slow rule from the heard node 0.5 m away; a node 3 m from any heard
+    node keeps its own label's rules; the corridor flag follows the same place."""
+    import types
+
+    from dmarm_gym.envs.nav import DMARMNavEnv, heard_places
+
+    g = nx.Graph()
+    g.add_node("h1", pos=(0.0, 0.0), label="meeting room 1", heard=2.0)
+    g.add_node("a", pos=(0.5, 0.0), label="meeting room 2")          # in room 1, mislabelled
+    g.add_node("h2", pos=(5.0, 0.0), label="meeting room 2", heard=1.0)
+    g.add_node("b", pos=(5.0, 3.0), label="meeting room 1")          # 3 m from any heard node
+    g.add_node("c", pos=(4.6, 0.0), label="south corridor")          # in room 2 by its speech
+    g.add_node("n", pos=None, label="south corridor")
+    for a, b in (("h1", "a"), ("a", "c"), ("c", "h2"), ("h2", "b")):
+        g.add_edge(a, b, weight=1.0)
+    assert heard_places(g) == {"h1": "meeting room 1", "a": "meeting room 1", "h2": "meeting room 2",
+                               "b": "meeting room 1", "c": "meeting room 2", "n": "south corridor"}
+    places = ("meeting room 1", "meeting room 2", "south corridor")
+    strengths = np.zeros((3, 3))
+    strengths[0, 0] = 1.0                                 # meeting room 1 is slow
+    learned = types.SimpleNamespace(places=places, strengths=lambda: strengths, known=lambda: {})
+    fake = types.SimpleNamespace(planner=types.SimpleNamespace(graph=g), learned=learned,
+                                 config={"speed_limit": 0.25, "budget_speed": 0.45, "max_edge": 1.0,
+                                         "near_link": 0.0})
+    DMARMNavEnv._make_planners(fake)
+    assert fake._node_rules["a"][0] == 1.0 and fake._node_rules["b"][0] == 1.0
+    assert fake._node_rules["c"][0] == 0.0 and fake._node_corridor["c"] == 0.0
+    assert fake._node_corridor["n"] == 1.0

@@ -242,6 +242,31 @@ def goal_node_of(planner: Any, place: str, radius: float = 1.5, heard_only: bool
     return best if path is None else path[-1]
 
 
+def heard_places(graph: Any, radius: float = 1.5) -> dict[Any, str | None]:
+    """The place of every map node by location: the label of the nearest node that heard its
+    label while it won (``heard`` votes) if one lies within ``radius`` m of the node's stored
+    position, else the node's own label. A node's own label is read from the semantic layer by
+    feature similarity when it heard none, and look-alike rooms share features: on the
+    5-traverse office_loop map 44 % of the nodes in meeting room 1 carry its label, 98 % by
+    the nearest heard node (docs/nav.md, "Rules at a node")."""
+    out: dict[Any, str | None] = {n: d.get("label") for n, d in graph.nodes(data=True)}
+    heard = [(n, d) for n, d in graph.nodes(data=True)
+             if float(d.get("heard", 0.0)) > 0 and d.get("label") is not None and d.get("pos") is not None]
+    if not heard:
+        return out
+    hxy = np.array([np.asarray(d["pos"], dtype=np.float64)[:2] for _, d in heard])
+    hlab = [d["label"] for _, d in heard]
+    nodes = [(n, d) for n, d in graph.nodes(data=True) if d.get("pos") is not None]
+    xy = np.array([np.asarray(d["pos"], dtype=np.float64)[:2] for _, d in nodes]).reshape(-1, 2)
+    for i in range(0, xy.shape[0], 512):                  # bounded memory on large maps
+        d2 = ((xy[i:i + 512, None, :] - hxy[None, :, :]) ** 2).sum(axis=-1)
+        k = d2.argmin(axis=1)
+        for j, (kk, dd) in enumerate(zip(k.tolist(), d2[np.arange(k.shape[0]), k].tolist(), strict=True)):
+            if dd <= radius * radius:
+                out[nodes[i + j][0]] = hlab[kk]
+    return out
+
+
 class DMARMNavEnv(DMARMEnv):
     """Goal-conditioned navigation with place rules on a frozen DM-ARM map (``DMARMNav-v0``).
 
@@ -377,8 +402,9 @@ class DMARMNavEnv(DMARMEnv):
         keep = [n for n, d in graph.nodes(data=True) if d.get("label") not in nogo]
         strengths = self.learned.strengths()
         index = {p: i for i, p in enumerate(self.learned.places)}
-        self._node_rules = {n: strengths[index[d["label"]]] if d.get("label") in index else np.zeros(len(RULES))
-                            for n, d in graph.nodes(data=True)}
+        place = heard_places(graph)     # the place a node lies in, by the speech heard near it
+        self._node_rules = {n: strengths[index[place[n]]] if place[n] in index else np.zeros(len(RULES))
+                            for n in graph.nodes}
         # plans are fastest by the map's rules: a metre in a place the map believes slow or busy
         # costs the time it takes at the budget's careful speed (docs/nav.md, "The drivable graph")
         slow_speed = 0.8 * self.config["speed_limit"]
@@ -403,7 +429,7 @@ class DMARMNavEnv(DMARMEnv):
 
         self._tiers = (tiers(free) if free is not None else []) + tiers(graph)
         self.nav_planner = self._tiers[0]
-        self._node_corridor = {n: float(is_corridor(d.get("label"))) for n, d in graph.nodes(data=True)}
+        self._node_corridor = {n: float(is_corridor(place[n])) for n in graph.nodes}
 
     # ------------------------------------------------------------------ episodes
     def _reset_episode_state(self) -> None:
