@@ -428,6 +428,7 @@ class DMARMNavEnv(DMARMEnv):
                               for m in (2.0 * me, None)]
 
         self._tiers = (tiers(free) if free is not None else []) + tiers(graph)
+        self._goal_nodes: dict[tuple[int, str, Any], Any] = {}   # (tier, place, start node) -> goal node
         self.nav_planner = self._tiers[0]
         self._node_corridor = {n: float(is_corridor(place[n])) for n in graph.nodes}
 
@@ -553,9 +554,13 @@ class DMARMNavEnv(DMARMEnv):
         self._tier = len(self._tiers)
         for i in range(first, len(self._tiers)):
             planner = self._tiers[i]
-            goal_node = goal_node_of(planner, self.goal, start=self._localise(planner),
-                                     core_share=self.config["goal_core"],
-                                     min_depth=2.0 * self.config["arrive_radius"])
+            start = self._localise(planner)
+            key = (i, self.goal, start)
+            if key not in self._goal_nodes:    # one Dijkstra on the map (about 0.08 s on 2,600 nodes)
+                self._goal_nodes[key] = goal_node_of(planner, self.goal, start=start,
+                                                     core_share=self.config["goal_core"],
+                                                     min_depth=2.0 * self.config["arrive_radius"])
+            goal_node = self._goal_nodes[key]
             if goal_node is None:   # the map has no node of that place (or only no-go ones)
                 continue
             f = PathFollower(planner, goal_node, lookahead=self.config["plan_lookahead"])
