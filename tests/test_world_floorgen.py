@@ -170,8 +170,10 @@ def test_corridor_like_places_get_the_corridor_rule_and_long_routes_more_steps()
 
 def test_generated_tour_drives_every_corridor_end_to_end() -> None:
     """Each corridor's two ends (0.8 m in from them, on its axis) lie within 1.5 m of the route,
-    so the map has a path along every leg of the ring and the cross corridor (generate_floor(11),
-    with a cross corridor, never drove the north corridor's east end)."""
+    and the route drives through every junction of two corridors, so the map has a path along
+    every leg of the ring and the cross corridor (generate_floor(11), with a cross corridor,
+    never drove the north corridor's east end; a first fix left the cross corridor's junction
+    with the south corridor undriven)."""
     crossed = 0
     for seed in range(12):
         layout = generate_layout(seed)
@@ -188,5 +190,12 @@ def test_generated_tour_drives_every_corridor_end_to_end() -> None:
             for end in ends:
                 gap = float(np.hypot(*(route - np.array(end)).T).min())
                 assert gap <= 1.5, (seed, p["name"], end, gap)
+        # and it drives through every junction of two corridors (a gap there splits the map)
+        regions = [fl.region_at(*pt) for pt in _dense(route)]
+        steps = {frozenset(ab) for ab in zip(regions[:-1], regions[1:], strict=True) if ab[0] != ab[1]}
+        for door in layout["doors"]:
+            a, b = door["places"]
+            if "corridor" in a and "corridor" in b:
+                assert frozenset((a, b)) in steps, (seed, a, b)
         crossed += any(p["name"] == "cross corridor" for p in layout["places"])
     assert crossed >= 3                                   # the case that failed is covered

@@ -531,10 +531,12 @@ def generate_layout(seed: int, rooms: int = 6, lookalike: bool = True) -> dict[s
     east = next(p for p in places if p["name"] == "east corridor")
     ex = (east["rect"][0] + east["rect"][2]) / 2
     east["visit"] = [[ex, y0 + 2.5], [ex, y1 - 2.5]]
-    if cross:
+    if cross:   # down the cross corridor and out into the south corridor (its junction mapped too)
         cross_p = next(p for p in places if p["name"] == "cross corridor")
         cross_p["visit"] = [[cx + 1.0, y1 - 2.5], [cx + 1.0, y0 + 2.5]]
-    tour = ["west corridor", *south, "east corridor", *(["cross corridor"] if cross else []), *north[::-1]]
+        places[0]["visit"] = [cx + 1.0, y0 + 1.0]
+    tour = ["west corridor", *south, "east corridor", *(["cross corridor", "south corridor"] if cross else []),
+            *north[::-1]]
     return {"name": f"generated_{seed}", "description": f"generate_layout(seed={seed}, rooms={rooms})",
             "places": places, "doors": doors, "dock": dock, "tour": tour}
 
