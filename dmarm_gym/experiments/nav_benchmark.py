@@ -35,9 +35,11 @@ HELDOUT_SEED = 11
 #: first evaluation episode seed (training resets never use these)
 EVAL_SEED = 100_000
 #: env settings of every run, written out so the runs do not change with the env's defaults:
-#: the memory steps once per decision (0.5 s); links between map nodes within 0.4 m (the
-#: default when docs/results_nav.md was measured; now 0.6 m, as `dmarm navigate`)
-BENCH_CONFIG: dict[str, Any] = {"memory_interval": 5, "near_link": 0.4}
+#: the memory steps once per decision (0.5 s); links between map nodes within 0.6 m (the env's
+#: default, as `dmarm navigate`; the runs up to commit 4ce2d83 pinned 0.4 m, which left gaps in
+#: a 3-traverse map of generate_floor(11)'s north corridor: the oracle timed out on its north
+#: and south corridors 10 of 10 times at 0.4 m, 4 of 4 arrived at 0.6 m; docs/nav.md)
+BENCH_CONFIG: dict[str, Any] = {"memory_interval": 5, "near_link": 0.6}
 
 
 @dataclass
