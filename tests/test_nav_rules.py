@@ -225,9 +225,12 @@ def test_goal_node_from_a_start_is_the_nearest_core_node_of_a_long_place() -> No
     assert goal_node_of(planner, "south corridor") in range(300, 306)          # no start: the heart
     near = goal_node_of(planner, "south corridor", start=900)
     assert near in range(100, 104)                        # the near cluster scores 4 >= 0.5 x 6
-    # the door nodes are core by score at a share of 0.1 but not 2 m deep; at 1.5 m one is
+    # the door nodes are core by score at a share of 0.1 but not 2 m deep; at 1.5 m one is, but
+    # it lies 1.12 m past where the plan enters the corridor (chain node 0 at x = 0, labelled
+    # south corridor by features), so the goal goes 1.5 m past the entry: the near cluster (3 m)
     assert goal_node_of(planner, "south corridor", start=900, core_share=0.1, min_depth=2.0) in range(100, 104)
-    assert goal_node_of(planner, "south corridor", start=900, core_share=0.1, min_depth=1.5) == 801
+    assert goal_node_of(planner, "south corridor", start=900, core_share=0.1, min_depth=1.5) in range(100, 104)
+    assert goal_node_of(planner, "south corridor", start=900, core_share=0.1, min_depth=1.1) == 801   # 1.12 >= 1.1
     with pytest.raises(ValueError, match="min_depth"):
         goal_node_of(planner, "south corridor", start=900, min_depth=-1.0)
     assert goal_node_of(planner, "south corridor", start=900, core_share=1.0) in range(300, 306)
@@ -303,3 +306,38 @@ def test_node_rules_follow_the_speech_heard_nearby() -> None:
     assert fake._node_rules["a"][0] == 1.0 and fake._node_rules["b"][0] == 1.0
     assert fake._node_rules["c"][0] == 0.0 and fake._node_corridor["c"] == 0.0
     assert fake._node_corridor["n"] == 1.0
+
+
+def test_goal_node_is_min_depth_past_where_the_plan_enters_the_place() -> None:
+    """generate_floor(11)'s west corridor: nobody spoke near its junction with the north
+    corridor, so its northmost heard node (1 cm inside it) passed the depth rule and a robot
+    arriving within arrive_radius stopped in the north corridor. The goal now lies min_depth past
+    the plan's first node of the place (heard, or labelled by features)."""
+    from dmarm_gym.envs.nav import goal_node_of
+    from dmarm_gym.navigation.planner import TopoPlanner
+
+    g = nx.Graph()
+    # the north corridor, y = 11, from x = 6 to x = 1: unheard, labelled by features as other
+    # corridors (none "west corridor"); the start is a heard north-corridor node 4 m from the junction
+    for i in range(11):
+        g.add_node(i, pos=(6.0 - 0.5 * i, 11.0), label="south corridor" if i % 2 else "north corridor", heard=0.0)
+        if i:
+            g.add_edge(i - 1, i, weight=0.5)
+    g.add_node(50, pos=(6.5, 11.0), label="north corridor", heard=1.0)
+    g.add_edge(50, 0, weight=0.5)
+    # the west corridor, x = 1, from y = 10 down to y = 6.5: every node heard its label
+    for j in range(8):
+        g.add_node(100 + j, pos=(1.0, 10.0 - 0.5 * j), label="west corridor", heard=1.0)
+        g.add_edge(100 + j, 100 + j - 1 if j else 10, weight=0.5)
+    planner = TopoPlanner(g)
+    # without the entry rule the goal would be node 100 (y = 10): the nearest heard west-corridor
+    # node (score 4 >= 0.5 x the top 7; 5.5 m from the heard north-corridor node, so "deep")
+    goal = goal_node_of(planner, "west corridor", start=50)
+    assert goal == 103                                    # y = 8.5: 1.5 m past the entry at y = 10
+    assert goal_node_of(planner, "west corridor", start=50, min_depth=0.5) == 101      # y = 9.5
+    # a feature-labelled west-corridor node earlier on the plan counts as the entry: 2 m before
+    # node 100, the old goal is deep enough past it and stays
+    g.nodes[6]["label"] = "west corridor"                  # (3.0, 11.0), 2.24 m from node 100
+    assert goal_node_of(TopoPlanner(g), "west corridor", start=50) == 100
+    # a start inside the place: the goal is the nearest core node, as before
+    assert goal_node_of(planner, "west corridor", start=101) == 101

@@ -16,7 +16,8 @@ y 4..6, dock (0.6, 9)):
 edges between consecutive ids, weight = length. Goal nodes (``goal_node_of``, radius 1.5 m,
 ``goal_core`` 1.0: the best scoring node): west corridor -> 4 (three west nodes within 1.5 m),
 south corridor -> 7. With the default ``goal_core`` 0.5 every node of the two corridors is core
-(scores 2-3, at least 2 m from a node of another place) and the goal is the nearest: 3 and 6.
+(scores 2-3, at least 2 m from a node of another place), and the goal is the nearest core node
+at least 1.5 m past where the plan enters the place (nodes 3 and 6): 5 and 8.
 """
 
 from __future__ import annotations
@@ -812,13 +813,14 @@ def test_the_world_is_rebuilt_only_when_its_config_changes(monkeypatch) -> None:
 def test_the_default_goal_is_the_nearest_core_node_and_the_budget_follows_it(monkeypatch) -> None:
     env = _env(monkeypatch, goal_core=0.5)
     _, info = env.reset(seed=0, options={"goal": "south corridor", "start": (0.6, 9.0, 0.0)})
-    assert env.goal_node == 6 and env.follower.path == [0, 1, 2, 3, 4, 5, 6]
+    # the nearest core node is 6, where the plan enters the corridor; 1.5 m past it: 8 (7 is 1 m)
+    assert env.goal_node == 8 and env.follower.path == [0, 1, 2, 3, 4, 5, 6, 7, 8]
     slow = {"meeting room 1": 0.2, "south corridor": 0.2, "kitchen": 0.2}   # 0.8 x 0.25; busy too
-    fastest = env.distances.travel_time((0.6, 9.0), (5.0, 5.0), slow, 0.45, {"server room"})
+    fastest = env.distances.travel_time((0.6, 9.0), (7.0, 5.0), slow, 0.45, {"server room"})
     assert info["time_fastest"] == pytest.approx(fastest)
     assert info["time_budget"] == pytest.approx(1.2 * fastest + 10.0)
     _, info = env.reset(seed=0, options={"goal": "west corridor", "start": (0.6, 9.0, 0.0)})
-    assert env.goal_node == 3
+    assert env.goal_node == 5                      # entry 3; node 4 is 1 m past it, node 5 2 m
     for bad in (0.0, 1.5, "0.5"):
         with pytest.raises(ValueError, match="goal_core"):
             env.configure({"goal_core": bad})

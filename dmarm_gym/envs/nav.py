@@ -191,8 +191,11 @@ def goal_node_of(planner: Any, place: str, radius: float = 1.5, heard_only: bool
     scoring node; with ``start`` (a node of ``planner``) it is the core node cheapest to reach
     from there by the planner's own edge costs (the best scoring node if the start reaches no
     core node): "take me to the south corridor" ends where the robot first gets well into the
-    corridor, not at the far end of a 20 m slow corridor where its densest labels happen to lie
-    (docs/nav.md, "Goal nodes").
+    corridor, not at the far end of a 20 m slow corridor where its densest labels happen to lie.
+    That node must also lie ``min_depth`` metres or more from where the plan enters the place (its
+    first node that carries the label, heard or read by features); else the goal is the cheapest
+    core node that far from the entry: at a junction nobody spoke near, nothing else tells the
+    map where the place ends (docs/nav.md, "Goal nodes").
 
     With ``heard_only`` (the default) only nodes that heard their label while they won (their
     ``heard`` votes) count, when any such node carries ``place``: their labels come from speech at
@@ -238,8 +241,25 @@ def goal_node_of(planner: Any, place: str, radius: float = 1.5, heard_only: bool
     from dmarm_gym.navigation.planner import plan_path
 
     # the planner's edge cost (length x the node factors; its ``weight`` if it has none)
-    path = plan_path(graph, start, core, weight=getattr(planner, "_cost", getattr(planner, "weight", "weight")))
-    return best if path is None else path[-1]
+    weight = getattr(planner, "_cost", getattr(planner, "weight", "weight"))
+    path = plan_path(graph, start, core, weight=weight)
+    if path is None:
+        return best
+    # where the plan enters the place as the map knows it: its first node that carries the
+    # place's label (heard or read by features; the earliest sign of the place, so this only
+    # moves goals that even that sign puts at the edge). A goal closer than min_depth to it is at
+    # the place's edge (at a junction nobody spoke near, nothing else marks the edge): go that
+    # deep past the entry instead.
+    inside = {placed[int(c)][0] for c in cand}
+    entry = next((n for n in path if n in inside or graph.nodes[n].get("label") == place), None)
+    if entry is None or entry == path[0]:
+        return path[-1]                                   # starts inside the place
+    e = np.asarray(planner.position(entry), dtype=np.float64)
+    if math.hypot(*(np.asarray(planner.position(path[-1]), dtype=np.float64) - e)) >= deep:
+        return path[-1]
+    deeper = [n for n in core if math.hypot(*(np.asarray(planner.position(n), dtype=np.float64) - e)) >= deep]
+    path2 = plan_path(graph, start, deeper, weight=weight) if deeper else None
+    return path[-1] if path2 is None else path2[-1]
 
 
 def heard_places(graph: Any, radius: float = 1.5) -> dict[Any, str | None]:
