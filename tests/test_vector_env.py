@@ -493,9 +493,12 @@ def test_bench_phases_time_the_parts_and_restore_them() -> None:
     from dmarm_gym.bench.vector import phases
     from dmarm_gym.envs.office import DMARMEnv
 
-    before = (mb.frozen_step_batch, wb.cast_worlds, DMARMEnv.__dict__["_step_result"])
+    import dmarm_gym.envs.vector_observation as vo
+
+    before = (mb.frozen_step_batch, wb.cast_worlds, DMARMEnv.__dict__["_step_outcome"], vo.observe_all)
     got = phases({"learn": False, "decision_interval": 1, "observation": "flat"}, n=2, robot_steps=20)
-    assert (mb.frozen_step_batch, wb.cast_worlds, DMARMEnv.__dict__["_step_result"]) == before
-    assert got["total"] > 0 and got["world: laser"] > 0 and got["env: observation, rewards, info"] > 0
+    assert (mb.frozen_step_batch, wb.cast_worlds, DMARMEnv.__dict__["_step_outcome"], vo.observe_all) == before
+    assert got["total"] > 0 and got["world: laser"] > 0 and got["env: observation (all robots)"] > 0
+    assert got["env: infos (arrays)"] > 0 and got["env: rewards, flags"] > 0
     top = [k for k in got if k != "total" and not (k.startswith("memory: ") and k != "memory: total")]
     assert sum(got[k] for k in top) <= got["total"]

@@ -326,6 +326,15 @@ class DMARMEnv(gym.Env):
     def _step_result(self, stats: StepStats) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
         """Observation, reward, flags and info of the step :meth:`_simulate` ran."""
         obs = self._observe()
+        reward, terminated, truncated, rewards = self._step_outcome(stats)
+        info = self._info(stats, rewards=rewards, ended=terminated or truncated)
+        if self.render_mode == "human":
+            self.render()
+        return obs, reward, terminated, truncated, info
+
+    def _step_outcome(self, stats: StepStats) -> tuple[float, bool, bool, dict[str, float]]:
+        """The step's reward, flags and reward terms, after :meth:`_observe` (it updates the
+        return and the end-of-episode flag; the vector env calls it after observing all robots)."""
         rewards = self._rewards(stats)
         reward = self._reward(rewards)
         self._last_reward = reward
@@ -333,10 +342,7 @@ class DMARMEnv(gym.Env):
         terminated = self._is_terminated()
         truncated = self._is_truncated()
         self._episode_over = self._episode_over or terminated or truncated
-        info = self._info(stats, rewards=rewards, ended=terminated or truncated)
-        if self.render_mode == "human":
-            self.render()
-        return obs, reward, terminated, truncated, info
+        return reward, terminated, truncated, rewards
 
     # ------------------------------------------------------------------ step pieces
     def _control_step(self, mode: int, stats: StepStats) -> bool:

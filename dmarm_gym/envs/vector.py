@@ -39,6 +39,7 @@ from gymnasium.vector.utils import batch_space
 
 from dmarm_gym.envs.nav import DMARMNavEnv, DMARMNavWingsEnv
 from dmarm_gym.envs.office import DMARMEnv, DMARMOfficeBEnv, DMARMOfficeEnv
+from dmarm_gym.envs.vector_observation import leaf_array
 
 __all__ = ["DMARMNavVectorEnv", "DMARMNavWingsVectorEnv", "DMARMOfficeBVectorEnv", "DMARMOfficeVectorEnv",
            "DMARMVectorEnv"]
@@ -60,6 +61,9 @@ class DMARMVectorEnv(VectorEnv):
         One is fastest here: the matrix products are small and the machine is shared.
     :param threads: run the robots' semantic-layer searches (compiled, GIL released) on numba's
         threads (``NUMBA_NUM_THREADS``); the results are the same either way.
+    :param array_results: observe all robots in one pass and build the infos as arrays
+        (:mod:`dmarm_gym.envs.vector_observation`; the same values); False observes and
+        reports robot by robot with the single env's ``_observe`` and ``_info``.
     """
 
     metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "autoreset_mode": AutoresetMode.SAME_STEP}
@@ -75,6 +79,7 @@ class DMARMVectorEnv(VectorEnv):
         batch_world: bool = True,
         blas_threads: int | None = 1,
         threads: bool = False,
+        array_results: bool = True,
     ) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be an int >= 1, got {num_envs!r}")
@@ -114,6 +119,7 @@ class DMARMVectorEnv(VectorEnv):
         self.config = first.config
         self.batch_world = bool(batch_world)
         self.threads = bool(threads)
+        self.array_results = bool(array_results)
         from dmarm_gym.world.batched import LaserBatch
 
         self._laser_batch = LaserBatch()
@@ -153,18 +159,25 @@ class DMARMVectorEnv(VectorEnv):
 
     def step(self, actions: Any) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         """Step every robot by one decision; same-step autoreset (see the module docstring)."""
-        obs, rewards, terms, truncs, infos, finals = self.step_lists(actions)
-        out = self._batch_infos(infos)
+        obs, rewards, terms, truncs, out, finals = self._step(actions, lists=False)
         for i, (final_obs, final_info) in finals.items():
             out = self._add_info(out, {"final_obs": final_obs, "final_info": final_info}, i)
-        return self._batch_obs(obs), rewards, terms, truncs, out
+        return obs, rewards, terms, truncs, out
 
     def step_lists(
         self, actions: Any
     ) -> tuple[list[Any], np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]], dict[int, tuple[Any, dict]]]:
         """:meth:`step` with per-robot lists: ``(obs, rewards, terminated, truncated, infos,
         finals)``; ``finals[i] = (final_obs, final_info)`` for robots whose episode ended (their
-        ``obs[i]``/``infos[i]`` are already the reset's). Used by the SB3 adapter."""
+        ``obs[i]``/``infos[i]`` are already the reset's)."""
+        obs, rewards, terms, truncs, infos, finals = self._step(actions, lists=True)
+        return self._unbatch_obs(obs), rewards, terms, truncs, infos, finals
+
+    def _step(self, actions: Any, lists: bool) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray, Any,
+                                                          dict[int, tuple[Any, dict]]]:
+        """:meth:`step`'s work: ``(batched obs, rewards, terminated, truncated, infos, finals)``
+        with ``infos`` a per-robot list if ``lists``, else in Gymnasium's vector form (without
+        the finals). Used by :meth:`step`, :meth:`step_lists` and the SB3 adapter."""
         if self._needs_reset:
             raise RuntimeError("call reset() before step()")
         modes = self._check_actions(actions)
@@ -180,22 +193,70 @@ class DMARMVectorEnv(VectorEnv):
             if k + 1 < interval:
                 for i in active:
                     envs[i]._intermediate_frame()
-        obs: list[Any] = []
+        return self._results(modes, accs, lists)
+
+    def _results(self, modes: list[int], accs: list[Any], lists: bool) -> tuple[Any, np.ndarray, np.ndarray,
+                                                                                np.ndarray, Any, dict]:
+        """End every robot's step (``DMARMEnv._end_simulate`` and ``_step_result``'s pieces),
+        autoreset those whose episode ended, and batch. Robots of ``DMARMEnv._observe`` are
+        observed together (:func:`~dmarm_gym.envs.vector_observation.observe_all`), and their
+        infos built as arrays (:func:`~dmarm_gym.envs.vector_observation.infos_all`) when no
+        episode ended and ``lists`` is False; the same values as robot by robot."""
+        from dmarm_gym.envs import vector_observation as vo
+
+        envs = self.envs
+        n = self.num_envs
+        for i, env in enumerate(envs):
+            env._end_simulate(modes[i], accs[i])
+        rewards = np.empty(n)
+        terms = np.zeros(n, dtype=bool)
+        truncs = np.zeros(n, dtype=bool)
+        own_result = type(envs[0])._step_result is not DMARMEnv._step_result
+        flat: np.ndarray | None = None
+        rows: list[Any] = []
+        progress: list[float] = []
+        reward_terms: list[dict[str, float]] = []
         infos: list[dict[str, Any]] = []
-        rewards = np.empty(self.num_envs)
-        terms = np.zeros(self.num_envs, dtype=bool)
-        truncs = np.zeros(self.num_envs, dtype=bool)
+        if own_result:   # a subclass's own _step_result: robot by robot
+            for i, env in enumerate(envs):
+                o, r, te, tr, info = env._step_result(accs[i])
+                rows.append(o)
+                infos.append(info)
+                rewards[i], terms[i], truncs[i] = r, te, tr
+        else:
+            if self.array_results and vo.observe_batchable(envs):
+                flat, progress = vo.observe_all(envs)
+            else:
+                rows = [env._observe() for env in envs]
+            for i, env in enumerate(envs):
+                r, te, tr, terms_i = env._step_outcome(accs[i])
+                rewards[i], terms[i], truncs[i] = r, te, tr
+                reward_terms.append(terms_i)
+        ended = np.flatnonzero(terms | truncs).tolist()
+        batched_infos = None
+        if not own_result:
+            if (not lists and not ended and flat is not None and self.array_results
+                    and vo.infos_batchable(envs, accs)):
+                batched_infos = vo.infos_all(envs, accs, reward_terms, progress)
+            if batched_infos is None:
+                infos = [env._info(acc, rewards=rw, ended=bool(te or tr)) for env, acc, rw, te, tr
+                         in zip(envs, accs, reward_terms, terms.tolist(), truncs.tolist(), strict=True)]
         finals: dict[int, tuple[Any, dict]] = {}
-        for i, (env, acc) in enumerate(zip(envs, accs, strict=True)):
-            env._end_simulate(modes[i], acc)
-            o, r, te, tr, info = env._step_result(acc)
-            rewards[i], terms[i], truncs[i] = r, te, tr
-            if te or tr:
-                finals[i] = (o, info)
-                o, info = env.reset()
-            obs.append(o)
-            infos.append(info)
-        return obs, rewards, terms, truncs, infos, finals
+        for i in ended:
+            env = envs[i]
+            o = self._obs_row(flat, i) if flat is not None else rows[i]
+            finals[i] = (o, infos[i])
+            o, info = env.reset()
+            infos[i] = info
+            if flat is not None:
+                self._set_obs_row(flat, i, o)
+            else:
+                rows[i] = o
+        obs = self._from_flat(flat) if flat is not None else self._batch_obs(rows)
+        if lists:
+            return obs, rewards, terms, truncs, infos, finals
+        return obs, rewards, terms, truncs, (batched_infos if batched_infos is not None
+                                             else self._batch_infos(infos)), finals
 
     def render(self) -> tuple[np.ndarray, ...] | None:
         """One ``rgb_array`` frame per robot (None without a render mode)."""
@@ -312,6 +373,33 @@ class DMARMVectorEnv(VectorEnv):
             raise TypeError(f"actions must be integers, got dtype {a.dtype}")
         return [env._check_action(int(x)) for env, x in zip(self.envs, a.tolist(), strict=True)]
 
+    def _obs_row(self, flat: np.ndarray, i: int) -> Any:
+        """Robot ``i``'s observation from the stacked flat ones (a copy, in the single env's form)."""
+        row = flat[i].copy()
+        if self._flat:
+            return row
+        return {k: row[s] for k, s in self.envs[0].spec_obs.slices.items()}
+
+    def _set_obs_row(self, flat: np.ndarray, i: int, obs: Any) -> None:
+        """Write a single env's observation into row ``i`` of the stacked flat ones."""
+        if self._flat:
+            flat[i] = obs
+        else:
+            for k, s in self.envs[0].spec_obs.slices.items():
+                flat[i, s] = obs[k]
+
+    def _from_flat(self, flat: np.ndarray) -> Any:
+        """The batched observation from the stacked flat ones (Dict: one contiguous array per key)."""
+        if self._flat:
+            return flat
+        return {k: np.ascontiguousarray(flat[:, s]) for k, s in self.envs[0].spec_obs.slices.items()}
+
+    def _unbatch_obs(self, obs: Any) -> list[Any]:
+        """The per-robot observations of a batched one (rows; Dict: one dict of rows per robot)."""
+        if self._flat:
+            return list(obs)
+        return [{k: v[i] for k, v in obs.items()} for i in range(self.num_envs)]
+
     def _batch_obs(self, obs: list[Any]) -> Any:
         if self._flat:
             return np.stack(obs)
@@ -360,14 +448,8 @@ def _stack_infos(infos: list[dict[str, Any]], n: int) -> dict[str, Any] | None:
             arr: Any = _stack_infos(vals, n)
             if arr is None:
                 return None
-        elif type(v0) in (int, float, bool) or isinstance(v0, np.number):
-            arr = np.array(vals, dtype=type(v0))
-        elif isinstance(v0, np.ndarray):
-            arr = np.stack(vals).astype(v0.dtype, copy=False)
         else:
-            arr = np.empty(n, dtype=object)
-            for i, v in enumerate(vals):
-                arr[i] = v
+            arr = leaf_array(vals, n)
         out[key] = arr
         out[f"_{key}"] = mask.copy()
     return out

@@ -3,8 +3,8 @@
 SB3 wants same-step autoreset, ``dones = terminated | truncated``, a list of per-env info dicts
 with ``terminal_observation`` and ``TimeLimit.truncated``, and seeds through ``seed()`` before
 ``reset()``: :class:`SB3VectorEnv` gives exactly that (what ``DummyVecEnv`` gives for N single
-envs, with the same episodes), reading the vector env's per-robot lists
-(``DMARMVectorEnv.step_lists``) so no Gymnasium info batching is paid.
+envs, with the same episodes), reading the vector env's batched observations and per-robot infos
+(``DMARMVectorEnv._step(actions, lists=True)``) so no Gymnasium info batching is paid.
 """
 
 from __future__ import annotations
@@ -51,7 +51,7 @@ class SB3VectorEnv(VecEnv):
     def step_wait(self) -> VecEnvStepReturn:
         if self._actions is None:
             raise RuntimeError("step_async() must be called before step_wait()")
-        obs, rewards, terms, truncs, infos, finals = self.venv.step_lists(self._actions)
+        obs, rewards, terms, truncs, infos, finals = self.venv._step(self._actions, lists=True)
         self._actions = None
         for i, info in enumerate(infos):
             if i in finals:
@@ -61,7 +61,7 @@ class SB3VectorEnv(VecEnv):
                 info["terminal_observation"] = final_obs
                 infos[i] = info
             info["TimeLimit.truncated"] = bool(truncs[i] and not terms[i])
-        return self.venv._batch_obs(obs), rewards.astype(np.float32), terms | truncs, infos
+        return obs, rewards.astype(np.float32), terms | truncs, infos
 
     def close(self) -> None:
         self.venv.close()
