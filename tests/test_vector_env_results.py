@@ -114,3 +114,60 @@ def test_observation_layouts_that_differ_are_not_batched() -> None:
     finally:
         v.close()
 
+
+def test_people_of_all_worlds_stepped_at_once_equal_each_worlds_own_step() -> None:
+    """``step_worlds`` with a ``PeopleBatch`` (the people of all worlds in one compiled call,
+    their arrays views of stacked ones) leaves every world as ``World.step`` does: poses,
+    people, their timers and goals, random streams; across resets (new people, other counts)
+    and a world without people."""
+    from dmarm_gym.world import World
+    from dmarm_gym.world.batched import LaserBatch, PeopleBatch, step_worlds
+
+    cfgs = [{}, {"people": {"enabled": False}}, {"people": {"count": {"study": 6, "corridor": 1}}}, {}]
+    batched = [World("office", seed=s, config=c) for s, c in enumerate(cfgs)]
+    ref = [World("office", seed=s, config=c) for s, c in enumerate(cfgs)]
+    assert len({w.people.n for w in batched}) >= 3
+    rng = np.random.default_rng(4)
+    people, laser = PeopleBatch(), LaserBatch()
+    new_goals = 0
+    for t in range(150):
+        if t in (60, 110):      # a reset replaces a world's people (the batch rebinds)
+            batched[3].reset(seed=10 + t)
+            ref[3].reset(seed=10 + t)
+        cmds = [(float(rng.uniform(0.0, 0.5)), float(rng.uniform(-1.0, 1.0))) for _ in batched]
+        goals = [w.people.goal.copy() for w in ref]
+        infos = step_worlds(batched, cmds, laser, people)
+        want = [w.step(v, om) for w, (v, om) in zip(ref, cmds, strict=True)]
+        for a, b, ia, ib, g in zip(batched, ref, infos, want, goals, strict=True):
+            assert a.pose == b.pose and a.odometry == b.odometry and ia == ib
+            np.testing.assert_array_equal(a.people_positions, b.people_positions)
+            for name in ("target", "leg_time", "dwell", "goal"):
+                np.testing.assert_array_equal(getattr(a.people, name), getattr(b.people, name))
+            np.testing.assert_array_equal(a.scan(), b.scan())
+            new_goals += int((b.people.goal != g).sum()) if b.people.n else 0
+    assert new_goals > 0                          # people reached goals and drew new ones
+    assert batched[1].people.n == 0
+    assert people._people[3] is batched[3].people     # bound to the world's current people
+    with pytest.raises(TypeError, match="v must be a real number"):
+        step_worlds(batched, [(0.1, 0.0), ("x", 0.0), (0.1, 0.0), (0.1, 0.0)], laser, people)
+    np.testing.assert_array_equal(batched[0].people.leg_time, ref[0].people.leg_time)   # nothing advanced
+
+
+def test_next_goal_draws_what_generator_choice_draws() -> None:
+    """``People._next_goal`` draws ``links[rng.integers(0, len(links))]``: the goals and the
+    random stream of ``rng.choice(links)``, which it replaced."""
+    import copy
+
+    from dmarm_gym.world import World
+
+    p = World("office", seed=2).people
+    ref_rng = copy.deepcopy(p.rng)
+    pos = p.start_positions.copy()
+    for t in range(300):
+        i = t % p.n
+        g = p.groups[p.group[i]]
+        want = int(ref_rng.choice(g.links[p.goal[i]]))
+        p._next_goal(i, pos[i])
+        assert p.goal[i] == want
+        np.testing.assert_array_equal(p.target[i], g.goals[want])
+    assert p.rng.bit_generator.state == ref_rng.bit_generator.state

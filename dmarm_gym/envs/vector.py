@@ -55,8 +55,8 @@ class DMARMVectorEnv(VectorEnv):
         False keeps one copy per robot (same results, N times the memory, no batched search).
         ``share_map=True`` with ``learn=True`` raises ``ValueError``: a map shared while
         learning would see the robots' inputs interleaved, which no single env does.
-    :param batch_world: cast the laser of all robots in one compiled call (same scans); False
-        steps each world on its own.
+    :param batch_world: step the people and cast the laser of all robots in compiled calls
+        over all worlds (same values); False steps each world on its own.
     :param blas_threads: BLAS threads while stepping (None: leave the library's setting).
         One is fastest here: the matrix products are small and the machine is shared.
     :param threads: run the robots' semantic-layer searches (compiled, GIL released) on numba's
@@ -120,9 +120,10 @@ class DMARMVectorEnv(VectorEnv):
         self.batch_world = bool(batch_world)
         self.threads = bool(threads)
         self.array_results = bool(array_results)
-        from dmarm_gym.world.batched import LaserBatch
+        from dmarm_gym.world.batched import LaserBatch, PeopleBatch
 
         self._laser_batch = LaserBatch()
+        self._people_batch = PeopleBatch()
         self._blas_threads = blas_threads
         self._blas_limit: Any = None
         self.single_observation_space = first.observation_space
@@ -298,7 +299,7 @@ class DMARMVectorEnv(VectorEnv):
         if self.batch_world:
             from dmarm_gym.world.batched import step_worlds
 
-            sinfos = step_worlds(worlds, cmds, self._laser_batch)
+            sinfos = step_worlds(worlds, cmds, self._laser_batch, self._people_batch)
         else:
             sinfos = [w.step(v, omega) for w, (v, omega) in zip(worlds, cmds, strict=True)]
         labels = [envs[i]._after_world_step(accs[i], si, sp)

@@ -97,3 +97,26 @@ def desired_velocities(target, pos, dt, arrive, speed, reach, self_gap, radius, 
             if attentive[i] and ahead and rd - radius[i] - robot_radius < yield_gap:
                 vel[i, 0] = 0.0
                 vel[i, 1] = 0.0
+
+
+@njit(cache=True, nogil=True)
+def advance_timers_many(counts, target, pos, dt, arrive, leg_time, dwell, due, n_due):  # pragma: no cover
+    """:func:`advance_timers` for the people of many worlds: world ``r``'s ``counts[r]`` people
+    are rows ``[r, :counts[r]]`` of the stacked arrays; ``n_due[r]`` gets its number due."""
+    for r in range(counts.shape[0]):
+        c = counts[r]
+        n_due[r] = advance_timers(target[r, :c], pos[r, :c], dt[r], arrive, leg_time[r, :c], dwell[r, :c],
+                                  due[r, :c]) if c else 0
+
+
+@njit(cache=True, nogil=True)
+def desired_velocities_many(counts, target, pos, dt, arrive, speed, reach, self_gap, radius, attentive,
+                            robot_x, robot_y, robot_radius, yield_gap, vel):  # pragma: no cover
+    """:func:`desired_velocities` for the people of many worlds (stacked as in
+    :func:`advance_timers_many`; the robot, radius, gap and ``dt`` per world)."""
+    for r in range(counts.shape[0]):
+        c = counts[r]
+        if c:
+            desired_velocities(target[r, :c], pos[r, :c], dt[r], arrive, speed[r, :c], reach[r, :c, :c],
+                               self_gap[r, :c, :c], radius[r, :c], attentive[r, :c], robot_x[r], robot_y[r],
+                               robot_radius[r], yield_gap[r], vel[r, :c])

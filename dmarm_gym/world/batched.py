@@ -18,6 +18,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from dmarm_gym.world import _laser_batch_kernel as _bk
+from dmarm_gym.world.people import People
 from dmarm_gym.world.world import StepInfo, World
 
 try:   # pymunk's cffi library: the C calls behind Body.velocity / Space.step (same results)
@@ -25,7 +26,7 @@ try:   # pymunk's cffi library: the C calls behind Body.velocity / Space.step (s
 except ImportError:  # pragma: no cover - another pymunk layout: the wrappers are used
     _cp = None
 
-__all__ = ["LaserBatch", "advance_world", "cast_worlds", "step_worlds"]
+__all__ = ["LaserBatch", "PeopleBatch", "advance_world", "cast_worlds", "step_worlds"]
 
 
 def _space_step(space: object, h: float) -> None:
@@ -88,11 +89,20 @@ def _handles(w: World) -> tuple[list, list]:
     return got[2], got[3]
 
 
-def advance_world(w: World, v: float, omega: float) -> None:
+def _direct(w: World) -> bool:
+    """True if ``w`` can be advanced by :func:`advance_world`'s direct C calls."""
+    return _cp is not None and type(w)._advance is World._advance
+
+
+def advance_world(w: World, v: float, omega: float, people_vel: list | None = None) -> None:
     """``w._advance(v, omega)`` with pymunk's C calls made directly (the same values in the same
     order: bit-identical; ``tests/test_vector_env.py``). Worlds of a subclass that overrides
-    ``_advance`` are advanced by their own method."""
-    if _cp is None or type(w)._advance is not World._advance:
+    ``_advance`` are advanced by their own method.
+
+    :param people_vel: the people's velocities of this step, already computed (by
+        :class:`PeopleBatch`, after the command was checked); None: computed here.
+    """
+    if not _direct(w):
         w._advance(v, omega)
         return
     v, omega = w.clip_command(v, omega)
@@ -107,9 +117,11 @@ def advance_world(w: World, v: float, omega: float) -> None:
     people = w.people
     if people.n:
         ctrls, bodies = _handles(w)
-        pc = cfg["people"]
-        vel = people.velocities(w._people_pos, dt, w._pose[:2], cfg["robot"]["radius"], pc["yield_gap"])
-        for ctrl, ab in zip(ctrls, vel.tolist(), strict=True):
+        if people_vel is None:
+            pc = cfg["people"]
+            people_vel = people.velocities(w._people_pos, dt, w._pose[:2], cfg["robot"]["radius"],
+                                           pc["yield_gap"]).tolist()
+        for ctrl, ab in zip(ctrls, people_vel, strict=True):
             set_vel(ctrl, ab)
     body = w._body._body
     set_vel(w._robot_ctrl._body, w._chord_velocity(v, omega, dt))
@@ -124,6 +136,100 @@ def advance_world(w: World, v: float, omega: float) -> None:
         w._people_pos = np.array(pts)
     p = _cp.cpBodyGetPosition(body)
     w._finish_step(p.x, p.y, _cp.cpBodyGetAngle(body), dt)
+
+
+#: the state arrays of ``People`` that :class:`PeopleBatch` stacks (and the people's arrays
+#: become views of): those the kernels change and those they only read
+_PEOPLE_STATE = ("target", "leg_time", "dwell", "_due")
+_PEOPLE_CONST = ("speed", "radius", "attentive", "_reach", "_self_gap")
+
+
+class PeopleBatch:
+    """The people of a group of worlds stacked, so their step is one compiled call for all
+    worlds (:func:`dmarm_gym.world._people_kernel.advance_timers_many` and
+    ``desired_velocities_many``: per world the kernels of ``People.velocities``, the random
+    choices in between drawn per world from its own generator; the same values bit for bit).
+
+    The worlds' ``People`` arrays are made views of the stacked ones (restacked when a world's
+    people are replaced, at its reset; ``People`` changes its arrays only in place).
+    """
+
+    def __init__(self) -> None:
+        self._people: list[People] = []
+        self._targets: list[np.ndarray] = []
+        self._configs: list[dict] = []
+        self._arrays: dict[str, np.ndarray] = {}
+
+    @staticmethod
+    def usable(worlds: Sequence[World]) -> bool:
+        """True if every world computes its people's velocities with ``People.velocities``."""
+        return all(type(w.people).velocities is People.velocities for w in worlds)
+
+    def _bind(self, worlds: Sequence[World]) -> None:
+        """Stack the worlds' people unless they are the ones stacked last time (the same
+        ``People``, their ``target`` still the stacked view, the same world config)."""
+        peoples = [w.people for w in worlds]
+        if len(peoples) == len(self._people) and all(
+                p is q and p.target is v and w.config is c
+                for p, q, v, w, c in zip(peoples, self._people, self._targets, worlds, self._configs, strict=True)):
+            return
+        R = len(peoples)
+        P = max(max(p.n for p in peoples), 1)
+        shapes = {"target": (R, P, 2), "leg_time": (R, P), "dwell": (R, P), "_due": (R, P),
+                  "speed": (R, P), "radius": (R, P), "attentive": (R, P), "_reach": (R, P, P),
+                  "_self_gap": (R, P, P)}
+        dtypes = {"_due": np.bool_, "attentive": np.bool_}
+        arrays = {k: np.zeros(shape, dtype=dtypes.get(k, np.float64)) for k, shape in shapes.items()}
+        for r, p in enumerate(peoples):
+            c = p.n
+            for name in _PEOPLE_STATE + _PEOPLE_CONST:
+                a = arrays[name]
+                view = a[r, :c, :c] if a.ndim == 3 and name.startswith("_") else a[r, :c]
+                view[...] = getattr(p, name)
+                setattr(p, name, view)
+        self._people, self._arrays = peoples, arrays
+        self._targets = [p.target for p in peoples]
+        self._configs = [w.config for w in worlds]
+        self._counts = np.array([p.n for p in peoples], dtype=np.int64)
+        self._count_list = self._counts.tolist()
+        self._dt = np.array([float(w.config["dt"]) for w in worlds])
+        self._rr = np.array([float(w.config["robot"]["radius"]) for w in worlds])
+        self._yg = np.array([float(w.config["people"]["yield_gap"]) for w in worlds])
+        self._pos = np.zeros((R, P, 2))
+        self._vel = np.zeros((R, P, 2))
+
+    def velocities(self, worlds: Sequence[World]) -> list[list | None]:
+        """Per world, ``w.people.velocities(w._people_pos, dt, w.pose[:2], robot radius,
+        yield_gap).tolist()`` as :func:`advance_world` computes it (None: no people)."""
+        from dmarm_gym.world import _people_kernel as _pk
+        from dmarm_gym.world.people import ARRIVE_RADIUS
+
+        self._bind(worlds)
+        a = self._arrays
+        counts = self._count_list
+        pos = self._pos
+        R = len(worlds)
+        rx = np.empty(R)
+        ry = np.empty(R)
+        for r, w in enumerate(worlds):
+            if counts[r]:
+                pos[r, : counts[r]] = w._people_pos
+            rx[r], ry[r] = w._pose[0], w._pose[1]
+        n_due = np.zeros(R, dtype=np.int64)
+        _pk.advance_timers_many(self._counts, a["target"], pos, self._dt, ARRIVE_RADIUS, a["leg_time"], a["dwell"],
+                                a["_due"], n_due)
+        if n_due.any():
+            due = a["_due"]
+            for r in np.flatnonzero(n_due).tolist():
+                p = self._people[r]
+                for i in due[r, : p.n].nonzero()[0].tolist():   # as People.velocities
+                    p._next_goal(i, pos[r, i])
+                    p.dwell[i] = p.rng.uniform(*p.groups[p.group[i]].dwell)
+        vel = self._vel
+        _pk.desired_velocities_many(self._counts, a["target"], pos, self._dt, ARRIVE_RADIUS, a["speed"], a["_reach"],
+                                    a["_self_gap"], a["radius"], a["attentive"], rx, ry, self._rr, self._yg, vel)
+        rows = vel.tolist()
+        return [rows[r][:c] if c else None for r, c in enumerate(counts)]
 
 
 class LaserBatch:
@@ -222,15 +328,24 @@ def cast_worlds(worlds: Sequence[World], batch: LaserBatch | None = None) -> Non
 
 
 def step_worlds(worlds: Sequence[World], commands: Sequence[tuple[float, float]],
-                batch: LaserBatch | None = None) -> list[StepInfo]:
+                batch: LaserBatch | None = None, people: PeopleBatch | None = None) -> list[StepInfo]:
     """Step every world with its ``(v, omega)`` command and scan; return their step infos.
 
     :param batch: reused stacked laser data (see :func:`cast_worlds`).
+    :param people: reused stacked people (:class:`PeopleBatch`): their velocities for all
+        worlds in one compiled call; None: per world.
     :raises ValueError: if the lengths differ (and as :meth:`World.step` for bad commands).
     """
     if len(worlds) != len(commands):
         raise ValueError(f"{len(worlds)} worlds but {len(commands)} commands")
-    for w, (v, omega) in zip(worlds, commands, strict=True):
-        advance_world(w, v, omega)
+    if people is not None and len(worlds) > 1 and all(_direct(w) for w in worlds) and PeopleBatch.usable(worlds):
+        for w, (v, omega) in zip(worlds, commands, strict=True):
+            w.clip_command(v, omega)     # a bad command raises before any world changes
+        vels = people.velocities(worlds)
+        for w, (v, omega), pv in zip(worlds, commands, vels, strict=True):
+            advance_world(w, v, omega, pv)
+    else:
+        for w, (v, omega) in zip(worlds, commands, strict=True):
+            advance_world(w, v, omega)
     cast_worlds(worlds, batch)
     return [w._step_info() for w in worlds]

@@ -78,10 +78,16 @@ class People:
 
     def _next_goal(self, i: int, pos: np.ndarray) -> None:
         g = self.groups[self.group[i]]
-        k = int(self.rng.choice(g.links[self.goal[i]]))
+        links = g.links[self.goal[i]]
+        if not len(links):
+            self.rng.choice(links)   # raises numpy's error for an empty choice, as before
+        # rng.choice(links) is links[rng.integers(0, len(links))] (numpy's Generator.choice with
+        # replace and no p draws exactly that), without its conversion and checks
+        k = int(links[int(self.rng.integers(0, len(links)))])
         self.goal[i] = k
         self.target[i] = g.goals[k]
-        dist = float(np.hypot(*(g.goals[k] - pos)))
+        d = g.goals[k] - pos
+        dist = float(np.hypot(d[0], d[1]))
         self.leg_time[i] = 2.0 * dist / self.speed[i] + 3.0
 
     def velocities(self, pos: np.ndarray, dt: float, robot: tuple[float, float] | None = None,
