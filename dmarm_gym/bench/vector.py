@@ -186,6 +186,7 @@ _PHASES: tuple[tuple[str, str, str], ...] = (
     ("dmarm_gym.memory.dmarm:DMARM", "_belief", "memory: label readout (per robot)"),
     ("dmarm_gym.memory.batched", "_nearest_by_weight_all", "memory: label readout (batched)"),
     ("dmarm_gym.world.batched", "advance_world", "world: people, motors, pymunk"),
+    ("dmarm_gym.world.batched:PeopleBatch", "velocities", "world: people (all worlds at once)"),
     ("dmarm_gym.world.batched", "cast_worlds", "world: laser"),
     ("dmarm_gym.world.world:World", "features", "world: features"),
     ("dmarm_gym.world.world:World", "_step_info", "world: step info"),
