@@ -108,9 +108,10 @@ def test_a_nan_entry_raises_as_the_single_env_does() -> None:
 def test_observation_layouts_that_differ_are_not_batched() -> None:
     v = DMARMOfficeVectorEnv(2, config={"learn": False})
     try:
-        assert vo.observe_batchable(v.envs)
+        assert vo.observe_batchable(v.envs) and v._observe_batchable(vo)
         v.envs[1]._sector_starts = v.envs[1]._sector_starts + 1
         assert not vo.observe_batchable(v.envs)
+        assert not v._observe_batchable(vo)        # the vector env's cached check sees it too
     finally:
         v.close()
 

@@ -120,6 +120,7 @@ class DMARMVectorEnv(VectorEnv):
         self.batch_world = bool(batch_world)
         self.threads = bool(threads)
         self.array_results = bool(array_results)
+        self._obs_check: tuple[list[Any], bool] | None = None
         from dmarm_gym.world.batched import LaserBatch, PeopleBatch
 
         self._laser_batch = LaserBatch()
@@ -225,7 +226,7 @@ class DMARMVectorEnv(VectorEnv):
                 infos.append(info)
                 rewards[i], terms[i], truncs[i] = r, te, tr
         else:
-            if self.array_results and vo.observe_batchable(envs):
+            if self.array_results and self._observe_batchable(vo):
                 flat, progress = vo.observe_all(envs)
             else:
                 rows = [env._observe() for env in envs]
@@ -373,6 +374,16 @@ class DMARMVectorEnv(VectorEnv):
         if a.dtype.kind not in "iu":
             raise TypeError(f"actions must be integers, got dtype {a.dtype}")
         return [env._check_action(int(x)) for env, x in zip(self.envs, a.tolist(), strict=True)]
+
+    def _observe_batchable(self, vo: Any) -> bool:
+        """:func:`~dmarm_gym.envs.vector_observation.observe_batchable` of the robots, checked
+        again only when a robot's observation layout objects were replaced (a new config)."""
+        key = [e._sector_starts for e in self.envs] + [e.spec_obs for e in self.envs]
+        got = self._obs_check
+        if got is None or len(got[0]) != len(key) or any(a is not b for a, b in zip(got[0], key, strict=True)):
+            got = (key, vo.observe_batchable(self.envs))
+            self._obs_check = got
+        return got[1]
 
     def _obs_row(self, flat: np.ndarray, i: int) -> Any:
         """Robot ``i``'s observation from the stacked flat ones (a copy, in the single env's form)."""
