@@ -62,8 +62,8 @@ class DMARMVectorEnv(VectorEnv):
     :param threads: run the robots' semantic-layer searches (compiled, GIL released) on numba's
         threads (``NUMBA_NUM_THREADS``); the results are the same either way.
     :param array_results: observe all robots in one pass and build the infos as arrays
-        (:mod:`dmarm_gym.envs.vector_observation`; the same values); False observes and
-        reports robot by robot with the single env's ``_observe`` and ``_info``.
+        (:mod:`dmarm_gym.envs.vector_observation`; the same values; with two robots or more);
+        False observes and reports robot by robot with the single env's ``_observe`` and ``_info``.
     """
 
     metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "autoreset_mode": AutoresetMode.SAME_STEP}
@@ -226,7 +226,7 @@ class DMARMVectorEnv(VectorEnv):
                 infos.append(info)
                 rewards[i], terms[i], truncs[i] = r, te, tr
         else:
-            if self.array_results and self._observe_batchable(vo):
+            if self.array_results and n > 1 and self._observe_batchable(vo):   # one robot: its own path is cheaper
                 flat, progress = vo.observe_all(envs)
             else:
                 rows = [env._observe() for env in envs]
