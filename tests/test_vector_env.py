@@ -502,3 +502,11 @@ def test_bench_phases_time_the_parts_and_restore_them() -> None:
     assert got["env: infos (arrays)"] > 0 and got["env: rewards, flags"] > 0
     top = [k for k in got if k != "total" and not (k.startswith("memory: ") and k != "memory: total")]
     assert sum(got[k] for k in top) <= got["total"]
+
+
+def test_bench_step_us_times_a_vector_env_step() -> None:
+    from dmarm_gym.bench.vector import step_us
+
+    got = step_us(n=2, steps=3, rounds=1, path=None)
+    assert 0.0 < got < 1e6
+

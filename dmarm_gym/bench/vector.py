@@ -255,6 +255,33 @@ def phases(cfg: dict[str, Any], n: int = 16, robot_steps: int = 1600) -> dict[st
     return out
 
 
+def step_us(n: int = 16, steps: int = 80, rounds: int = 3, path: str | None = None) -> float:
+    """CPU us per robot control step of an ``n``-robot vector env (``bench vector``'s config and
+    modes, after 10 warm-up steps; best of ``rounds`` timings of ``steps`` steps). For paired
+    comparisons of two checkouts: run it in both at the same time, several rounds, and compare
+    the ratios (``$DMARM_BENCH_MAP`` or ``path`` names the map; without either, an empty map)."""
+    from dmarm_gym.envs.vector import DMARMOfficeVectorEnv
+
+    path = path or os.environ.get("DMARM_BENCH_MAP")
+    cfg: dict[str, Any] = {"decision_interval": 1, "learn": False, "observation": "flat"}
+    if path:
+        cfg["memory_path"] = path
+    venv = DMARMOfficeVectorEnv(n, config=cfg)
+    try:
+        venv.reset(seed=0)
+        for _ in range(10):
+            venv.step(_modes(venv))
+        best = math.inf
+        for _ in range(rounds):
+            t = time.process_time()
+            for _ in range(steps):
+                venv.step(_modes(venv))
+            best = min(best, time.process_time() - t)
+    finally:
+        venv.close()
+    return best / (steps * n) * 1e6
+
+
 def nav_pair(path: str, n: int = 16, memory_interval: int = 1, steps: int = 25, repeats: int = 6) -> dict[str, Any]:
     """``DMARMNav-v0`` on the map ``path``: control steps/s (CPU) of its vector env of ``n``
     robots against ``n`` single nav envs stepped in turn, rounds interleaved, best of ``repeats``
