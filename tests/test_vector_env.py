@@ -488,12 +488,11 @@ def test_batched_weight_readout_gives_the_einsum_argmin_with_ties_and_near_ties(
 
 
 def test_bench_phases_time_the_parts_and_restore_them() -> None:
+    import dmarm_gym.envs.vector_observation as vo
     import dmarm_gym.memory.batched as mb
     import dmarm_gym.world.batched as wb
     from dmarm_gym.bench.vector import phases
     from dmarm_gym.envs.office import DMARMEnv
-
-    import dmarm_gym.envs.vector_observation as vo
 
     before = (mb.frozen_step_batch, wb.cast_worlds, DMARMEnv.__dict__["_step_outcome"], vo.observe_all)
     got = phases({"learn": False, "decision_interval": 1, "observation": "flat"}, n=2, robot_steps=20)
