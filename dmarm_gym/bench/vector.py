@@ -186,10 +186,15 @@ _PHASES: tuple[tuple[str, str, str], ...] = (
     ("dmarm_gym.memory.dmarm:DMARM", "_belief", "memory: label readout (per robot)"),
     ("dmarm_gym.memory.batched", "_nearest_by_weight_all", "memory: label readout (batched)"),
     ("dmarm_gym.world.batched", "advance_world", "world: people, motors, pymunk"),
+    ("dmarm_gym.world.batched:PeopleBatch", "velocities", "world: people (all worlds at once)"),
     ("dmarm_gym.world.batched", "cast_worlds", "world: laser"),
     ("dmarm_gym.world.world:World", "features", "world: features"),
     ("dmarm_gym.world.world:World", "_step_info", "world: step info"),
-    ("dmarm_gym.envs.office:DMARMEnv", "_step_result", "env: observation, rewards, info"),
+    ("dmarm_gym.envs.vector_observation", "observe_all", "env: observation (all robots)"),
+    ("dmarm_gym.envs.office:DMARMEnv", "_observe", "env: observation (per robot)"),
+    ("dmarm_gym.envs.office:DMARMEnv", "_step_outcome", "env: rewards, flags"),
+    ("dmarm_gym.envs.vector_observation", "infos_all", "env: infos (arrays)"),
+    ("dmarm_gym.envs.office:DMARMEnv", "_info", "env: infos (per robot)"),
     ("dmarm_gym.envs.vector:DMARMVectorEnv", "_commands", "env: behaviour commands"),
     ("dmarm_gym.envs.office:DMARMEnv", "_after_world_step", "env: contacts, utterance"),
     ("dmarm_gym.envs.office:DMARMEnv", "_after_memory_step", "env: route"),
@@ -248,6 +253,33 @@ def phases(cfg: dict[str, Any], n: int = 16, robot_steps: int = 1600) -> dict[st
     out = {k: v * scale for k, v in acc.items()}
     out["total"] = total * scale
     return out
+
+
+def step_us(n: int = 16, steps: int = 80, rounds: int = 3, path: str | None = None) -> float:
+    """CPU us per robot control step of an ``n``-robot vector env (``bench vector``'s config and
+    modes, after 10 warm-up steps; best of ``rounds`` timings of ``steps`` steps). For paired
+    comparisons of two checkouts: run it in both at the same time, several rounds, and compare
+    the ratios (``$DMARM_BENCH_MAP`` or ``path`` names the map; without either, an empty map)."""
+    from dmarm_gym.envs.vector import DMARMOfficeVectorEnv
+
+    path = path or os.environ.get("DMARM_BENCH_MAP")
+    cfg: dict[str, Any] = {"decision_interval": 1, "learn": False, "observation": "flat"}
+    if path:
+        cfg["memory_path"] = path
+    venv = DMARMOfficeVectorEnv(n, config=cfg)
+    try:
+        venv.reset(seed=0)
+        for _ in range(10):
+            venv.step(_modes(venv))
+        best = math.inf
+        for _ in range(rounds):
+            t = time.process_time()
+            for _ in range(steps):
+                venv.step(_modes(venv))
+            best = min(best, time.process_time() - t)
+    finally:
+        venv.close()
+    return best / (steps * n) * 1e6
 
 
 def nav_pair(path: str, n: int = 16, memory_interval: int = 1, steps: int = 25, repeats: int = 6) -> dict[str, Any]:
