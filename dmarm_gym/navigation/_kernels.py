@@ -159,3 +159,47 @@ def dijkstra(indptr, indices, weights, sources):  # pragma: no cover - compiled
                 else:
                     _sift_up(heap, pos, kd, kc, pos[u])
     return order, dist, hop, settled
+
+
+@njit(cache=True, nogil=True)
+def project(pts, cum, progress, window, x, y):  # pragma: no cover - compiled
+    """:meth:`dmarm_gym.navigation.follow.PathFollower._project` for a path of 2 or more
+    points: ``(s, d, k)`` (``k``: the segment; -1 if there is none) of the robot's projection on the segments within ``window`` of arc
+    length after ``progress``, the same float64 operations as the numpy version (``hypot`` is
+    the C library's, as ``np.hypot``; first on ties)."""
+    n = pts.shape[0]
+    m = cum.shape[0]
+    lo = 0                                # searchsorted(cum, progress, "right") - 1
+    while lo < m and cum[lo] <= progress:
+        lo += 1
+    lo = max(lo - 1, 0)
+    end = progress + window
+    hi = 0                                # searchsorted(cum, progress + window, "right")
+    while hi < m and cum[hi] <= end:
+        hi += 1
+    hi = min(hi, n - 1)
+    lo = min(lo, hi - 1)
+    best_d = math.inf
+    best_t = 0.0
+    best_l = 0.0
+    best_k = -1
+    for k in range(lo, hi):
+        ax = pts[k, 0]
+        ay = pts[k, 1]
+        vx = pts[k + 1, 0] - ax
+        vy = pts[k + 1, 1] - ay
+        len2 = vx * vx + vy * vy
+        if len2 > 0:
+            t = ((x - ax) * vx + (y - ay) * vy) / len2
+        else:
+            t = 0.0
+        t = t if t > 0.0 else 0.0         # np.clip(t, 0, 1)
+        t = t if t < 1.0 else 1.0
+        d = math.hypot(ax + t * vx - x, ay + t * vy - y)
+        # np.argmin: the first NaN, else the first minimum
+        if best_k < 0 or (best_d == best_d and (d != d or d < best_d)):
+            best_d, best_t, best_l, best_k = d, t, len2, k
+    if best_k < 0:                        # no segment (the caller takes the numpy path)
+        return 0.0, math.inf, -1
+    s = cum[best_k] + best_t * math.sqrt(best_l)
+    return s, best_d, best_k

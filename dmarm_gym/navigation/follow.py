@@ -17,11 +17,13 @@ not grown for ``stall_time`` seconds.
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections.abc import Hashable, Sequence
 
 import numpy as np
 
+from dmarm_gym.navigation import _kernels
 from dmarm_gym.navigation.planner import TopoPlanner
 
 __all__ = ["PathFollower"]
@@ -67,6 +69,10 @@ class PathFollower:
         self.progress = 0.0
         self.replans = 0
         self._cum = np.zeros(1)
+        self._pts_src: np.ndarray | None = None      # the arrays _pts_list / _cums were made of
+        self._pts_list: list[list[float]] = []
+        self._cum_src: np.ndarray | None = None
+        self._cums: list[float] = []
         self._best = -math.inf
         self._best_time = 0.0
 
@@ -108,7 +114,17 @@ class PathFollower:
 
     # -- following --------------------------------------------------------------------------
     def _project(self, x: float, y: float) -> tuple[float, float]:
-        """(arc length, distance) of the robot's projection on the path near the progress."""
+        """(arc length, distance) of the robot's projection on the path near the progress
+        (compiled; :meth:`_project_reference` is the numpy version, the same floats)."""
+        pts, cum = self.points, self._cum
+        if pts.shape[0] >= 2 and pts.ndim == 2 and pts.dtype == np.float64 and cum.dtype == np.float64:
+            s, d, k = _kernels.project(pts, cum, float(self.progress), float(self.window), float(x), float(y))
+            if k >= 0:
+                return max(s, self.progress), d
+        return self._project_reference(x, y)
+
+    def _project_reference(self, x: float, y: float) -> tuple[float, float]:
+        """:meth:`_project` with numpy calls (the reference of the compiled version)."""
         pts, cum = self.points, self._cum
         if pts.shape[0] == 1:
             return 0.0, math.hypot(pts[0, 0] - x, pts[0, 1] - y)
@@ -125,13 +141,49 @@ class PathFollower:
         s = cum[lo + k] + t[k] * math.sqrt(len2[k])
         return max(float(s), self.progress), float(d[k])
 
+    def _point_list(self) -> list[list[float]]:
+        """``points`` as Python floats (the same doubles; float arithmetic on them rounds as
+        numpy's does), made again when ``points`` is replaced."""
+        if self._pts_src is not self.points:
+            self._pts_list = self.points.tolist()
+            self._pts_src = self.points
+        return self._pts_list
+
+    def _cum_list(self) -> list[float]:
+        """``_cum`` as Python floats, made again when ``_cum`` is replaced."""
+        if self._cum_src is not self._cum:
+            self._cums = self._cum.tolist()
+            self._cum_src = self._cum
+        return self._cums
+
     def _carrot(self, x: float, y: float) -> np.ndarray:
         """First path point past the progress at least ``lookahead`` from (x, y) (else the end)."""
+        L = self.lookahead
+        pts = self._point_list()
+        i = max(bisect.bisect_right(self._cum_list(), self.progress) - 1, 0)
+        for j in range(i + 1, len(pts)):
+            if math.hypot(pts[j][0] - x, pts[j][1] - y) >= L:
+                # the crossing of the circle of radius L on segment j-1 -> j
+                a, b = pts[j - 1], pts[j]
+                dx, dy = b[0] - a[0], b[1] - a[1]
+                fx, fy = a[0] - x, a[1] - y
+                qa = dx * dx + dy * dy
+                qb = 2.0 * (fx * dx + fy * dy)
+                qc = fx * fx + fy * fy - L * L
+                disc = qb * qb - 4.0 * qa * qc
+                if qa > 0 and disc >= 0 and qc <= 0:
+                    u = (-qb + math.sqrt(disc)) / (2.0 * qa)
+                    u = min(max(u, 0.0), 1.0)
+                    return np.array([a[0] + u * dx, a[1] + u * dy])
+                return np.array(b)
+        return np.array(pts[-1])
+
+    def _carrot_reference(self, x: float, y: float) -> np.ndarray:
+        """:meth:`_carrot` on the numpy arrays (the reference of the list version)."""
         pts, cum, L = self.points, self._cum, self.lookahead
         i = max(int(np.searchsorted(cum, self.progress, side="right")) - 1, 0)
         for j in range(i + 1, len(pts)):
             if math.hypot(pts[j, 0] - x, pts[j, 1] - y) >= L:
-                # the crossing of the circle of radius L on segment j-1 -> j
                 a, b = pts[j - 1], pts[j]
                 dx, dy = b[0] - a[0], b[1] - a[1]
                 fx, fy = a[0] - x, a[1] - y
