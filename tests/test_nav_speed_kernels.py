@@ -4,15 +4,38 @@ references (``PathFollower._project_reference`` / ``_carrot_reference``,
 
 from __future__ import annotations
 
+import math
+
 import networkx as nx
 import numpy as np
+import pytest
 
+from dmarm_gym.envs.nav import DMARMNavEnv
+from dmarm_gym.envs.rules import RULES
+from dmarm_gym.navigation import _kernels as K
 from dmarm_gym.navigation.follow import PathFollower
 from dmarm_gym.navigation.planner import TopoPlanner
 
 
 def _bits(v: float) -> bytes:
     return np.float64(v).tobytes()
+
+
+def test_interp_kernel_is_np_interp_bit_for_bit() -> None:
+    rng = np.random.default_rng(1)
+    for _ in range(300):
+        n = int(rng.integers(1, 12))
+        steps = np.abs(rng.normal(size=n - 1)) * (rng.random(n - 1) > 0.25)   # repeated knots too
+        xp = np.concatenate([[0.0], np.cumsum(steps)])
+        fp = rng.normal(size=n) * 7.0
+        xs = np.concatenate([rng.uniform(-1.0, xp[-1] + 1.0, 15), xp, [xp[-1], -0.0, 0.0]])
+        for x in xs:
+            assert _bits(K.interp(float(x), xp, fp)) == _bits(np.interp(x, xp, fp)), (x, xp, fp)
+    # a knot repeated three times: numpy takes the last of them
+    xp = np.array([0.0, 1.0, 1.0, 1.0, 2.0])
+    fp = np.array([0.0, 5.0, 6.0, 7.0, 9.0])
+    assert K.interp(1.0, xp, fp) == np.interp(1.0, xp, fp) == 7.0
+    assert math.isnan(K.interp(math.nan, xp, fp))
 
 
 def _follower_on(points: np.ndarray, progress: float, window: float = 3.0) -> PathFollower:
@@ -82,3 +105,66 @@ def test_carrot_from_lists_matches_the_array_version() -> None:
     f.points = np.array([[0.0, 0.0], [0.0, 3.0]])
     assert f._carrot(0.0, 0.0).tolist() == [0.0, 0.75]
 
+
+def _grid_env(rules_of: dict[int, np.ndarray], graph: nx.Graph, lookahead: float = 2.0) -> tuple[DMARMNavEnv, PathFollower]:
+    env = object.__new__(DMARMNavEnv)             # only the attributes _rules_ahead reads
+    planner = TopoPlanner(graph)
+    f = PathFollower(planner, max(graph.nodes))
+    env.follower = f
+    env.config = {"rule_lookahead": lookahead}
+    env._node_rules = rules_of
+    return env, f
+
+
+def _grid(n: int = 6) -> nx.Graph:
+    g = nx.Graph()
+    for i in range(n):
+        for j in range(n):
+            g.add_node(i * n + j, pos=(float(i), float(j)))
+    for i in range(n):
+        for j in range(n):
+            if i + 1 < n:
+                g.add_edge(i * n + j, (i + 1) * n + j, weight=1.0)
+            if j + 1 < n:
+                g.add_edge(i * n + j, i * n + j + 1, weight=1.0)
+    return g
+
+
+def test_rules_ahead_kernel_matches_the_reference_with_nearest_node_ties() -> None:
+    g = _grid()
+    rng = np.random.default_rng(4)
+    rules = {n: np.where(rng.random(len(RULES)) < 0.4, rng.random(len(RULES)), 0.0) for n in g.nodes}
+    env, f = _grid_env(rules, g)
+    checked = 0
+    for start in ((0.0, 0.0), (0.5, 0.5), (2.5, 0.0), (0.3, 2.5)):   # half-way points: equidistant nodes
+        assert f.replan(start)
+        for progress in np.linspace(0.0, f._cum[-1] + 1.0, 23):
+            f.progress = float(progress)
+            fast, ref = env._rules_ahead(), env._rules_ahead_reference()
+            assert fast.dtype == ref.dtype and fast.tobytes() == ref.tobytes()
+            checked += int(fast.any())
+    assert checked > 10                           # the rules were not all zero
+    for lookahead in (0.5, 0.7, 3.3):             # another lookahead: new sample points
+        env.config = {"rule_lookahead": lookahead}
+        f.progress = 1.25
+        assert env._rules_ahead().tobytes() == env._rules_ahead_reference().tobytes()
+    f.path = None
+    assert env._rules_ahead().tolist() == [0.0] * len(RULES)
+
+
+def test_rules_ahead_takes_the_reference_path_on_nan_or_negative_zero() -> None:
+    g = _grid(3)
+    for odd in (-0.0, math.nan):
+        rules = {n: np.zeros(len(RULES)) for n in g.nodes}
+        rules[4] = np.array([odd] + [0.5] * (len(RULES) - 1))
+        env, f = _grid_env(rules, g)
+        assert f.replan((0.0, 0.0))
+        assert env._rules_rows(f.planner) is None
+        a, b = env._rules_ahead(), env._rules_ahead_reference()
+        assert a.tobytes() == b.tobytes()
+    rules = {n: np.full(len(RULES), 0.25) for n in g.nodes}
+    env, f = _grid_env(rules, g)
+    assert env._rules_rows(f.planner) is not None
+    env._node_rules = {n: np.full(len(RULES), 0.75) for n in g.nodes}   # new rules: new rows
+    assert f.replan((0.0, 0.0))
+    assert env._rules_ahead().tolist() == [0.75] * len(RULES)

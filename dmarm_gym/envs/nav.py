@@ -31,6 +31,8 @@ from dmarm_gym.envs.nav_observation import NAV_MEMORY_KEYS, NavObservationSpec
 from dmarm_gym.envs.office import DMARMEnv
 from dmarm_gym.envs.rules import RULES, PlaceRules, check_rules, default_rules
 from dmarm_gym.envs.step import StepStats
+from dmarm_gym.navigation import _kernels as _nav_kernels
+from dmarm_gym.navigation.planner import TopoPlanner
 
 __all__ = ["GOAL_TEMPLATES", "NAV_REWARD_TERMS", "DMARMNavEnv", "DMARMNavWingsEnv", "nav_default_config"]
 
@@ -612,7 +614,12 @@ class DMARMNavEnv(DMARMEnv):
         f = self.follower
         if f is None:
             return
-        goal_pos = f.planner.position(self.goal_node)
+        hit = self.__dict__.get("_goal_pos")
+        if hit is not None and hit[0] is f.planner and hit[1] is f.planner.graph and hit[2] == self.goal_node:
+            goal_pos = hit[3]
+        else:                             # the goal node's position, once per planner and goal
+            goal_pos = f.planner.position(self.goal_node)
+            self._goal_pos = (f.planner, f.planner.graph, self.goal_node, goal_pos)
         if goal_pos is not None and math.hypot(goal_pos[0] - x, goal_pos[1] - y) <= self.config["arrive_radius"]:
             self._arrived = True          # at the map's goal node of the place
 
@@ -724,7 +731,45 @@ class DMARMNavEnv(DMARMEnv):
         return (not self._is_terminated()) and self.world.time >= self.time_budget - 1e-9
 
     # ------------------------------------------------------------------ observation and info
+    def _rules_rows(self, planner: Any) -> np.ndarray | None:
+        """The rules of ``planner``'s located nodes as rows in its ``nearest_node`` order (made
+        once per planner); None when a value is NaN or ``-0.0`` (then only ``np.maximum``
+        says which of two equal-looking values wins, and the reference path runs)."""
+        cache = self.__dict__.setdefault("_rules_rows_cache", {})
+        hit = cache.get(id(planner))
+        if hit is not None and hit[0] is planner and hit[1] is planner._pos_ids and hit[2] is self._node_rules:
+            return hit[3]
+        ids = planner._pos_ids
+        rows = np.zeros((len(ids), len(RULES)))
+        for i, n in enumerate(ids):
+            rows[i] = self._node_rules[n]
+        ok = bool(np.isfinite(rows).all() and not (np.signbit(rows) & (rows == 0)).any())
+        cache[id(planner)] = (planner, ids, self._node_rules, rows if ok else None)
+        return rows if ok else None
+
     def _rules_ahead(self) -> np.ndarray:
+        """The element-wise maximum of the rules of the map nodes nearest four points on the
+        plan ahead (0.5 m to ``rule_lookahead``); compiled (:meth:`_rules_ahead_reference`
+        is the numpy version, the same values)."""
+        f = self.follower
+        if f is None or f.path is None:
+            return np.zeros(len(RULES))
+        planner = f.planner
+        rows = self._rules_rows(planner)
+        pts, cum = f.points, f._cum
+        if rows is None or pts.ndim != 2 or pts.shape[0] != cum.shape[0] or pts.dtype != np.float64 \
+                or cum.dtype != np.float64 or not isinstance(planner, TopoPlanner):
+            return self._rules_ahead_reference()
+        lookahead = self.config["rule_lookahead"]
+        if self.__dict__.get("_aheads_of") != lookahead:
+            self._aheads = np.linspace(0.5, lookahead, 4)
+            self._aheads_of = lookahead
+        out = np.zeros(len(RULES))
+        _nav_kernels.rules_ahead(cum, pts, float(f.progress), self._aheads, planner._pos_x, planner._pos_y, rows, out)
+        return out
+
+    def _rules_ahead_reference(self) -> np.ndarray:
+        """:meth:`_rules_ahead` with numpy calls and ``nearest_node`` (the reference)."""
         f = self.follower
         if f is None or f.path is None:
             return np.zeros(len(RULES))

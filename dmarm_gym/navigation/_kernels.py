@@ -162,6 +162,61 @@ def dijkstra(indptr, indices, weights, sources):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
+def interp(x, xp, fp):  # pragma: no cover - compiled
+    """``np.interp(x, xp, fp)`` for one ``x`` and a non-decreasing ``xp`` (numpy's rules: the
+    last ``j`` with ``xp[j] <= x``, ``fp[0]`` / ``fp[-1]`` outside, ``fp[j]`` on a knot, else
+    ``slope * (x - xp[j]) + fp[j]`` with the other end if that is NaN), the same operations."""
+    n = xp.shape[0]
+    if x != x:
+        return x
+    if x < xp[0]:
+        return fp[0]
+    if x > xp[n - 1]:
+        return fp[n - 1]
+    lo = 0
+    hi = n
+    while hi - lo > 1:                    # the last j with xp[j] <= x
+        m = (lo + hi) >> 1
+        if xp[m] <= x:
+            lo = m
+        else:
+            hi = m
+    j = lo
+    if j == n - 1 or xp[j] == x:
+        return fp[j]
+    slope = (fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j])
+    r = slope * (x - xp[j]) + fp[j]
+    if r != r:
+        r = slope * (x - xp[j + 1]) + fp[j + 1]
+        if r != r and fp[j] == fp[j + 1]:
+            r = fp[j]
+    return r
+
+
+@njit(cache=True, nogil=True)
+def rules_ahead(cum, pts, progress, aheads, px, py, rules, out):  # pragma: no cover - compiled
+    """``DMARMNavEnv._rules_ahead``: for each arc length ``progress + a`` (``a`` in ``aheads``,
+    at most the path's length) the path point there (``np.interp`` of ``pts`` over ``cum``),
+    its nearest map node (:func:`nearest_point`) and the element-wise maximum of those nodes'
+    rows of ``rules`` into ``out`` (zeros first). ``rules`` must hold no NaN and no ``-0.0``
+    (then ``>`` is ``np.maximum``). Nothing when there are no nodes."""
+    for r in range(out.shape[0]):
+        out[r] = 0.0
+    if px.shape[0] == 0:
+        return
+    last = cum[cum.shape[0] - 1]
+    for i in range(aheads.shape[0]):
+        s = progress + aheads[i]
+        if last < s:                      # min(progress + ahead, cum[-1])
+            s = last
+        k = nearest_point(px, py, interp(s, cum, pts[:, 0]), interp(s, cum, pts[:, 1]))
+        for r in range(out.shape[0]):
+            v = rules[k, r]
+            if v > out[r]:
+                out[r] = v
+
+
+@njit(cache=True, nogil=True)
 def project(pts, cum, progress, window, x, y):  # pragma: no cover - compiled
     """:meth:`dmarm_gym.navigation.follow.PathFollower._project` for a path of 2 or more
     points: ``(s, d, k)`` (``k``: the segment; -1 if there is none) of the robot's projection on the segments within ``window`` of arc
