@@ -8,7 +8,6 @@ import math
 
 import networkx as nx
 import numpy as np
-import pytest
 
 from dmarm_gym.envs.nav import DMARMNavEnv
 from dmarm_gym.envs.rules import RULES

@@ -679,7 +679,7 @@ class DMARM:
             return self._empty_result(mw.a_b)
         x_em = wm.weight(wm.row_of(w_id))
         # episodic memory
-        me = em.match(x_em, exact=False)
+        me = em.match(x_em, exact=False, reuse=not learn)
         self.last_em_distances = me.T  # for memory.localize.SequenceLocalizer (no copy)
         prev_em = em.prev_id
         if learn:
@@ -731,7 +731,7 @@ class DMARM:
         qe = math.sqrt(float(diff @ diff))
         location = loc[e_row].copy() if loc_n[e_row] > 0 else None
         # semantic memory
-        ms = sm.match(x_sm)
+        ms = sm.match(x_sm, reuse=not learn)
         # frozen: the working and episodic layers are as their searches saw them
         belief = self._belief(ms.T, ms.b, e_row, me.q, wm.row_of(w_id), mw.q,
                               None if learn else me.T, None if learn else mw.T)

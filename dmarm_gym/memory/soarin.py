@@ -315,6 +315,9 @@ class SOARIN:
         self._extras: dict[str, tuple[np.ndarray, float]] = {}
         self.n = 0
         self.version = 0  # bumped on every insertion/removal (row layout change)
+        self._mut = 0     # bumped whenever rows or norms may change in place (adapt, _set_norms)
+        self._memo: dict[tuple[bytes, bool, str], tuple[int, int, float, np.ndarray]] = {}
+        self._memo_state: tuple[Any, ...] | None = None
         self.next_id = 0
         self.adj: dict[int, dict[int, int]] = {}
         self.temporal = bool(temporal)
@@ -399,6 +402,7 @@ class SOARIN:
         return v[:, 1:]
 
     def _set_norms(self, rows: np.ndarray | int) -> None:
+        self._mut += 1
         rows = np.atleast_1d(np.asarray(rows, dtype=np.int64))
         _k.set_norms(self._S, rows, self._bn, self._sq, self._blocks, self.dim)
         if self._gwr:
@@ -538,7 +542,7 @@ class SOARIN:
             _k.context_from(scaled_row, self.K, self.dim, self._scale_block, float(self.params.beta), out)
         return out
 
-    def match(self, x: np.ndarray, exact: bool = True) -> Match:
+    def match(self, x: np.ndarray, exact: bool = True, reuse: bool = False) -> Match:
         """Find the BMU and second BMU of input ``x`` under the current context (eqs. 1-2).
 
         :param x: ``(dim,)`` input (not validated here; :meth:`step` validates).
@@ -546,12 +550,39 @@ class SOARIN:
             layers of ``F32_MIN_ROWS`` rows or more in float32 and re-ranks the rows that can
             win in float64: ``b``, ``s`` and ``T_b`` are float64-accurate, ``T`` of the other
             rows only float32-accurate (relative error ~1e-6).
+        :param reuse: a frozen caller (``DMARM.step`` with ``learn=False``): a search for the
+            same scaled query (the same bytes) on the unchanged layer returns the stored
+            result of the last 8 such searches (a copy of its ``T``) instead of searching
+            again. The episodic and semantic queries of a frozen map repeat whenever the BMUs
+            that make them (the working BMU's weight, the previous BMU's context) do.
         """
         q = np.empty(self._blocks * self.dim)
         _k.build_query(x, self.context, self._scale, q)
         n = self.n
         if n == 0:
             return Match(-1, -1, math.inf, 0.0, q, self.context, None)
+        if reuse:
+            st = self._memo_state
+            if st is None or st[0] != self.version or st[1] != self._mut or st[2] != n \
+                    or st[3] is not self._S or st[4] is not self._row:
+                self._memo.clear()
+                self._memo_state = (self.version, self._mut, n, self._S, self._row)
+            key = (q.tobytes(), bool(exact or n < F32_MIN_ROWS), self.params.distance)
+            hit = self._memo.pop(key, None)
+            if hit is None:
+                m = self._search(q, n, exact)
+                hit = (m.b, m.s, m.T_b, m.T.copy())
+                if len(self._memo) >= 8:
+                    del self._memo[next(iter(self._memo))]
+                self._memo[key] = hit
+                return m
+            self._memo[key] = hit        # the most recent last
+            b, s, T_b, T = hit
+            return Match(b, s, T_b, math.exp(-T_b), q, self.context, T.copy())
+        return self._search(q, n, exact)
+
+    def _search(self, q: np.ndarray, n: int, exact: bool) -> Match:
+        """:meth:`match` for the scaled query ``q`` on the ``n`` live rows."""
         T = np.empty(n)
         if self._gwr:
             b, s, T_b = _k.gwr_search(self._S, self._vn, n, q, self._coef, self._blocks, T)
@@ -597,6 +628,7 @@ class SOARIN:
             (``max_neurons`` eviction and ``max_idle`` removal read it); replay passes ``False``.
         :return: (winner id, inserted, removed ids). The winner is the new neuron on insertion.
         """
+        self._mut += 1
         p = self.params
         q = m.q
         if self._edge_gwr:
