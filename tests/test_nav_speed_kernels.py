@@ -167,3 +167,41 @@ def test_rules_ahead_takes_the_reference_path_on_nan_or_negative_zero() -> None:
     env._node_rules = {n: np.full(len(RULES), 0.75) for n in g.nodes}   # new rules: new rows
     assert f.replan((0.0, 0.0))
     assert env._rules_ahead().tolist() == [0.75] * len(RULES)
+
+
+def _linear(px: np.ndarray, py: np.ndarray, x: float, y: float) -> int:
+    return int(np.argmin((px - x) ** 2 + (py - y) ** 2))      # the first on ties
+
+
+def test_grid_nearest_node_is_the_linear_search_with_ties_and_far_queries() -> None:
+    from dmarm_gym.navigation.planner import _node_grid
+
+    rng = np.random.default_rng(6)
+    lattice = np.array([(i * 0.5, j * 0.5) for i in range(12) for j in range(9)], dtype=np.float64)
+    sets = [
+        lattice,                                              # ties at every half-step query
+        np.vstack([lattice, lattice[::7]]),                   # duplicated nodes: the first wins
+        rng.uniform(-20, 30, size=(500, 2)),
+        np.column_stack([np.linspace(0, 50, 200), np.zeros(200)]),   # a flat map: a strip of cells
+        np.vstack([rng.normal(0, 0.3, size=(300, 2)), [[80.0, -40.0]]]),   # a far outlier
+    ]
+    for pts in sets:
+        px, py = pts[:, 0].copy(), pts[:, 1].copy()
+        grid = _node_grid(px, py)
+        assert grid[5] > 0                                    # a grid is made
+        lo, hi = pts.min(axis=0) - 10, pts.max(axis=0) + 10
+        queries = [tuple(q) for q in rng.uniform(lo, hi, size=(400, 2))]
+        queries += [(float(a) + 0.25, float(b) + 0.25) for a, b in pts[:60]]   # between nodes
+        queries += [(float(a), float(b)) for a, b in pts[:30]] + [(1e6, -1e6), (-0.0, 0.0)]
+        for x, y in queries:
+            want = _linear(px, py, x, y)
+            assert K.nearest_of(px, py, *grid, x, y) == want == K.nearest_point(px, py, x, y), (x, y)
+    g = _grid()                                               # below _GRID_MIN_NODES: no grid
+    planner = TopoPlanner(g)
+    assert planner._grid()[5] == 0 and planner.nearest_node((1.2, 2.6)) == 1 * 6 + 3
+    big = TopoPlanner(_grid(10))
+    assert big._grid()[5] > 0
+    for x, y in rng.uniform(-2, 11, size=(200, 2)):
+        assert big.nearest_node((x, y)) == _linear(big._pos_x, big._pos_y, x, y)
+    px, py = lattice[:, 0].copy(), lattice[:, 1].copy()
+    assert K.grid_nearest(px, py, *_node_grid(px, py), math.nan, 1.0) == -1   # the caller's linear scan

@@ -765,7 +765,8 @@ class DMARMNavEnv(DMARMEnv):
             self._aheads = np.linspace(0.5, lookahead, 4)
             self._aheads_of = lookahead
         out = np.zeros(len(RULES))
-        _nav_kernels.rules_ahead(cum, pts, float(f.progress), self._aheads, planner._pos_x, planner._pos_y, rows, out)
+        _nav_kernels.rules_ahead(cum, pts, float(f.progress), self._aheads, planner._pos_x, planner._pos_y,
+                                 planner._grid(), rows, out)
         return out
 
     def _rules_ahead_reference(self) -> np.ndarray:

@@ -194,10 +194,10 @@ def interp(x, xp, fp):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
-def rules_ahead(cum, pts, progress, aheads, px, py, rules, out):  # pragma: no cover - compiled
+def rules_ahead(cum, pts, progress, aheads, px, py, grid, rules, out):  # pragma: no cover - compiled
     """``DMARMNavEnv._rules_ahead``: for each arc length ``progress + a`` (``a`` in ``aheads``,
     at most the path's length) the path point there (``np.interp`` of ``pts`` over ``cum``),
-    its nearest map node (:func:`nearest_point`) and the element-wise maximum of those nodes'
+    its nearest map node (:func:`nearest_of` with the planner's ``grid``) and the element-wise maximum of those nodes'
     rows of ``rules`` into ``out`` (zeros first). ``rules`` must hold no NaN and no ``-0.0``
     (then ``>`` is ``np.maximum``). Nothing when there are no nodes."""
     for r in range(out.shape[0]):
@@ -209,7 +209,8 @@ def rules_ahead(cum, pts, progress, aheads, px, py, rules, out):  # pragma: no c
         s = progress + aheads[i]
         if last < s:                      # min(progress + ahead, cum[-1])
             s = last
-        k = nearest_point(px, py, interp(s, cum, pts[:, 0]), interp(s, cum, pts[:, 1]))
+        cs, ci, x0, y0, h, nx, ny = grid
+        k = nearest_of(px, py, cs, ci, x0, y0, h, nx, ny, interp(s, cum, pts[:, 0]), interp(s, cum, pts[:, 1]))
         for r in range(out.shape[0]):
             v = rules[k, r]
             if v > out[r]:
@@ -258,3 +259,61 @@ def project(pts, cum, progress, window, x, y):  # pragma: no cover - compiled
         return 0.0, math.inf, -1
     s = cum[best_k] + best_t * math.sqrt(best_l)
     return s, best_d, best_k
+
+
+@njit(cache=True, nogil=True)
+def grid_nearest(px, py, cell_start, cell_items, x0, y0, h, nx, ny, x, y):  # pragma: no cover
+    """:func:`nearest_point` from a uniform grid of cell size ``h`` (cells row by row,
+    ``cell_items[cell_start[c]:cell_start[c + 1]]`` the points binned into cell ``c``): the
+    rings of cells around the query's cell until every unvisited point must be farther than
+    the best found, the same sums and the first index on ties; -1 for a non-finite query.
+
+    A point or the query binned one cell off (rounding at a cell edge) is allowed for: after
+    ring ``r`` an unvisited point lies at least ``(r - 2) h`` away, and the search stops once
+    the best squared distance (with a relative margin of 1e-9) is below that squared."""
+    fx = (x - x0) / h
+    fy = (y - y0) / h
+    if not (math.isfinite(fx) and math.isfinite(fy)):
+        return -1
+    fx = min(max(fx, 0.0), nx - 1.0)
+    fy = min(max(fy, 0.0), ny - 1.0)
+    cx = int(math.floor(fx))
+    cy = int(math.floor(fy))
+    rmax = max(max(cx, nx - 1 - cx), max(cy, ny - 1 - cy))
+    best = -1
+    bd = math.inf
+    for r in range(rmax + 1):
+        for i in range(cx - r, cx + r + 1):
+            if i < 0 or i >= nx:
+                continue
+            edge = i == cx - r or i == cx + r
+            step = 1 if edge else 2 * r
+            j = cy - r
+            while j <= cy + r:
+                if 0 <= j < ny:
+                    c = i * ny + j
+                    for t in range(cell_start[c], cell_start[c + 1]):
+                        k = cell_items[t]
+                        dx = px[k] - x
+                        dy = py[k] - y
+                        d2 = dx * dx + dy * dy
+                        if d2 < bd or (d2 == bd and k < best):
+                            bd = d2
+                            best = k
+                j += step
+        if r >= 3:
+            lim = (r - 2) * h
+            if bd * (1.0 + 1e-9) + 1e-300 < lim * lim:
+                break
+    return best
+
+
+@njit(cache=True, nogil=True)
+def nearest_of(px, py, cell_start, cell_items, x0, y0, h, nx, ny, x, y):  # pragma: no cover
+    """:func:`grid_nearest` if there is a grid (``nx > 0``), else (or when it finds none)
+    :func:`nearest_point`: the same index either way."""
+    if nx > 0:
+        k = grid_nearest(px, py, cell_start, cell_items, x0, y0, h, nx, ny, x, y)
+        if k >= 0:
+            return k
+    return nearest_point(px, py, x, y)

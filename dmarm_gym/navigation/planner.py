@@ -417,8 +417,20 @@ class TopoPlanner:
         x, y = _xy_floats(position)
         if not self._pos_ids:
             return None
-        # same sums and first-on-ties argmin as ((xy - p) ** 2).sum(axis=1).argmin(), compiled
-        return self._pos_ids[_kernels.nearest_point(self._pos_x, self._pos_y, x, y)]
+        # same sums and first-on-ties argmin as ((xy - p) ** 2).sum(axis=1).argmin(), compiled,
+        # from a grid of the nodes on large maps (the same node)
+        cs, ci, x0, y0, h, nx, ny = self._grid()
+        return self._pos_ids[_kernels.nearest_of(self._pos_x, self._pos_y, cs, ci, x0, y0, h, nx, ny, x, y)]
+
+    def _grid(self) -> tuple[np.ndarray, np.ndarray, float, float, float, int, int]:
+        """The uniform grid of the located nodes that :func:`_kernels.grid_nearest` searches
+        (made at the first look-up after :meth:`update`; ``nx = 0``: none, below
+        ``_GRID_MIN_NODES`` nodes)."""
+        got = self.__dict__.get("_grid_of")
+        if got is None or got[0] is not self._pos_x:
+            got = (self._pos_x, _node_grid(self._pos_x, self._pos_y))
+            self._grid_of = got
+        return got[1]
 
     def _tree(self, key: Hashable, goals: list[Hashable]) -> tuple[dict, dict]:
         tree = self._trees.get(key)
@@ -473,6 +485,32 @@ class TopoPlanner:
     ) -> np.ndarray | None:
         """Stored location to steer to along ``path`` from ``position`` (see :func:`waypoint_along`)."""
         return waypoint_along(self.path_positions(path), position, lookahead)
+
+
+#: located nodes from which :meth:`TopoPlanner.nearest_node` searches a grid (below: all nodes)
+_GRID_MIN_NODES = 64
+
+
+def _node_grid(px: np.ndarray, py: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, float, float, int, int]:
+    """``(cell_start, cell_items, x0, y0, h, nx, ny)`` of :func:`_kernels.grid_nearest`: cells
+    of size ``h`` (about 4 nodes in 9 cells' worth of area per node... half the mean node
+    spacing), at most about ``4 n`` of them; ``nx = 0`` below ``_GRID_MIN_NODES`` nodes."""
+    n = px.shape[0]
+    none = (np.zeros(1, np.int64), np.zeros(0, np.int64), 0.0, 0.0, 1.0, 0, 0)
+    if n < _GRID_MIN_NODES:
+        return none
+    x0, y0 = float(px.min()), float(py.min())
+    w, hgt = float(px.max()) - x0, float(py.max()) - y0
+    h = max(0.5 * math.sqrt(w * hgt / n), max(w, hgt) / (4.0 * n), 1e-6)
+    if not (math.isfinite(h) and math.isfinite(w / h) and math.isfinite(hgt / h)):
+        return none
+    nx, ny = int(math.floor(w / h)) + 1, int(math.floor(hgt / h)) + 1
+    ix = np.clip(np.floor((px - x0) / h), 0, nx - 1).astype(np.int64)
+    iy = np.clip(np.floor((py - y0) / h), 0, ny - 1).astype(np.int64)
+    cell = ix * ny + iy
+    order = np.argsort(cell, kind="stable")
+    starts = np.searchsorted(cell[order], np.arange(nx * ny + 1)).astype(np.int64)
+    return starts, order.astype(np.int64), x0, y0, h, nx, ny
 
 
 def _node_costs(node_cost: Any) -> dict[Hashable, float]:
