@@ -8,6 +8,7 @@ import math
 
 import networkx as nx
 import numpy as np
+import pytest
 
 from dmarm_gym.envs.nav import DMARMNavEnv
 from dmarm_gym.envs.rules import RULES
@@ -205,3 +206,25 @@ def test_grid_nearest_node_is_the_linear_search_with_ties_and_far_queries() -> N
         assert big.nearest_node((x, y)) == _linear(big._pos_x, big._pos_y, x, y)
     px, py = lattice[:, 0].copy(), lattice[:, 1].copy()
     assert K.grid_nearest(px, py, *_node_grid(px, py), math.nan, 1.0) == -1   # the caller's linear scan
+
+
+def test_plan_to_nearest_is_plan_path_with_the_planners_cost_ties_included() -> None:
+    from dmarm_gym.navigation.planner import plan_path
+
+    g = _grid(7)                                      # unit weights: many equal-cost paths
+    rng = np.random.default_rng(7)
+    for cost in (None, {n: float(rng.choice([1.0, 2.0, 3.0])) for n in g.nodes}):
+        planner = TopoPlanner(g, node_cost=cost, link_radius=1.5)
+        goals = [45, 3, 24, 48]
+        for start in g.nodes:
+            want = plan_path(planner.graph, start, goals, weight=planner._cost)
+            assert planner.plan_to_nearest(start, goals) == want
+        assert planner.plan_to_nearest(0, [0]) == [0]
+    h = g.copy()
+    h.add_node("island", pos=(20.0, 20.0))
+    planner = TopoPlanner(h)
+    assert planner.plan_to_nearest("island", [0, 5]) is None
+    with pytest.raises(ValueError, match="not in the map"):
+        planner.plan_to_nearest("nowhere", [0])
+    with pytest.raises(ValueError, match="at least one node"):
+        planner.plan_to_nearest(0, [])

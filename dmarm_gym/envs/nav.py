@@ -239,8 +239,12 @@ def goal_node_of(planner: Any, place: str, radius: float = 1.5, heard_only: bool
         return best
     from dmarm_gym.navigation.planner import plan_path
 
-    # the planner's edge cost (length x the node factors; its ``weight`` if it has none)
-    path = plan_path(graph, start, core, weight=getattr(planner, "_cost", getattr(planner, "weight", "weight")))
+    if isinstance(planner, TopoPlanner):
+        # the planner's own (compiled, cached) tree from the core: the path plan_path finds
+        path = planner.plan_to_nearest(start, core)
+    else:
+        # the planner's edge cost (length x the node factors; its ``weight`` if it has none)
+        path = plan_path(graph, start, core, weight=getattr(planner, "_cost", getattr(planner, "weight", "weight")))
     return best if path is None else path[-1]
 
 

@@ -402,6 +402,16 @@ class TopoPlanner:
             raise ValueError(f"goal node {goal!r} not in the map")
         return self._path(start, ("node", goal), [goal])
 
+    def plan_to_nearest(self, start: Hashable, goals: Sequence[Hashable]) -> list[Hashable] | None:
+        """Shortest path from ``start`` to the nearest of ``goals`` by the planner's edge cost:
+        ``plan_path(self.graph, start, list(goals), weight=<the planner's cost>)`` from the
+        planner's compiled tree, cached per goal list (None if unreachable).
+
+        :raises ValueError: ``start`` or a goal not in the map, no goal.
+        """
+        goals = _goal_set(self.graph, list(goals))
+        return self._path(start, ("nearest", tuple(goals)), goals)
+
     def position(self, node: Hashable) -> np.ndarray | None:
         """Stored (x, y) of ``node`` or None if it has none.
 
