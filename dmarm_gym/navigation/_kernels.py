@@ -1,9 +1,12 @@
-"""Compiled nearest-segment search of :meth:`dmarm_gym.navigation.planner.Polyline.carrot`.
+"""Compiled inner loops of the navigation code: the nearest-segment search of
+:meth:`dmarm_gym.navigation.planner.Polyline.carrot`, the nearest node (a scan, or a uniform
+grid on large maps), the planner's Dijkstra, and the plan follower's and the nav env's per-step
+pieces (:func:`project`, :func:`interp`, :func:`rules_ahead`).
 
-The pure-pursuit carrot projects the robot on every segment of a ~50-point path each step;
-with numpy that is a dozen calls on tiny arrays. The kernel does the same float64
-operations in the same order (no ``fastmath``), so the carrot is unchanged bit for bit
-(``tests/test_navigation_planner.py`` compares it with the numpy formulas).
+With numpy each of these is a dozen calls on tiny arrays. The kernels do the same float64
+operations in the same order (no ``fastmath``), so the results are unchanged bit for bit
+(``tests/test_navigation_planner.py``, ``tests/test_navigation_planner_csr.py`` and
+``tests/test_nav_speed_kernels.py`` compare them with the numpy / Python versions).
 """
 
 from __future__ import annotations
