@@ -1,9 +1,12 @@
-"""Compiled nearest-segment search of :meth:`dmarm_gym.navigation.planner.Polyline.carrot`.
+"""Compiled inner loops of the navigation code: the nearest-segment search of
+:meth:`dmarm_gym.navigation.planner.Polyline.carrot`, the nearest node (a scan, or a uniform
+grid on large maps), the planner's Dijkstra, and the plan follower's and the nav env's per-step
+pieces (:func:`project`, :func:`interp`, :func:`rules_ahead`).
 
-The pure-pursuit carrot projects the robot on every segment of a ~50-point path each step;
-with numpy that is a dozen calls on tiny arrays. The kernel does the same float64
-operations in the same order (no ``fastmath``), so the carrot is unchanged bit for bit
-(``tests/test_navigation_planner.py`` compares it with the numpy formulas).
+With numpy each of these is a dozen calls on tiny arrays. The kernels do the same float64
+operations in the same order (no ``fastmath``), so the results are unchanged bit for bit
+(``tests/test_navigation_planner.py``, ``tests/test_navigation_planner_csr.py`` and
+``tests/test_nav_speed_kernels.py`` compare them with the numpy / Python versions).
 """
 
 from __future__ import annotations
@@ -159,3 +162,161 @@ def dijkstra(indptr, indices, weights, sources):  # pragma: no cover - compiled
                 else:
                     _sift_up(heap, pos, kd, kc, pos[u])
     return order, dist, hop, settled
+
+
+@njit(cache=True, nogil=True)
+def interp(x, xp, fp):  # pragma: no cover - compiled
+    """``np.interp(x, xp, fp)`` for one ``x`` and a non-decreasing ``xp`` (numpy's rules: the
+    last ``j`` with ``xp[j] <= x``, ``fp[0]`` / ``fp[-1]`` outside, ``fp[j]`` on a knot, else
+    ``slope * (x - xp[j]) + fp[j]`` with the other end if that is NaN), the same operations."""
+    n = xp.shape[0]
+    if x != x:
+        return x
+    if x < xp[0]:
+        return fp[0]
+    if x > xp[n - 1]:
+        return fp[n - 1]
+    lo = 0
+    hi = n
+    while hi - lo > 1:                    # the last j with xp[j] <= x
+        m = (lo + hi) >> 1
+        if xp[m] <= x:
+            lo = m
+        else:
+            hi = m
+    j = lo
+    if j == n - 1 or xp[j] == x:
+        return fp[j]
+    slope = (fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j])
+    r = slope * (x - xp[j]) + fp[j]
+    if r != r:
+        r = slope * (x - xp[j + 1]) + fp[j + 1]
+        if r != r and fp[j] == fp[j + 1]:
+            r = fp[j]
+    return r
+
+
+@njit(cache=True, nogil=True)
+def rules_ahead(cum, pts, progress, aheads, px, py, grid, rules, out):  # pragma: no cover - compiled
+    """``DMARMNavEnv._rules_ahead``: for each arc length ``progress + a`` (``a`` in ``aheads``,
+    at most the path's length) the path point there (``np.interp`` of ``pts`` over ``cum``),
+    its nearest map node (:func:`nearest_of` with the planner's ``grid``) and the element-wise maximum of those nodes'
+    rows of ``rules`` into ``out`` (zeros first). ``rules`` must hold no NaN and no ``-0.0``
+    (then ``>`` is ``np.maximum``). Nothing when there are no nodes."""
+    for r in range(out.shape[0]):
+        out[r] = 0.0
+    if px.shape[0] == 0:
+        return
+    last = cum[cum.shape[0] - 1]
+    for i in range(aheads.shape[0]):
+        s = progress + aheads[i]
+        if last < s:                      # min(progress + ahead, cum[-1])
+            s = last
+        cs, ci, x0, y0, h, nx, ny = grid
+        k = nearest_of(px, py, cs, ci, x0, y0, h, nx, ny, interp(s, cum, pts[:, 0]), interp(s, cum, pts[:, 1]))
+        for r in range(out.shape[0]):
+            v = rules[k, r]
+            if v > out[r]:
+                out[r] = v
+
+
+@njit(cache=True, nogil=True)
+def project(pts, cum, progress, window, x, y):  # pragma: no cover - compiled
+    """:meth:`dmarm_gym.navigation.follow.PathFollower._project` for a path of 2 or more
+    points: ``(s, d, k)`` (``k``: the segment; -1 if there is none) of the robot's projection on the segments within ``window`` of arc
+    length after ``progress``, the same float64 operations as the numpy version (``hypot`` is
+    the C library's, as ``np.hypot``; first on ties)."""
+    n = pts.shape[0]
+    m = cum.shape[0]
+    lo = 0                                # searchsorted(cum, progress, "right") - 1
+    while lo < m and cum[lo] <= progress:
+        lo += 1
+    lo = max(lo - 1, 0)
+    end = progress + window
+    hi = 0                                # searchsorted(cum, progress + window, "right")
+    while hi < m and cum[hi] <= end:
+        hi += 1
+    hi = min(hi, n - 1)
+    lo = min(lo, hi - 1)
+    best_d = math.inf
+    best_t = 0.0
+    best_l = 0.0
+    best_k = -1
+    for k in range(lo, hi):
+        ax = pts[k, 0]
+        ay = pts[k, 1]
+        vx = pts[k + 1, 0] - ax
+        vy = pts[k + 1, 1] - ay
+        len2 = vx * vx + vy * vy
+        if len2 > 0:
+            t = ((x - ax) * vx + (y - ay) * vy) / len2
+        else:
+            t = 0.0
+        t = t if t > 0.0 else 0.0         # np.clip(t, 0, 1)
+        t = t if t < 1.0 else 1.0
+        d = math.hypot(ax + t * vx - x, ay + t * vy - y)
+        # np.argmin: the first NaN, else the first minimum
+        if best_k < 0 or (best_d == best_d and (d != d or d < best_d)):
+            best_d, best_t, best_l, best_k = d, t, len2, k
+    if best_k < 0:                        # no segment (the caller takes the numpy path)
+        return 0.0, math.inf, -1
+    s = cum[best_k] + best_t * math.sqrt(best_l)
+    return s, best_d, best_k
+
+
+@njit(cache=True, nogil=True)
+def grid_nearest(px, py, cell_start, cell_items, x0, y0, h, nx, ny, x, y):  # pragma: no cover
+    """:func:`nearest_point` from a uniform grid of cell size ``h`` (cells row by row,
+    ``cell_items[cell_start[c]:cell_start[c + 1]]`` the points binned into cell ``c``): the
+    rings of cells around the query's cell until every unvisited point must be farther than
+    the best found, the same sums and the first index on ties; -1 for a non-finite query.
+
+    A point or the query binned one cell off (rounding at a cell edge) is allowed for: after
+    ring ``r`` an unvisited point lies at least ``(r - 2) h`` away, and the search stops once
+    the best squared distance (with a relative margin of 1e-9) is below that squared."""
+    fx = (x - x0) / h
+    fy = (y - y0) / h
+    if not (math.isfinite(fx) and math.isfinite(fy)):
+        return -1
+    fx = min(max(fx, 0.0), nx - 1.0)
+    fy = min(max(fy, 0.0), ny - 1.0)
+    cx = int(math.floor(fx))
+    cy = int(math.floor(fy))
+    rmax = max(max(cx, nx - 1 - cx), max(cy, ny - 1 - cy))
+    best = -1
+    bd = math.inf
+    for r in range(rmax + 1):
+        for i in range(cx - r, cx + r + 1):
+            if i < 0 or i >= nx:
+                continue
+            edge = i == cx - r or i == cx + r
+            step = 1 if edge else 2 * r
+            j = cy - r
+            while j <= cy + r:
+                if 0 <= j < ny:
+                    c = i * ny + j
+                    for t in range(cell_start[c], cell_start[c + 1]):
+                        k = cell_items[t]
+                        dx = px[k] - x
+                        dy = py[k] - y
+                        d2 = dx * dx + dy * dy
+                        if d2 < bd or (d2 == bd and k < best):
+                            bd = d2
+                            best = k
+                j += step
+        if r >= 3:
+            lim = (r - 2) * h
+            if bd * (1.0 + 1e-9) + 1e-300 < lim * lim:
+                break
+    return best
+
+
+@njit(cache=True, nogil=True)
+def nearest_of(px, py, cell_start, cell_items, x0, y0, h, nx, ny, x, y):  # pragma: no cover
+    """:func:`grid_nearest` if there is a grid (``nx > 0``), else (or when it finds none)
+    :func:`nearest_point`: the same index either way."""
+    if nx > 0:
+        k = grid_nearest(px, py, cell_start, cell_items, x0, y0, h, nx, ny, x, y)
+        if k >= 0:
+            return k
+    return nearest_point(px, py, x, y)
