@@ -91,6 +91,15 @@ MODULES: dict[str, tuple[str, ...]] = {
     "memory/calibrate.py": ("tests/test_memory_calibrate.py", "tests/test_memory_localize.py"),
     "memory/metrics.py": ("tests/test_memory_metrics_core.py", "tests/test_memory_metrics.py"),
     "world/scan_features.py": ("tests/test_scan_features_core.py", "tests/test_scan_features.py"),
+    # the vector env's shared frozen map on hand-built maps (test_vector_env.py's env-level
+    # tests drive the simulator first: minutes per mutant); its numba kernels recompile per mutant
+    "memory/batched.py": ("tests/test_mut2_memory_batched.py", *(f"tests/test_vector_env.py::{t}" for t in (
+        "test_screened_nearest_rows_give_the_exact_argmin_with_ties_and_near_ties",
+        "test_batched_weight_readout_gives_the_einsum_argmin_with_ties_and_near_ties"))),
+    "memory/streams.py": ("tests/test_memory_metrics.py", "tests/test_mut2_memory_streams.py"),
+    # all numba kernels: every mutant recompiles the module's kernels (tests check them against
+    # numpy formulas)
+    "memory/_kernels.py": ("tests/test_memory_kernels.py", "tests/test_memory_core.py"),
     "envs/config.py": ("tests/test_env_config_core.py", "tests/test_env_config.py"),
     "envs/observation.py": ("tests/test_mut_envs_layout.py", "tests/test_env_office_core.py"),
     "envs/route.py": ("tests/test_mut_envs_layout.py", "tests/test_env_step.py"),
