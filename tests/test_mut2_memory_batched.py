@@ -247,3 +247,28 @@ def test_weight_rows_cache_keeps_at_most_16_maps() -> None:
     W2, _, _ = mb._weight_rows(maps[-1].wm, np.array([1]), ("k", 99))
     np.testing.assert_array_equal(W2, maps[-1].wm._S[[1], :DIM])   # new key: gathered again
     mb._WEIGHT_ROWS.clear()
+
+
+@pytest.mark.parametrize("E", [0.3, 1.5, 40.0])
+def test_screened_argmin_keeps_the_nearest_row_at_the_worst_case_of_the_bound(E: float) -> None:
+    # exact squared distances 10 and 10 + E / 10 from q = 0; the screen is off by +E on the
+    # nearest row and by -E on the other (|Ta - T| <= E, the contract): the nearest row's
+    # screened value is min(Ta) + 2E - E / 10, inside the limit min(Ta) + 2E only just
+    S = np.zeros((3, 4))
+    S[0, 0] = np.sqrt(10.0)
+    S[1, 1] = np.sqrt(10.0 + E / 10)
+    S[2, 2] = np.sqrt(10.0 + 6 * E)              # far: left out (its screened value stays)
+    q = np.zeros(4)
+    exact = (S * S).sum(axis=1)
+    Ta = exact + np.array([E, -E, 0.0])
+    got = mb._argmin_distances(S, q, Ta, np.arange(3), E)
+    assert int(np.argmin(got)) == 0
+    np.testing.assert_allclose(got[:2], exact[:2], rtol=1e-15)
+    assert got[2] == Ta[2]
+    # a near tie (within _TIE_RTOL) between the kept rows: the einsum fallback, same argmin
+    S[1, 1] = np.sqrt(10.0) * (1 + 1e-14)
+    exact = (S * S).sum(axis=1)
+    Ta = exact + np.array([E, -E, 0.0])
+    got = mb._argmin_distances(S, q, Ta, np.arange(3), E)
+    assert int(np.argmin(got)) == 0 and got[2] == Ta[2]
+    np.testing.assert_array_equal(got[:2], np.einsum("ij,ij->i", S[:2], S[:2]))

@@ -51,7 +51,7 @@ EQUIVALENTS = ROOT / "tools" / "mutation_equivalents.tsv"
 #: core module (under dmarm_gym/) -> the test files that exercise it
 MODULES: dict[str, tuple[str, ...]] = {
     "memory/soarin.py": ("tests/test_memory_core.py", "tests/test_memory_soarin_core.py", "tests/test_memory_soarin_rules.py",
-                         "tests/test_memory_soarin.py",
+                         "tests/test_memory_soarin.py", "tests/test_mut2_memory_soarin.py",
                          "tests/test_memory_bounded.py", "tests/test_memory_gwr.py"),
     "memory/dmarm.py": ("tests/test_memory_core.py", "tests/test_memory_dmarm_core.py", "tests/test_memory_dmarm_steps.py",
                         "tests/test_memory_dmarm.py",
