@@ -61,7 +61,7 @@ MODULES: dict[str, tuple[str, ...]] = {
                             "test_bounded_memory_continues_identically_after_save_load",
                             "test_gamma_gwr_defaults_stay_unbounded")),
                         "tests/test_memory_io.py", "tests/test_memory_localize.py", "tests/test_memory_readout.py",
-                        "tests/test_memory_gwr.py"),
+                        "tests/test_memory_readout_screen.py", "tests/test_memory_gwr.py"),
     "memory/io.py": ("tests/test_memory_core.py", "tests/test_memory_io_core.py", "tests/test_memory_io_edges.py",
                      "tests/test_memory_io.py",
                      "tests/test_memory_hostile.py", "tests/test_mut_memory_io.py"),
