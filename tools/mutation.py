@@ -66,7 +66,7 @@ MODULES: dict[str, tuple[str, ...]] = {
                      "tests/test_memory_io.py",
                      "tests/test_memory_hostile.py", "tests/test_mut_memory_io.py"),
     "memory/localize.py": ("tests/test_memory_localize_core.py", "tests/test_memory_localize.py",
-                           "tests/test_mut_memory_localize.py"),
+                           "tests/test_mut_memory_localize.py", "tests/test_mut2_memory_localize.py"),
     "world/laser.py": ("tests/test_world_laser_core.py", "tests/test_world_laser_edges.py", "tests/test_world_laser.py"),
     # test_env_core.py's slow end-to-end tests (fresh interpreter, env checkers, full traverses)
     # are left out: a surviving mutant would cost minutes each

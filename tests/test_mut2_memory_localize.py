@@ -1,0 +1,40 @@
+"""``memory/localize.py`` gaps of the seed-402 sample, by hand: the temporal-link reach limit of
+four typical hops and ``motion_noise``'s finiteness check."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from test_memory_localize_core import _EM, _Mem
+
+from dmarm_gym.memory.localize import SequenceLocalizer, motion_noise
+
+
+def test_reach_along_the_links_stops_at_four_typical_hops() -> None:
+    # neurons 0 -> 1 -> ... -> 6 stored 2 m apart: the typical hop is 2 m, the reach limit 8 m,
+    # so from neuron 0 the reachable neurons are 0..4 at 0, 2, 4, 6, 8 m (5 at 10 m is not)
+    loc = SequenceLocalizer(_Mem(_EM(np.zeros((7, 2)), loc=[(2.0 * i, 0.0) for i in range(7)],
+                                     links=[(i, i + 1, 1) for i in range(6)])), jump=0.0)
+    loc.rebuild()
+    assert loc._hop_med == 2.0
+    loc._build_reach()
+    src, dst, dist = loc._reach
+    from0 = np.argsort(dst[src == 0])
+    np.testing.assert_array_equal(dst[src == 0][from0], [0, 1, 2, 3, 4])
+    np.testing.assert_allclose(dist[src == 0][from0], [0.0, 2.0, 4.0, 6.0, 8.0])
+    # forwards only: from neuron 5 only 5 and 6
+    np.testing.assert_array_equal(np.sort(dst[src == 5]), [5, 6])
+    # an odometry move of 8 m from neuron 0 puts the most mass on neuron 4
+    assert int(np.argmax(loc.predict(np.eye(7)[0], 8.0))) == 4
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
+@pytest.mark.parametrize("which", ["poses", "odometry"])
+def test_motion_noise_refuses_non_finite_poses(which: str, bad: float) -> None:
+    P = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.1], [2.0, 0.1, 0.2]])
+    Q = P.copy()
+    (P if which == "poses" else Q)[1, 2] = bad
+    with pytest.raises(ValueError, match="poses and odometry must be finite"):
+        motion_noise(P, Q)
