@@ -94,3 +94,17 @@ def test_bad_arguments_name_themselves(kw: dict, match: str) -> None:
 def test_the_smallest_valid_arguments() -> None:
     X, L, P, T = route_arrays(np.int64(1), np.int64(1), seed=0, step_m=1e9, noise=0.0)
     assert X.shape == (11, 1) and P.shape == (11, 3)
+
+
+def test_defaults_are_one_traverse_of_64_features_seed_0_5_cm_steps_2_percent_noise() -> None:
+    X, L, P, T = route_arrays()
+    X2, L2, P2, T2 = route_arrays(1, 64, seed=0, step_m=0.05, noise=0.02)
+    assert X.shape[1] == 64 and set(T.tolist()) == {0}
+    np.testing.assert_array_equal(X, X2)
+    np.testing.assert_array_equal(P, P2)
+    assert L == L2
+    assert not np.array_equal(X, route_arrays(1, 64, seed=0, step_m=0.05, noise=0.03)[0])
+    assert len(X) != len(route_arrays(1, 64, seed=0, step_m=0.06, noise=0.02)[0])
+    first = next(route_stream())
+    np.testing.assert_array_equal(first[0], X[0])
+    np.testing.assert_array_equal(first[2], P[0])
