@@ -108,3 +108,22 @@ def test_defaults_are_one_traverse_of_64_features_seed_0_5_cm_steps_2_percent_no
     first = next(route_stream())
     np.testing.assert_array_equal(first[0], X[0])
     np.testing.assert_array_equal(first[2], P[0])
+
+
+def test_noise_free_features_are_the_documented_fourier_structure() -> None:
+    # the recipe: per place k an offset in [0.25, 0.75], spatial frequency (1.2, 0.25, 0.6)[k],
+    # amplitude (0.2, 0.12, 0.16)[k], random 2-D frequencies and phases in [0, 2 pi), all drawn
+    # once from the seed in that order; f = offset + amp * sin(scale * (freq . p) + phase)
+    dim, seed = 6, 11
+    X, L, P, _ = route_arrays(1, dim, seed=seed, step_m=0.5, noise=0.0)
+    rng = np.random.default_rng(seed)
+    offsets = rng.uniform(0.25, 0.75, size=(3, dim))
+    freqs = rng.normal(size=(3, dim, 2))
+    phases = rng.uniform(0, 2 * np.pi, size=(3, dim))
+    scale, amp = (1.2, 0.25, 0.6), (0.2, 0.12, 0.16)
+    for x, lab, (px, py, _) in zip(X, L, P, strict=True):
+        k = PLACES.index(lab)
+        want = offsets[k] + amp[k] * np.sin(scale[k] * (freqs[k] @ np.array([px, py])) + phases[k])
+        np.testing.assert_allclose(x, want, rtol=0, atol=1e-12)
+    # the heading is the direction of the (wobbly) path
+    np.testing.assert_allclose(P[:, 2], np.arctan2(np.gradient(P[:, 1]), np.gradient(P[:, 0])), atol=1e-12)
