@@ -1,0 +1,48 @@
+"""``memory/dmarm.py`` gaps of the seed-411 sample, by hand: the weight screen's unrolled sums
+for every remainder of the dimension modulo 4, and the episodic k-NN readout of a map whose
+episodic layer holds no label yet (the semantic layer's answer)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import dmarm_gym.memory.dmarm as D
+from dmarm_gym.memory import DMARM
+
+
+@pytest.mark.parametrize("d", [1, 2, 3, 4, 5, 6, 7, 11])
+def test_weight_screen_sums_exactly_the_first_d_columns(d: int) -> None:
+    # rows of (K + 1) * d columns: the weight block, then context columns that must not enter;
+    # q0 is a view into a longer buffer whose entries past d are junk that must not be read
+    rng = np.random.default_rng(d)
+    S = rng.random((9, 3 * d))
+    S[:, d:] = 1e6
+    bn = np.zeros((9, 3))
+    bn[:, 0] = (S[:, :d] ** 2).sum(axis=1)
+    buf = np.full(d + 8, 1e9)
+    buf[:d] = rng.random(d)
+    q0 = buf[:d]
+    lab = np.array([8, 0, 3, 5], dtype=np.int64)
+    approx, bmax = D._weight_screen(S, bn, lab, q0)
+    np.testing.assert_allclose(approx, bn[lab, 0] - 2.0 * S[lab, :d] @ q0, rtol=1e-12, atol=1e-12)
+    assert bmax == bn[lab, 0].max()
+
+
+def test_episodic_knn_without_labelled_episodic_neurons_reads_the_semantic_layer() -> None:
+    mem = DMARM(3, labels=("a", "b"), config={"readout": "episodic-knn"}, seed=0)
+    for layer in (mem.wm, mem.em, mem.sm):
+        for v in ((0.1, 0.2, 0.3), (0.8, 0.7, 0.9)):
+            layer.add_neuron(np.tile(v, (layer.K + 1, 1)))
+    mem.sm.extra("votes")[1] = (0.0, 2.0)            # only the semantic neuron near (0.8, 0.7, 0.9): "b"
+    assert mem._labelled_rows(mem.em, "episodic").size == 0
+    r = mem.step(np.array([0.75, 0.7, 0.85]), learn=False)
+    assert r.em_bmu >= 0
+    assert r.label == "b" and r.confidence == 1.0
+    np.testing.assert_array_equal(r.label_belief, [0.0, 1.0])
+    # once an episodic neuron is labelled, the k-NN reads it (belief_k = 1: the nearest one)
+    mem.em.extra("votes")[0] = (3.0, 0.0)
+    mem._label_version += 1                          # (direct edits of the counts: new cache key)
+    mem.reset_context()
+    r = mem.step(np.array([0.75, 0.7, 0.85]), learn=False)
+    assert r.label == "a"
