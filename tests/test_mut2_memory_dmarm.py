@@ -4,6 +4,8 @@ episodic layer holds no label yet (the semantic layer's answer)."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -46,3 +48,17 @@ def test_episodic_knn_without_labelled_episodic_neurons_reads_the_semantic_layer
     mem.reset_context()
     r = mem.step(np.array([0.75, 0.7, 0.85]), learn=False)
     assert r.label == "a"
+
+
+def test_a_frozen_step_with_an_empty_episodic_layer_reports_the_working_winner_only() -> None:
+    mem = DMARM(3, labels=("a",), seed=0)
+    for v in ((0.1, 0.2, 0.3), (0.8, 0.7, 0.9)):
+        mem.wm.add_neuron(np.tile(v, (mem.wm.K + 1, 1)))
+    assert mem.em.n == 0
+    r = mem.step(np.array([0.8, 0.7, 0.9]), learn=False)
+    assert r.wm_bmu == int(mem.wm._ids[1]) and r.em_bmu == -1 and r.sm_bmu == -1
+    assert r.label is None and r.location is None and r.confidence == 0.0
+    assert r.quantisation_error == math.inf and r.em_activation == 0.0 and r.sm_activation == 0.0
+    assert 0.0 < r.wm_activation < 1.0               # the working match is kept (contexts differ)
+    assert not (r.wm_inserted or r.em_inserted or r.sm_inserted)
+    assert (mem.wm.n, mem.em.n, mem.sm.n) == (2, 0, 0) and mem.n_steps == 0
