@@ -38,3 +38,16 @@ def test_motion_noise_refuses_non_finite_poses(which: str, bad: float) -> None:
     (P if which == "poses" else Q)[1, 2] = bad
     with pytest.raises(ValueError, match="poses and odometry must be finite"):
         motion_noise(P, Q)
+
+
+def test_global_particles_bounds() -> None:
+    from test_memory_localize_core import three
+
+    from dmarm_gym.memory.localize import ParticleLocalizer
+
+    assert ParticleLocalizer(three(), global_particles=2).global_particles == 2
+    assert ParticleLocalizer(three(), global_particles=np.int64(3)).global_particles == 3
+    assert ParticleLocalizer(three(), global_particles=None).global_particles is None
+    for bad in (1, 0, -2, True, 2.0, "5"):
+        with pytest.raises(ValueError, match=r"global_particles must be None or an integer >= 2, got "):
+            ParticleLocalizer(three(), global_particles=bad)
