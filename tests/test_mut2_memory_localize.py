@@ -51,3 +51,21 @@ def test_global_particles_bounds() -> None:
     for bad in (1, 0, -2, True, 2.0, "5"):
         with pytest.raises(ValueError, match=r"global_particles must be None or an integer >= 2, got "):
             ParticleLocalizer(three(), global_particles=bad)
+
+
+@pytest.mark.parametrize("n", [16, 3])
+def test_particle_estimate_ties_go_to_the_lowest_row_up_to_16_neurons(n: int) -> None:
+    from dmarm_gym.memory.localize import ParticleLocalizer
+
+    # neurons 0 and 1 at x = 0 and 0.2, the others far away; four particles, two nearest to
+    # each of 0 and 1, every one within radius 1 of both: both neighbourhoods hold all the mass
+    locs = [(0.0, 0.0), (0.2, 0.0)] + [(10.0 + 3 * i, 0.0) for i in range(n - 2)]
+    mem = _Mem(_EM(np.zeros((n, 2)), loc=locs, ids=np.arange(n) + 100))
+    pf = ParticleLocalizer(mem, particles=4, radius=1.0)
+    pf.rebuild()
+    pf._p = np.array([[-0.1, 0.0, 0.0], [0.0, 0.1, 0.0], [0.2, 0.1, 0.0], [0.3, 0.0, 0.0]])
+    pf._w = np.full(4, 0.25)
+    r = pf._estimate(np.zeros(n), np.array([0, 0, 1, 1]))
+    assert r.neuron == 100                              # the tie: the lowest row, neuron id 100
+    np.testing.assert_allclose(r.location, [0.1, 0.05])
+    assert r.confidence == 1.0
