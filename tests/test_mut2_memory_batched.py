@@ -272,3 +272,16 @@ def test_screened_argmin_keeps_the_nearest_row_at_the_worst_case_of_the_bound(E:
     got = mb._argmin_distances(S, q, Ta, np.arange(3), E)
     assert int(np.argmin(got)) == 0 and got[2] == Ta[2]
     np.testing.assert_array_equal(got[:2], np.einsum("ij,ij->i", S[:2], S[:2]))
+
+
+def test_weight_nearest_hands_back_overflowing_queries_and_still_decides_the_others() -> None:
+    from dmarm_gym.memory.soarin import _U32
+
+    W = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
+    Q = np.array([[1e31, 0.0], [0.9, 0.1], [1e31, 1e31], [0.1, 0.8]])   # rows 0, 2: float32 would overflow
+    j = np.full(4, -7, dtype=np.int64)
+    ok = np.zeros(4, dtype=np.bool_)
+    err = 2.0 * 1.01 * 4 * _U32 / (1.0 - 4 * _U32)
+    mb._weight_nearest_all(W, W.astype(np.float32), (W * W).sum(axis=1), Q, err, mb._TIE_RTOL, j, ok)
+    assert ok.tolist() == [False, True, False, True]
+    assert j[1] == 1 and j[3] == 2
