@@ -285,3 +285,27 @@ def test_weight_nearest_hands_back_overflowing_queries_and_still_decides_the_oth
     mb._weight_nearest_all(W, W.astype(np.float32), (W * W).sum(axis=1), Q, err, mb._TIE_RTOL, j, ok)
     assert ok.tolist() == [False, True, False, True]
     assert j[1] == 1 and j[3] == 2
+
+
+def test_a_weight_tie_away_from_the_first_labelled_row_takes_the_single_readout() -> None:
+    # working rows 4 and 8 identical and labelled "c" (row 0, the first labelled row, says "b"):
+    # the batched screen hands the tie back, and the single readout's answer (row 4) is used
+    mem = _map()
+    wm = mem.wm
+    wm._S[8] = wm._S[4]
+    wm._S32[8] = wm._S32[4]
+    wm._set_norms(np.array([8]))
+    votes = wm.extra("votes")
+    votes[4] = votes[8] = (0.0, 0.0, 5.0)
+    assert votes[0].tolist() == [0.0, 1.0, 0.0]
+    mem._label_version += 1
+    x = wm._S[4, :DIM] / wm._scale_block[0]
+    a, b = shared_views(mem, 2), shared_views(mem, 2)
+    X = np.stack([x, np.clip(x + 0.3, 0.0, 1.0)])
+    for _ in range(2):
+        got = frozen_step_batch(a, X)
+        want = [v.step(X[i], learn=False) for i, v in enumerate(b)]
+        for g, w in zip(got, want, strict=True):
+            _same(g, w)
+    pw = mb._nearest_by_weight_all(a, "working", np.stack([x * wm._scale_block[0], x * wm._scale_block[0]]))
+    np.testing.assert_array_equal(pw, [[0.0, 0.0, 1.0], [0.0, 0.0, 1.0]])
