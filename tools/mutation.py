@@ -65,7 +65,7 @@ MODULES: dict[str, tuple[str, ...]] = {
                         "tests/test_mut2_memory_dmarm.py"),
     "memory/io.py": ("tests/test_memory_core.py", "tests/test_memory_io_core.py", "tests/test_memory_io_edges.py",
                      "tests/test_memory_io.py",
-                     "tests/test_memory_hostile.py", "tests/test_mut_memory_io.py"),
+                     "tests/test_memory_hostile.py", "tests/test_mut_memory_io.py", "tests/test_mut2_memory_io.py"),
     "memory/localize.py": ("tests/test_memory_localize_core.py", "tests/test_memory_localize.py",
                            "tests/test_mut_memory_localize.py", "tests/test_mut2_memory_localize.py"),
     "world/laser.py": ("tests/test_world_laser_core.py", "tests/test_world_laser_edges.py", "tests/test_world_laser.py"),
