@@ -90,7 +90,8 @@ MODULES: dict[str, tuple[str, ...]] = {
     "navigation/metrics.py": ("tests/test_navigation_metrics_core.py", "tests/test_navigation_metrics.py",
                               "tests/test_mut_navigation.py"),
     "memory/calibrate.py": ("tests/test_memory_calibrate.py", "tests/test_memory_localize.py"),
-    "memory/metrics.py": ("tests/test_memory_metrics_core.py", "tests/test_memory_metrics.py"),
+    "memory/metrics.py": ("tests/test_memory_metrics_core.py", "tests/test_memory_metrics.py",
+                          "tests/test_mut2_memory_metrics.py"),
     "world/scan_features.py": ("tests/test_scan_features_core.py", "tests/test_scan_features.py"),
     # the vector env's shared frozen map on hand-built maps (test_vector_env.py's env-level
     # tests drive the simulator first: minutes per mutant); its numba kernels recompile per mutant
