@@ -62,3 +62,29 @@ def test_a_frozen_step_with_an_empty_episodic_layer_reports_the_working_winner_o
     assert 0.0 < r.wm_activation < 1.0               # the working match is kept (contexts differ)
     assert not (r.wm_inserted or r.em_inserted or r.sm_inserted)
     assert (mem.wm.n, mem.em.n, mem.sm.n) == (2, 0, 0) and mem.n_steps == 0
+
+
+def test_episodic_nearest_sees_a_neuron_labelled_after_the_last_readout() -> None:
+    # episodic rows at 0.1 ("a"), 0.9 (unlabelled, the BMU) and 0.8 (labelled "b" later): the
+    # readout falls back to the nearest labelled episodic neuron, first row 0, then row 2
+    mem = DMARM(3, labels=("a", "b"), config={"readout": "episodic-nearest"}, seed=0)
+
+    def block(v: float, layer) -> np.ndarray:
+        out = np.zeros((layer.K + 1, 3))
+        out[0] = v                                    # the weight; zero contexts
+        return out
+
+    mem.wm.add_neuron(block(0.9, mem.wm))
+    for v in (0.1, 0.9, 0.8):
+        mem.em.add_neuron(block(v, mem.em))
+    mem.sm.add_neuron(block(0.5, mem.sm))
+    mem.em.extra("votes")[0] = (1.0, 0.0)
+    mem._label_version += 1
+    x = np.full(3, 0.9)
+    r = mem.step(x, learn=False)
+    assert r.em_bmu == int(mem.em._ids[1]) and r.label == "a"
+    mem.em.extra("votes")[2] = (0.0, 1.0)
+    mem._label_version += 1                           # (what a labelled learning step does)
+    mem.reset_context()
+    r = mem.step(x, learn=False)
+    assert r.em_bmu == int(mem.em._ids[1]) and r.label == "b"
