@@ -69,3 +69,32 @@ def test_particle_estimate_ties_go_to_the_lowest_row_up_to_16_neurons(n: int) ->
     assert r.neuron == 100                              # the tie: the lowest row, neuron id 100
     np.testing.assert_allclose(r.location, [0.1, 0.05])
     assert r.confidence == 1.0
+
+
+def test_diffusion_without_odometry_is_centred_on_the_particles() -> None:
+    from test_memory_localize_core import three
+
+    from dmarm_gym.memory.localize import ParticleLocalizer
+
+    pf = ParticleLocalizer(three(), particles=2000, diffusion=0.05, min_travel=0.0)
+    pf.reset((1.0, 0.0, 0.0))
+    pf.update(np.zeros(3))                      # uniform likelihood: no resampling, no drift
+    for _ in range(4):
+        pf.update(np.zeros(3))                  # no odometry: 4 diffusion steps of s.d. 0.05 m
+    P = pf.particles
+    np.testing.assert_allclose(P[:, :2].mean(axis=0), [1.0, 0.0], atol=0.01)
+    assert 0.08 < P[:, 0].std() < 0.12          # sqrt(4) * 0.05 = 0.1
+
+
+def test_predict_moves_the_particles_of_a_one_neuron_map_between_weighings() -> None:
+    from dmarm_gym.memory.localize import ParticleLocalizer
+
+    pf = ParticleLocalizer(_Mem(_EM(np.zeros((1, 2)), loc=[(0.0, 0.0)])), particles=50, min_travel=0.4)
+    pf.reset((0.0, 0.0, 0.0))
+    pf.update(np.zeros(1), (0.0, 0.0, 0.0))
+    before = pf.particles
+    assert pf.predict((0.1, 0.0, 0.0)) is False    # 0.1 m < min_travel: the next update only carries
+    moved = pf.particles[:, 0] - before[:, 0]
+    assert abs(moved.mean() - 0.1) < 0.02
+    r = pf.update(None, (0.1, 0.0, 0.0))
+    assert r.location is not None
