@@ -98,3 +98,17 @@ def test_predict_moves_the_particles_of_a_one_neuron_map_between_weighings() -> 
     assert abs(moved.mean() - 0.1) < 0.02
     r = pf.update(None, (0.1, 0.0, 0.0))
     assert r.location is not None
+
+
+def test_a_map_that_gains_its_first_location_moves_the_particles_from_then_on() -> None:
+    from dmarm_gym.memory.localize import ParticleLocalizer
+
+    mem = _Mem(_EM(np.zeros((1, 2)), loc=[None]))             # no stored location yet: no estimate
+    pf = ParticleLocalizer(mem, particles=200, min_travel=0.0)
+    pf.reset((0.0, 0.0, 0.0))
+    assert pf.update(np.zeros(1), (0.0, 0.0, 0.0)).location is None
+    mem.em.set(np.zeros((1, 2)), loc=[(0.0, 0.0)])
+    mem.em.version += 1
+    pf.update(np.zeros(1), (0.0, 0.0, 0.0))                 # particles start at the pose
+    pf.update(np.zeros(1), (1.0, 0.0, 0.0))                 # and follow one metre of odometry
+    assert abs(pf.particles[:, 0].mean() - 1.0) < 0.05
