@@ -53,3 +53,10 @@ def test_idle_removal_keeps_two_neurons_of_an_all_idle_triangle() -> None:
     layer.extra("last_win")[:] = (3.0, 1.0, 2.0)          # all idle; neuron 1 the oldest
     assert layer.prune_idle() == [ids[1]]
     assert layer.n == 2 and sorted(layer._row) == [ids[0], ids[2]]
+
+
+def test_probation_idle_of_one_step_is_accepted_zero_is_not() -> None:
+    assert LayerParams(probation_idle=1).probation_idle == 1
+    for bad in (0, -1, True, 1.5):
+        with pytest.raises(ValueError, match="probation_idle must be None or an integer >= 1"):
+            LayerParams(probation_idle=bad)
