@@ -309,3 +309,25 @@ def test_a_weight_tie_away_from_the_first_labelled_row_takes_the_single_readout(
             _same(g, w)
     pw = mb._nearest_by_weight_all(a, "working", np.stack([x * wm._scale_block[0], x * wm._scale_block[0]]))
     np.testing.assert_array_equal(pw, [[0.0, 0.0, 1.0], [0.0, 0.0, 1.0]])
+
+
+def test_a_near_tie_followed_by_a_farther_kept_row_is_re_summed_as_soarin_distances() -> None:
+    # rows 0 and 1 tie to ~1e-15 relative, row 2 is farther but inside the screen's limit: the
+    # kernel must still see the tie (second = row 1, not row 2) and hand the sums to einsum,
+    # whose rounding (another summation order than the kernel's) the readouts reproduce
+    rng = np.random.default_rng(12)
+    hits = 0
+    for _ in range(20):
+        S = rng.random((3, 64))
+        S[1] = S[0]
+        S[1, 7] += 1e-13
+        q = rng.random(64)
+        S[2] = q + 1.2 * (S[0] - q)              # farther from q than row 0, in the same direction
+        d = S - q
+        exact = np.einsum("ij,ij->i", d, d)
+        E = 50.0                                  # every row within the limit
+        got = mb._argmin_distances(np.ascontiguousarray(S), q, exact.copy(), np.arange(3), E)
+        np.testing.assert_array_equal(got, exact)
+        seq = [sum(float(v) * float(v) for v in row) for row in d]
+        hits += any(a != b for a, b in zip(seq, exact, strict=True))
+    assert hits > 0                               # the two summation orders do differ here
