@@ -331,3 +331,20 @@ def test_a_near_tie_followed_by_a_farther_kept_row_is_re_summed_as_soarin_distan
         seq = [sum(float(v) * float(v) for v in row) for row in d]
         hits += any(a != b for a, b in zip(seq, exact, strict=True))
     assert hits > 0                               # the two summation orders do differ here
+
+
+def test_the_batched_weight_screen_gets_a_rigorous_float32_bound(monkeypatch: pytest.MonkeyPatch) -> None:
+    # the screen is exact only if its bound is at least 2 gamma_{d+2} = 2 (d+2) u / (1 - (d+2) u)
+    # (u = 2**-24; d columns of weights): a smaller one passes every near-tie test we can build
+    seen: list[float] = []
+    real = mb._weight_nearest_all
+
+    def spy(W, W32, sqw, Q, f32_err, *rest):
+        seen.append(f32_err)
+        return real(W, W32, sqw, Q, f32_err, *rest)
+
+    monkeypatch.setattr(mb, "_weight_nearest_all", spy)
+    _compare(_map(), steps=1)
+    u = 2.0 ** -24
+    gamma = (DIM + 2) * u / (1.0 - (DIM + 2) * u)
+    assert seen and all(2.0 * gamma <= e < 1e-4 for e in seen)
