@@ -51,7 +51,7 @@ EQUIVALENTS = ROOT / "tools" / "mutation_equivalents.tsv"
 #: core module (under dmarm_gym/) -> the test files that exercise it
 MODULES: dict[str, tuple[str, ...]] = {
     "memory/soarin.py": ("tests/test_memory_core.py", "tests/test_memory_soarin_core.py", "tests/test_memory_soarin_rules.py",
-                         "tests/test_memory_soarin.py",
+                         "tests/test_memory_soarin.py", "tests/test_mut2_memory_soarin.py",
                          "tests/test_memory_bounded.py", "tests/test_memory_gwr.py"),
     "memory/dmarm.py": ("tests/test_memory_core.py", "tests/test_memory_dmarm_core.py", "tests/test_memory_dmarm_steps.py",
                         "tests/test_memory_dmarm.py",
@@ -61,12 +61,13 @@ MODULES: dict[str, tuple[str, ...]] = {
                             "test_bounded_memory_continues_identically_after_save_load",
                             "test_gamma_gwr_defaults_stay_unbounded")),
                         "tests/test_memory_io.py", "tests/test_memory_localize.py", "tests/test_memory_readout.py",
-                        "tests/test_memory_gwr.py"),
+                        "tests/test_memory_readout_screen.py", "tests/test_memory_gwr.py",
+                        "tests/test_mut2_memory_dmarm.py"),
     "memory/io.py": ("tests/test_memory_core.py", "tests/test_memory_io_core.py", "tests/test_memory_io_edges.py",
                      "tests/test_memory_io.py",
-                     "tests/test_memory_hostile.py", "tests/test_mut_memory_io.py"),
+                     "tests/test_memory_hostile.py", "tests/test_mut_memory_io.py", "tests/test_mut2_memory_io.py"),
     "memory/localize.py": ("tests/test_memory_localize_core.py", "tests/test_memory_localize.py",
-                           "tests/test_mut_memory_localize.py"),
+                           "tests/test_mut_memory_localize.py", "tests/test_mut2_memory_localize.py"),
     "world/laser.py": ("tests/test_world_laser_core.py", "tests/test_world_laser_edges.py", "tests/test_world_laser.py"),
     # test_env_core.py's slow end-to-end tests (fresh interpreter, env checkers, full traverses)
     # are left out: a surviving mutant would cost minutes each
@@ -89,8 +90,18 @@ MODULES: dict[str, tuple[str, ...]] = {
     "navigation/metrics.py": ("tests/test_navigation_metrics_core.py", "tests/test_navigation_metrics.py",
                               "tests/test_mut_navigation.py"),
     "memory/calibrate.py": ("tests/test_memory_calibrate.py", "tests/test_memory_localize.py"),
-    "memory/metrics.py": ("tests/test_memory_metrics_core.py", "tests/test_memory_metrics.py"),
+    "memory/metrics.py": ("tests/test_memory_metrics_core.py", "tests/test_memory_metrics.py",
+                          "tests/test_mut2_memory_metrics.py"),
     "world/scan_features.py": ("tests/test_scan_features_core.py", "tests/test_scan_features.py"),
+    # the vector env's shared frozen map on hand-built maps (test_vector_env.py's env-level
+    # tests drive the simulator first: minutes per mutant); its numba kernels recompile per mutant
+    "memory/batched.py": ("tests/test_mut2_memory_batched.py", *(f"tests/test_vector_env.py::{t}" for t in (
+        "test_screened_nearest_rows_give_the_exact_argmin_with_ties_and_near_ties",
+        "test_batched_weight_readout_gives_the_einsum_argmin_with_ties_and_near_ties"))),
+    "memory/streams.py": ("tests/test_memory_metrics.py", "tests/test_mut2_memory_streams.py"),
+    # all numba kernels: every mutant recompiles the module's kernels (tests check them against
+    # numpy formulas)
+    "memory/_kernels.py": ("tests/test_memory_kernels.py", "tests/test_memory_core.py"),
     "envs/config.py": ("tests/test_env_config_core.py", "tests/test_env_config.py"),
     "envs/observation.py": ("tests/test_mut_envs_layout.py", "tests/test_env_office_core.py"),
     "envs/route.py": ("tests/test_mut_envs_layout.py", "tests/test_env_step.py"),
