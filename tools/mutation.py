@@ -83,9 +83,16 @@ MODULES: dict[str, tuple[str, ...]] = {
     # are end-to-end versions of test_training_stats.py's
     "training/evaluate.py": ("tests/test_training_stats.py",),
     "navigation/planner.py": ("tests/test_navigation_planner_core.py", "tests/test_navigation_planner.py",
-                              "tests/test_mut_navigation.py"),
+                              "tests/test_mut_navigation.py", "tests/test_mut2_nav_planner.py"),
     "navigation/follow.py": ("tests/test_navigation_follow_core.py", "tests/test_navigation_follow.py",
-                             "tests/test_mut_navigation.py"),
+                             "tests/test_mut_navigation.py", "tests/test_mut2_nav_follow.py"),
+    # navigate_to on a scripted point robot and a hand-made map; test_navigation_navigate.py
+    # learns a map in the simulator first (minutes per mutant here): left out
+    "navigation/navigate.py": ("tests/test_mut2_nav_navigate.py",
+                               "tests/test_navigation_goal.py::test_label_evidence_is_the_strict_majority_of_a_nodes_own_votes"),
+    "envs/design.py": ("tests/test_mut2_envs_small.py",),
+    "envs/video.py": ("tests/test_mut2_envs_small.py",),
+    "envs/registration.py": ("tests/test_mut2_envs_small.py", "tests/test_env_core.py::test_registration_is_idempotent"),
     "navigation/metrics.py": ("tests/test_navigation_metrics_core.py", "tests/test_navigation_metrics.py",
                               "tests/test_mut_navigation.py"),
     "memory/calibrate.py": ("tests/test_memory_calibrate.py", "tests/test_memory_localize.py"),
@@ -295,6 +302,12 @@ def _preload() -> None:
             importlib.import_module(name)
         except ImportError:
             pass
+    try:   # initialise numba's compiler here, not in every child (~2.5 s per mutant under load)
+        from numba import njit
+
+        njit(lambda v: v + 1.0)(1.0)
+    except ImportError:
+        pass
     assert not any(m == "dmarm_gym" or m.startswith("dmarm_gym.") for m in sys.modules)
 
 
