@@ -65,3 +65,62 @@ def test_progress_at_the_very_end_of_the_path_stays_there() -> None:
     assert f.progress == 3.0 and f.replans == 1
     assert f.waypoint((2.5, 0.0), time=0.2).tolist() == [3.0, 0.0]   # no way back
     assert f.progress == 3.0
+
+
+def test_two_nodes_at_one_stored_location_make_a_zero_length_segment() -> None:
+    # nodes 1 and 2 share (1, 0): the plan's segment 1 -> 2 has length 0
+    f = _chain([(0, 0), (1, 0), (1, 0), (2, 0), (3, 0)], goal=4)
+    assert f.replan((0.5, 0.2), start=0)
+    # nearest segment 0 -> 1 (0.2 m), the zero-length one is 0.54 m away: join after segment 0
+    assert f.points.tolist() == [[0.5, 0.2], [1.0, 0.0], [1.0, 0.0], [2.0, 0.0], [3.0, 0.0]]
+    first = math.hypot(0.5, 0.2)
+    assert f.remaining == pytest.approx(first + 2.0)
+    wp = f.waypoint((1.0, 0.0), time=0.0)
+    # on (1, 0): the end of the first leg, progress = its length; the carrot 0.75 m further
+    assert f.progress == pytest.approx(first) and f.remaining == pytest.approx(2.0)
+    assert wp == pytest.approx([1.75, 0.0])
+    f.waypoint((1.5, 0.1), time=1.0)
+    assert f.progress == pytest.approx(first + 0.5) and f.replans == 1
+
+
+def test_the_join_is_the_segment_nearest_to_the_robot_not_its_extension() -> None:
+    # an L: (0, 0) -> (1, 0) -> (1, 1) -> (1, 2); the robot at (1.5, 0.4) is 0.64 m from the
+    # first segment's end and 0.5 m from the second segment: join after the second
+    f = _chain([(0, 0), (1, 0), (1, 1), (1, 2)], goal=3)
+    assert f.replan((1.5, 0.4), start=0)
+    assert f.points.tolist() == [[1.5, 0.4], [1.0, 1.0], [1.0, 2.0]]
+    # a zigzag (0, 0) -> (2, 0) -> (2, 2) -> (4, 2): the robot at (1, 1.8) is 1.0 m from the
+    # second segment and 1.02 m from the third's start (0.2 m from its backward extension)
+    f = _chain([(0, 0), (2, 0), (2, 2), (4, 2)], goal=3, window=5.0)
+    assert f.replan((1.0, 1.8), start=0)
+    assert f.points.tolist() == [[1.0, 1.8], [2.0, 2.0], [4.0, 2.0]]
+
+
+def test_the_robot_is_projected_only_from_the_segment_of_its_progress_on() -> None:
+    f = _chain([(i, 0) for i in range(6)], goal=5)
+    assert f.replan((0.0, 0.0), start=0)
+    f.waypoint((2.0, 0.0), time=0.0)                 # progress 2 m: the segments from 2 -> 3 on
+    assert f.progress == 2.0
+    # (1, 1.2) is 1.2 m from the segment 1 -> 2 behind the progress, but 1.56 m from (2, 0): off the path
+    f.waypoint((1.0, 1.2), time=0.1)
+    assert f.replans == 2 and f.points[0].tolist() == [1.0, 1.2]
+
+
+def test_a_failed_replan_while_following_leaves_no_path() -> None:
+    f = _chain([(i, 0) for i in range(6)], goal=5)
+    assert f.waypoint((0.0, 0.0), time=0.0) is not None
+    g = f.planner.graph.copy()
+    g.remove_edge(3, 4)
+    f.planner.update(g)
+    assert f.waypoint((3.0, 2.0), time=0.1) is None      # 2 m off: re-plan from node 3, cut off
+    assert f.path is None and f.replans == 2 and f.remaining == math.inf
+
+
+def test_a_robot_farther_than_the_lookahead_from_the_path_steers_to_the_next_point() -> None:
+    f = _chain([(i, 0) for i in range(6)], goal=5)
+    assert f.replan((0.0, 0.0), start=0)
+    f.waypoint((1.0, 0.0), time=0.0)
+    # 1 m beside the path at progress 1: the whole next segment is outside the 0.75 m circle,
+    # so the carrot is that segment's end
+    assert f.waypoint((1.0, 1.0), time=0.1).tolist() == [2.0, 0.0]
+    assert f.progress == 1.0 and f.replans == 1
