@@ -197,3 +197,91 @@ def test_design_main_prints_one_row_per_policy(monkeypatch, capsys) -> None:
     out = capsys.readouterr().out.splitlines()
     assert out[0].startswith("| policy | return")
     assert out[2] == "| p | 1.2 ± 0.5 | 12 | 0.2 | 0.0 | 0.50 |"
+
+
+# -- the package's lazy env classes -----------------------------------------------------------
+def test_env_classes_load_lazily_and_unknown_names_raise() -> None:
+    import dmarm_gym.envs as envs
+    from dmarm_gym.envs import office
+
+    assert envs.DMARMOfficeEnv is office.DMARMOfficeEnv
+    assert envs.DMARMOfficeBEnv is office.DMARMOfficeBEnv and envs.DMARMEnv is office.DMARMEnv
+    with pytest.raises(AttributeError, match="module 'dmarm_gym.envs' has no attribute 'Nope'"):
+        envs.Nope  # noqa: B018
+
+
+class _Endless:
+    """A fake env whose episodes never end (frames are one shared array: cheap)."""
+
+    metadata = {"render_fps": 10}
+    render_mode = "rgb_array"
+    frame = np.zeros((1, 1, 3), dtype=np.uint8)
+
+    def __init__(self) -> None:
+        self.steps = 0
+
+    def render(self) -> np.ndarray:
+        return self.frame
+
+    def reset(self, seed: int):
+        return 0, {}
+
+    def step(self, action: int):
+        self.steps += 1
+        return 0, 0.0, False, False, {}
+
+
+def test_record_episode_stops_an_endless_episode_after_100000_steps() -> None:
+    env = _Endless()
+    frames, info = video.record_episode(env, lambda obs: 0, seed=0, path=None)
+    assert env.steps == 100_000 and len(frames) == 100_001 and info == {}
+
+
+@pytest.mark.parametrize("mode", [None, "human", "rgb_array_list", "ansi"])
+def test_recorder_refuses_every_other_render_mode(mode) -> None:
+    with pytest.raises(ValueError, match="recording needs an env made with render_mode='rgb_array'"):
+        video.ControlRateRecorder(_Base(render_mode=mode))
+
+
+def test_compare_policies_defaults_are_eight_episodes_from_seed_1000_on_the_office(monkeypatch) -> None:
+    import dmarm_gym.envs.office as office
+
+    seeds = []
+
+    class Office(_FakeOffice):
+        def reset(self, seed):
+            seeds.append(seed)
+            return super().reset(seed)
+
+    monkeypatch.setattr(office, "DMARMOfficeEnv", Office)
+    monkeypatch.setattr(office, "DMARMOfficeBEnv", None)
+    res = design.compare_policies()
+    assert seeds == list(range(1000, 1008)) * 5                 # the same 8 seeds for each of 5 policies
+    assert res["fixed fast"]["docked_share"] == 0.5             # seeds 1001, 1003, ... are "hall"
+
+
+def test_compare_policies_standard_error_on_three_episodes(monkeypatch) -> None:
+    import dmarm_gym.envs.office as office
+
+    monkeypatch.setattr(office, "DMARMOfficeEnv", _FakeOffice)
+    rule = design.compare_policies(episodes=3, seed=10)["place rule (avoid in slow places, fast elsewhere)"]
+    # seeds 10, 11, 12: kitchen, hall, kitchen -> returns 0, 4, 0; sample s.d. sqrt(16/3), s.e. 4/3
+    assert rule["return_mean"] == pytest.approx(4 / 3)
+    assert rule["return_se"] == pytest.approx(4 / 3)
+    assert rule["docked_share"] == pytest.approx(1 / 3)
+
+
+@pytest.mark.filterwarnings("ignore:'dmarm_gym.envs.design' found in sys.modules:RuntimeWarning")
+def test_design_runs_as_a_script(monkeypatch, capsys) -> None:
+    import runpy
+    import sys
+
+    import dmarm_gym.envs.office as office
+
+    monkeypatch.setattr(office, "DMARMOfficeEnv", _FakeOffice)
+    monkeypatch.setattr(sys, "argv", ["design", "--episodes", "1", "--seed", "11"])
+    with pytest.raises(SystemExit) as exc:
+        runpy.run_module("dmarm_gym.envs.design", run_name="__main__")
+    assert exc.value.code == 0
+    rows = capsys.readouterr().out.splitlines()
+    assert len(rows) == 2 + 5 and rows[4] == "| fixed fast | 4.0 ± 0.0 | 0 | 1.0 | 0.0 | 1.00 |"

@@ -92,6 +92,7 @@ MODULES: dict[str, tuple[str, ...]] = {
                                "tests/test_navigation_goal.py::test_label_evidence_is_the_strict_majority_of_a_nodes_own_votes"),
     "envs/design.py": ("tests/test_mut2_envs_small.py",),
     "envs/video.py": ("tests/test_mut2_envs_small.py",),
+    "envs/__init__.py": ("tests/test_mut2_envs_small.py",),
     "envs/registration.py": ("tests/test_mut2_envs_small.py", "tests/test_env_core.py::test_registration_is_idempotent"),
     "navigation/metrics.py": ("tests/test_navigation_metrics_core.py", "tests/test_navigation_metrics.py",
                               "tests/test_mut_navigation.py"),
