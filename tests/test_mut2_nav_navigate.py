@@ -77,8 +77,10 @@ class _Memory:
         self.graph = graph
         self.bmu = bmu
         self.steps = []
+        self.reads = []
 
     def to_networkx(self) -> nx.Graph:
+        self.reads.append(len(self.steps))      # how many memory steps came before this read
         return self.graph
 
     def step(self, x, pose=None, learn=False):
@@ -173,6 +175,8 @@ def test_memory_localisation_learning_and_the_step_callback() -> None:
     res = navigate_to(_World(), mem, "dock", goal="nearest", localise="memory", max_time=0.3,
                       max_edge=None, learn=True, replan_interval=0.15, on_step=seen.append)
     assert mem.steps == [True, True, True]
+    # the map is read at the start and again once 0.15 s have passed since: at t = 0.2 s
+    assert mem.reads == [0, 3]
     # planned from the BMU's node 2, not the nearest node 0
     assert res["path_nodes"] == [2, 3, 4]
     assert [s["mode"] for s in seen] == [0, 0, 0]          # node 2 is "lab": avoid
@@ -214,3 +218,20 @@ def test_label_evidence_needs_a_strict_majority_of_positive_votes() -> None:
     assert label_evidence(mem) == {5: "lab", 6: "lab"}
     assert label_evidence(SimpleNamespace(em=Layer(), labels=())) == {}
     assert label_evidence(SimpleNamespace(labels=("lab",))) == {}
+
+
+def test_the_bearing_is_to_the_carrot_relative_to_the_heading() -> None:
+    g = nx.Graph()
+    for i in range(5):
+        g.add_node(i, pos=(1.0, float(i)), label="corridor" if i < 4 else "dock")   # x = 1, y = 0 .. 4
+    for i in range(4):
+        g.add_edge(i, i + 1, weight=1.0)
+    res = navigate_to(_World(x=1.0), _Memory(g), "dock", goal="nearest", arrive_radius=0.72, max_edge=None)
+    # heading 0 (along +x), the carrot 0.75 m up at (1, 0.75): turn left by pi / 2, then straight on
+    assert _Behaviours.calls[0][1] == pytest.approx(math.pi / 2)
+    assert all(abs(b) < 1e-9 for _, b, _ in _Behaviours.calls[1:])
+    assert res["arrived"] and res["steps"] == 66 and res["final_pose"] == pytest.approx((1.0, 3.3, math.pi / 2))
+    res = navigate_to(_World(x=1.0, y=4.0, th=math.pi), _Memory(g), "corridor", goal="nearest", max_time=0.1,
+                      arrive_radius=0.1, max_edge=None)
+    # at (1, 4) heading -x, the carrot is down: atan2 -pi / 2 minus the heading pi, wrapped: +pi / 2
+    assert res["goal_node"] == 3 and _Behaviours.calls[-1][1] == pytest.approx(math.pi / 2)
