@@ -124,3 +124,18 @@ def test_a_robot_farther_than_the_lookahead_from_the_path_steers_to_the_next_poi
     # so the carrot is that segment's end
     assert f.waypoint((1.0, 1.0), time=0.1).tolist() == [2.0, 0.0]
     assert f.progress == 1.0 and f.replans == 1
+
+
+def test_the_same_geometry_away_from_the_origin() -> None:
+    # a chain along x from (10, 5): the robot 0.1 m beside the middle of the second segment
+    f = _chain([(10, 5), (11, 5), (12, 5), (13, 5)], goal=3)
+    assert f.replan((11.5, 5.1), start=0)
+    assert f.points.tolist() == [[11.5, 5.1], [12.0, 5.0], [13.0, 5.0]]
+    f.waypoint((12.2, 5.3), time=0.0)
+    # projected at (12.2, 5): the path robot -> (12, 5) is sqrt(0.26) long, then 0.2 m further
+    assert f.progress == pytest.approx(math.sqrt(0.26) + 0.2)
+    assert f.waypoint((12.2, 5.0), time=0.1) == pytest.approx([12.95, 5.0])
+    # the same along y from (5, 10)
+    f = _chain([(5, 10), (5, 11), (5, 12), (5, 13)], goal=3)
+    assert f.replan((5.1, 11.5), start=0)
+    assert f.points.tolist() == [[5.1, 11.5], [5.0, 12.0], [5.0, 13.0]]
