@@ -65,3 +65,35 @@ def test_a_power_below_one_prefers_few_long_edges() -> None:
     assert TopoPlanner(g).plan_to_node(0, 4) == [0, 1, 2, 3, 4]
     assert TopoPlanner(g, power=0.5).plan_to_node(0, 4) == [0, 4]
     assert TopoPlanner(g, power=2.0).plan_to_node(0, 4) == [0, 1, 2, 3, 4]
+
+
+def _linked(nodes: dict, radius: float = 0.5) -> TopoPlanner:
+    g = nx.Graph()
+    for n, xy in nodes.items():
+        g.add_node(n, pos=xy, label=None)
+    return TopoPlanner(g, link_radius=radius)
+
+
+def test_proximity_links_are_found_for_every_node_in_the_sweep() -> None:
+    # A and B are 0.32 m apart; D lies between them in x, 5 m away (the sweep runs along x)
+    p = _linked({"A": (0.0, 0.0), "D": (0.1, 5.0), "B": (0.3, 0.1)})
+    assert {frozenset(e) for e in p.graph.edges} == {frozenset("AB")}
+    assert p.graph.edges["A", "B"]["weight"] == pytest.approx(math.hypot(0.3, 0.1))
+    assert p.plan_to_node("A", "B") == ["A", "B"] and p.plan_to_node("A", "D") is None
+    # H on the far left has no partner within 0.5 m: the sweep goes on past it (E, F: 0.3 m apart)
+    p = _linked({"H": (-5.0, 0.0), "A": (0.0, 0.0), "D": (0.1, 2.0), "B": (0.3, 0.1),
+                 "E": (6.0, 1.0), "F": (6.3, 1.0)})
+    assert {frozenset(e) for e in p.graph.edges} == {frozenset("AB"), frozenset("EF")}
+    assert p.graph.edges["E", "F"]["kind"] == "proximity"
+
+
+def test_waypoint_along_and_next_waypoint_default_to_a_lookahead_of_0_75() -> None:
+    import numpy as np
+
+    from dmarm_gym.navigation.planner import waypoint_along
+
+    pts = np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 2.0]])
+    assert waypoint_along(pts, (0.5, 0.1)).tolist() == pytest.approx([1.25, 0.0])
+    assert waypoint_along(pts, (1.8, 0.0)).tolist() == pytest.approx([2.0, 0.55])    # round the corner
+    p = TopoPlanner(_line())
+    assert p.next_waypoint([0, 1, 2, 3], (1.0, 0.2)).tolist() == pytest.approx([1.75, 0.0])
