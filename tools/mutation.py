@@ -70,7 +70,7 @@ MODULES: dict[str, tuple[str, ...]] = {
     "world/laser.py": ("tests/test_world_laser_core.py", "tests/test_world_laser_edges.py", "tests/test_world_laser.py"),
     # test_env_core.py's slow end-to-end tests (fresh interpreter, env checkers, full traverses)
     # are left out: a surviving mutant would cost minutes each
-    "envs/office.py": ("tests/test_env_scripted.py", "tests/test_mut_envs_office.py", "tests/test_env_office_core.py", "tests/test_env_configure.py",
+    "envs/office.py": ("tests/test_env_scripted.py", "tests/test_mut_envs_office.py", "tests/test_mut2_envs_office.py", "tests/test_env_office_core.py", "tests/test_env_configure.py",
                        *(f"tests/test_env_core.py::{t}" for t in (
                            "test_bad_actions_and_step_before_reset", "test_observation_layout_and_bounds",
                            "test_ablation_zeroes_map_entries_only", "test_reward_terms",
