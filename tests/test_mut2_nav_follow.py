@@ -139,3 +139,14 @@ def test_the_same_geometry_away_from_the_origin() -> None:
     f = _chain([(5, 10), (5, 11), (5, 12), (5, 13)], goal=3)
     assert f.replan((5.1, 11.5), start=0)
     assert f.points.tolist() == [[5.1, 11.5], [5.0, 12.0], [5.0, 13.0]]
+
+
+def test_the_join_on_half_metre_segments() -> None:
+    # map nodes 0.5 m apart (the usual spacing); the robot at (0.8, 0.1): 0.32 m from the first
+    # segment's end, 0.1 m above the second, 0.22 m from the third's start: join after the second
+    f = _chain([(0.5 * i, 0) for i in range(5)], goal=4)
+    assert f.replan((0.8, 0.1), start=0)
+    assert f.points.tolist() == [[0.8, 0.1], [1.0, 0.0], [1.5, 0.0], [2.0, 0.0]]
+    f.waypoint((1.2, 0.0), time=0.0)
+    # the leg robot -> (1, 0) is sqrt(0.05) long, then 0.2 m along the next half metre
+    assert f.progress == pytest.approx(math.sqrt(0.05) + 0.2)
