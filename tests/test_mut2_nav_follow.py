@@ -150,3 +150,13 @@ def test_the_join_on_half_metre_segments() -> None:
     f.waypoint((1.2, 0.0), time=0.0)
     # the leg robot -> (1, 0) is sqrt(0.05) long, then 0.2 m along the next half metre
     assert f.progress == pytest.approx(math.sqrt(0.05) + 0.2)
+
+
+def test_a_next_segment_that_cuts_the_circle_from_outside_gives_its_end() -> None:
+    f = _chain([(i, 0) for i in range(6)], goal=5)
+    assert f.replan((0.0, 0.0), start=0)
+    f.waypoint((1.0, 0.0), time=0.0)
+    # at (1.5, 0.6) the segment (1, 0) -> (2, 0) starts and ends 0.78 m away, outside the
+    # 0.75 m circle it cuts (0.6 m from the robot): the carrot is its end, not a crossing
+    assert f.waypoint((1.5, 0.6), time=0.1).tolist() == [2.0, 0.0]
+    assert f.progress == 1.5
