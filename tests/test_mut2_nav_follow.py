@@ -160,3 +160,12 @@ def test_a_next_segment_that_cuts_the_circle_from_outside_gives_its_end() -> Non
     # 0.75 m circle it cuts (0.6 m from the robot): the carrot is its end, not a crossing
     assert f.waypoint((1.5, 0.6), time=0.1).tolist() == [2.0, 0.0]
     assert f.progress == 1.5
+
+
+def test_waypoint_without_a_time_is_at_time_zero() -> None:
+    f = _chain([(0, 0), (1, 0), (2, 0), (3, 0)], goal=3)
+    f.waypoint((0.0, 0.0))                 # plans and takes progress at t = 0
+    f.waypoint((0.05, 0.0), time=7.5)      # 7.5 s later, no 0.1 m gain: kept (< 8 s)
+    assert f.replans == 1
+    f.waypoint((0.05, 0.0), time=8.1)
+    assert f.replans == 2
