@@ -97,3 +97,11 @@ def test_waypoint_along_and_next_waypoint_default_to_a_lookahead_of_0_75() -> No
     assert waypoint_along(pts, (1.8, 0.0)).tolist() == pytest.approx([2.0, 0.55])    # round the corner
     p = TopoPlanner(_line())
     assert p.next_waypoint([0, 1, 2, 3], (1.0, 0.2)).tolist() == pytest.approx([1.75, 0.0])
+
+
+def test_a_map_whose_every_weight_is_infinite_is_refused() -> None:
+    g = _line(3)
+    for e in g.edges:
+        g.edges[e]["weight"] = math.inf
+    with pytest.raises(ValueError, match="edge attribute 'weight' must be finite and >= 0, got inf"):
+        TopoPlanner(g).plan_to_node(0, 2)
