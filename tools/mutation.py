@@ -108,7 +108,7 @@ MODULES: dict[str, tuple[str, ...]] = {
     # map first (minutes per mutant on this machine): left out
     "envs/nav.py": ("tests/test_nav_scripted.py", "tests/test_nav_rules.py::test_goal_node_is_the_heart_of_the_label",
                     "tests/test_nav_rules.py::test_goal_node_counts_only_nodes_that_heard_their_label",
-                    "tests/test_mut_envs_nav.py"),
+                    "tests/test_mut_envs_nav.py", "tests/test_mut2_envs_nav.py"),
     "envs/nav_observation.py": tuple(f"tests/test_nav_scripted.py::{t}" for t in (
         "test_nav_observation_layout_bounds_and_flat_order", "test_flat_observation_and_the_no_map_ablation",
         "test_the_plan_and_the_map_entries_at_reset")),
