@@ -16,3 +16,27 @@ def test_reward_defaults_are_the_ones_docs_nav_md_states() -> None:
         "reward_progress": 1.0, "reward_time": -0.1, "reward_wall": -0.5, "reward_furniture": -0.5,
         "reward_person": -2.0, "busy_contact_factor": 2.0, "reward_serious": -10.0, "reward_speeding": -2.0,
         "reward_violation": -10.0, "reward_arrive": 10.0}
+
+
+def test_goal_node_depth_counts_every_other_node_on_large_maps() -> None:
+    import networkx as nx
+
+    from dmarm_gym.envs.nav import goal_node_of
+    from dmarm_gym.navigation.planner import TopoPlanner
+
+    g = nx.Graph()
+    g.add_node("S", pos=(0.0, 5.0), label=None)            # the start, 5 m above A
+    g.add_node("A", pos=(0.0, 0.0), label="lab")
+    g.add_node("B", pos=(10.0, 0.0), label="lab")
+    g.add_edge("S", "A", weight=5.0)
+    g.add_edge("S", "B", weight=11.0)
+    # 600 nodes of another place; o510, the 512th node not labelled "lab" (S first), the last of
+    # the first block of 512 that the depth is computed in, lies 2 m from A, all others far away
+    for i in range(600):
+        g.add_node(f"o{i}", pos=(2.0, 0.0) if i == 510 else (100.0 + 0.1 * i, 100.0), label="hall")
+    p = TopoPlanner(g)
+    # A is only 2 m deep (< min_depth 3): the goal is B although A is cheaper to reach
+    assert goal_node_of(p, "lab", start="S", min_depth=3.0) == "B"
+    g.nodes["o510"]["pos"] = (100.0, 100.0)
+    p.update(g)
+    assert goal_node_of(p, "lab", start="S", min_depth=3.0) == "A"
