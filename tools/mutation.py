@@ -102,7 +102,7 @@ MODULES: dict[str, tuple[str, ...]] = {
     "envs/config.py": ("tests/test_env_config_core.py", "tests/test_env_config.py"),
     "envs/observation.py": ("tests/test_mut_envs_layout.py", "tests/test_env_office_core.py"),
     "envs/route.py": ("tests/test_mut_envs_layout.py", "tests/test_env_step.py"),
-    "envs/labels.py": ("tests/test_env_labels.py",),
+    "envs/labels.py": ("tests/test_env_labels.py", "tests/test_mut2_envs_labels.py"),
     "envs/step.py": ("tests/test_env_config_core.py", "tests/test_env_step.py", "tests/test_env_scripted.py"),
     # the navigation env on scripted scenes with a hand-made map; test_nav_env.py builds a real
     # map first (minutes per mutant on this machine): left out
