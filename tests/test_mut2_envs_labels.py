@@ -37,3 +37,41 @@ def test_the_speaking_probability_per_step_defaults_to_a_tenth_of_a_second() -> 
     assert UtteranceGenerator(PLACES, 2.0).p_speak == pytest.approx(1.0 - math.exp(-0.2), rel=1e-12)
     assert UtteranceGenerator(PLACES, 2.0, dt=0.5).p_speak == pytest.approx(1.0 - math.exp(-1.0), rel=1e-12)
     assert UtteranceGenerator(PLACES, 0.0).p_speak == 0.0
+
+
+def test_generator_probabilities_must_be_in_the_unit_interval() -> None:
+    from dmarm_gym.envs.labels import UtteranceGenerator
+
+    for kw in ({"typo_prob": 1.5}, {"typo_prob": -0.1}, {"garble_prob": 1.01}, {"garble_prob": -1.0}):
+        with pytest.raises(ValueError, match=r"typo_prob and garble_prob must be in \[0, 1\]"):
+            UtteranceGenerator(PLACES, 1.0, **kw)
+
+
+def test_multi_word_names_are_sometimes_written_as_one_word() -> None:
+    import numpy as np
+
+    from dmarm_gym.envs.labels import UtteranceGenerator
+
+    gen = UtteranceGenerator(PLACES, 1.0, typo_prob=0.0)
+    rng = np.random.default_rng(0)
+    texts = [gen.utter("rest area", rng).lower() for _ in range(300)]
+    joined = sum("restarea" in t for t in texts)
+    assert 10 <= joined <= 60                  # 10 % of 300 is 30 (binomial s.d. 5)
+    assert all("rest area" in t or "restarea" in t for t in texts)
+    assert not any("kitchen" not in gen.utter("kitchen", rng).lower() for _ in range(100))
+
+
+def test_a_typo_drops_doubles_swaps_or_replaces_one_inner_letter_of_a_long_word() -> None:
+    import numpy as np
+
+    from dmarm_gym.envs.labels import UtteranceGenerator
+
+    rng = np.random.default_rng(1)
+    out = [UtteranceGenerator._typo("kitchen", rng) for _ in range(200)]
+    assert {len(w) for w in out} == {6, 7, 8}             # drop, swap / replace, double
+    assert sum(w != "kitchen" for w in out) >= 180        # a replacement may draw the same letter
+    assert all(w[0] == "k" for w in out)                   # the first letter is kept
+    assert UtteranceGenerator._typo("lab", rng) == "lab"  # no word of 4+ letters: unchanged
+    two = {UtteranceGenerator._typo("rest area", rng) for _ in range(50)}
+    assert any(w.startswith("rest ") and w != "rest area" for w in two)   # either word can get it
+    assert any(w.endswith(" area") and w != "rest area" for w in two)
