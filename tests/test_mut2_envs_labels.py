@@ -75,3 +75,11 @@ def test_a_typo_drops_doubles_swaps_or_replaces_one_inner_letter_of_a_long_word(
     two = {UtteranceGenerator._typo("rest area", rng) for _ in range(50)}
     assert any(w.startswith("rest ") and w != "rest area" for w in two)   # either word can get it
     assert any(w.endswith(" area") and w != "rest area" for w in two)
+
+
+def test_a_name_written_as_one_word_ranks_as_the_name_itself() -> None:
+    # "restarea" scores as "rest area" named in full (level 2 + 2), below the full name of
+    # "rest area b" (2 + 3) that contains it: the longer name wins
+    places = ("rest area", "rest area b")
+    assert parse_utterance("restarea, I mean rest area b", places, warn=False) == "rest area b"
+    assert parse_utterance("restarea", places, warn=False) == "rest area"
