@@ -83,3 +83,21 @@ def test_a_name_written_as_one_word_ranks_as_the_name_itself() -> None:
     places = ("rest area", "rest area b")
     assert parse_utterance("restarea, I mean rest area b", places, warn=False) == "rest area b"
     assert parse_utterance("restarea", places, warn=False) == "rest area"
+
+
+def test_each_typo_kind_is_one_edit_of_the_word() -> None:
+    import numpy as np
+
+    from dmarm_gym.envs.labels import UtteranceGenerator
+
+    word = "kitchen"
+    rng = np.random.default_rng(2)
+    for w in (UtteranceGenerator._typo(word, rng) for _ in range(200)):
+        if len(w) == 8:        # a doubled letter
+            assert any(w[i] == w[i + 1] and w[:i] + w[i + 1:] == word for i in range(7)), w
+        elif len(w) == 6:      # a dropped letter
+            assert any(w == word[:i] + word[i + 1:] for i in range(7)), w
+        else:                  # two neighbours swapped, or one letter replaced
+            diff = [i for i in range(7) if w[i] != word[i]]
+            assert len(diff) <= 1 or (len(diff) == 2 and diff[1] == diff[0] + 1
+                                      and w[diff[0]] == word[diff[1]] and w[diff[1]] == word[diff[0]]), w
