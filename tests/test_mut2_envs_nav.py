@@ -40,3 +40,19 @@ def test_goal_node_depth_counts_every_other_node_on_large_maps() -> None:
     g.nodes["o510"]["pos"] = (100.0, 100.0)
     p.update(g)
     assert goal_node_of(p, "lab", start="S", min_depth=3.0) == "A"
+
+
+def test_heard_places_take_the_nearest_heard_label_within_the_radius_only() -> None:
+    import networkx as nx
+
+    from dmarm_gym.envs.nav import heard_places
+
+    g = nx.Graph()
+    g.add_node("h1", pos=(0.0, 0.0), label="lab", heard=2.0)
+    g.add_node("h2", pos=(4.0, 0.0), label="hall", heard=1.0)
+    g.add_node("a", pos=(1.0, 0.0), label="hall")          # 1 m from h1: "lab"
+    g.add_node("b", pos=(3.4, 0.0), label="lab")           # 0.6 m from h2: "hall"
+    g.add_node("c", pos=(2.0, 5.0), label="lab")           # 5 m from both, past 1.5 m: its own label
+    g.add_node("d", label="hall")                          # no location: its own label
+    assert heard_places(g) == {"h1": "lab", "h2": "hall", "a": "lab", "b": "hall", "c": "lab", "d": "hall"}
+    assert heard_places(g, radius=0.5)["a"] == "hall"      # 1 m is past 0.5 m
