@@ -101,3 +101,9 @@ def test_each_typo_kind_is_one_edit_of_the_word() -> None:
             diff = [i for i in range(7) if w[i] != word[i]]
             assert len(diff) <= 1 or (len(diff) == 2 and diff[1] == diff[0] + 1
                                       and w[diff[0]] == word[diff[1]] and w[diff[1]] == word[diff[0]]), w
+
+
+def test_among_one_word_spellings_the_fewer_typos_win() -> None:
+    # "restaxea" is one typo from "restarea", two from "restarez": "rest area"
+    assert parse_utterance("restaxea", ("rest area", "rest arez"), warn=False) == "rest area"
+    assert parse_utterance("restaxez", ("rest area", "rest arez"), warn=False) == "rest arez"
