@@ -107,3 +107,23 @@ def test_among_one_word_spellings_the_fewer_typos_win() -> None:
     # "restaxea" is one typo from "restarea", two from "restarez": "rest area"
     assert parse_utterance("restaxea", ("rest area", "rest arez"), warn=False) == "rest area"
     assert parse_utterance("restaxez", ("rest area", "rest arez"), warn=False) == "rest arez"
+
+
+def test_two_typos_in_a_short_name_are_too_many() -> None:
+    # "kitchen" (7 letters) tolerates one typo; these are two edits away (one of them the first letter)
+    for text in ("the zztchen", "the zitchzn"):
+        assert parse_utterance(text, ("kitchen", "lab"), warn=False) is None
+    assert parse_utterance("the zitchen", ("kitchen", "lab"), warn=False) == "kitchen"
+
+
+def test_utterances_come_in_upper_capitalised_and_plain_case() -> None:
+    import numpy as np
+
+    from dmarm_gym.envs.labels import UtteranceGenerator
+
+    gen = UtteranceGenerator(PLACES, 1.0, typo_prob=0.0)
+    rng = np.random.default_rng(3)
+    texts = [gen.utter("kitchen", rng) for _ in range(400)]
+    upper = sum(t.isupper() for t in texts)
+    assert 30 <= upper <= 90                   # 15 % of 400 is 60 (binomial s.d. 7)
+    assert sum(t == t.lower() for t in texts) >= 200   # 70 % plain
