@@ -71,7 +71,7 @@ MODULES: dict[str, tuple[str, ...]] = {
     "world/laser.py": ("tests/test_world_laser_core.py", "tests/test_world_laser_edges.py", "tests/test_world_laser.py"),
     # test_env_core.py's slow end-to-end tests (fresh interpreter, env checkers, full traverses)
     # are left out: a surviving mutant would cost minutes each
-    "envs/office.py": ("tests/test_env_scripted.py", "tests/test_mut_envs_office.py", "tests/test_env_office_core.py", "tests/test_env_configure.py",
+    "envs/office.py": ("tests/test_env_scripted.py", "tests/test_mut_envs_office.py", "tests/test_mut2_envs_office.py", "tests/test_env_office_core.py", "tests/test_env_configure.py",
                        *(f"tests/test_env_core.py::{t}" for t in (
                            "test_bad_actions_and_step_before_reset", "test_observation_layout_and_bounds",
                            "test_ablation_zeroes_map_entries_only", "test_reward_terms",
@@ -84,11 +84,19 @@ MODULES: dict[str, tuple[str, ...]] = {
     # are end-to-end versions of test_training_stats.py's
     "training/evaluate.py": ("tests/test_training_stats.py",),
     "navigation/planner.py": ("tests/test_navigation_planner_core.py", "tests/test_navigation_planner.py",
-                              "tests/test_mut_navigation.py"),
+                              "tests/test_mut_navigation.py", "tests/test_mut2_nav_planner.py"),
     "navigation/follow.py": ("tests/test_navigation_follow_core.py", "tests/test_navigation_follow.py",
-                             "tests/test_mut_navigation.py"),
+                             "tests/test_mut_navigation.py", "tests/test_mut2_nav_follow.py"),
+    # navigate_to on a scripted point robot and a hand-made map; test_navigation_navigate.py
+    # learns a map in the simulator first (minutes per mutant here): left out
+    "navigation/navigate.py": ("tests/test_mut2_nav_navigate.py",
+                               "tests/test_navigation_goal.py::test_label_evidence_is_the_strict_majority_of_a_nodes_own_votes"),
+    "envs/design.py": ("tests/test_mut2_envs_small.py",),
+    "envs/video.py": ("tests/test_mut2_envs_small.py",),
+    "envs/__init__.py": ("tests/test_mut2_envs_small.py",),
+    "envs/registration.py": ("tests/test_mut2_envs_small.py", "tests/test_env_core.py::test_registration_is_idempotent"),
     "navigation/metrics.py": ("tests/test_navigation_metrics_core.py", "tests/test_navigation_metrics.py",
-                              "tests/test_mut_navigation.py"),
+                              "tests/test_mut_navigation.py", "tests/test_mut2_nav_metrics.py"),
     "memory/calibrate.py": ("tests/test_memory_calibrate.py", "tests/test_memory_localize.py"),
     "memory/metrics.py": ("tests/test_memory_metrics_core.py", "tests/test_memory_metrics.py",
                           "tests/test_mut2_memory_metrics.py"),
@@ -103,15 +111,15 @@ MODULES: dict[str, tuple[str, ...]] = {
     # numpy formulas)
     "memory/_kernels.py": ("tests/test_memory_kernels.py", "tests/test_memory_core.py"),
     "envs/config.py": ("tests/test_env_config_core.py", "tests/test_env_config.py"),
-    "envs/observation.py": ("tests/test_mut_envs_layout.py", "tests/test_env_office_core.py"),
+    "envs/observation.py": ("tests/test_mut_envs_layout.py", "tests/test_env_office_core.py", "tests/test_mut2_envs_layout.py"),
     "envs/route.py": ("tests/test_mut_envs_layout.py", "tests/test_env_step.py"),
-    "envs/labels.py": ("tests/test_env_labels.py",),
+    "envs/labels.py": ("tests/test_env_labels.py", "tests/test_mut2_envs_labels.py"),
     "envs/step.py": ("tests/test_env_config_core.py", "tests/test_env_step.py", "tests/test_env_scripted.py"),
     # the navigation env on scripted scenes with a hand-made map; test_nav_env.py builds a real
     # map first (minutes per mutant on this machine): left out
     "envs/nav.py": ("tests/test_nav_scripted.py", "tests/test_nav_rules.py::test_goal_node_is_the_heart_of_the_label",
                     "tests/test_nav_rules.py::test_goal_node_counts_only_nodes_that_heard_their_label",
-                    "tests/test_mut_envs_nav.py"),
+                    "tests/test_mut_envs_nav.py", "tests/test_mut2_envs_nav.py"),
     "envs/nav_observation.py": tuple(f"tests/test_nav_scripted.py::{t}" for t in (
         "test_nav_observation_layout_bounds_and_flat_order", "test_flat_observation_and_the_no_map_ablation",
         "test_the_plan_and_the_map_entries_at_reset")),
@@ -306,6 +314,12 @@ def _preload() -> None:
             importlib.import_module(name)
         except ImportError:
             pass
+    try:   # initialise numba's compiler here, not in every child (~2.5 s per mutant under load)
+        from numba import njit
+
+        njit(lambda v: v + 1.0)(1.0)
+    except ImportError:
+        pass
     assert not any(m == "dmarm_gym" or m.startswith("dmarm_gym.") for m in sys.modules)
 
 
