@@ -28,12 +28,17 @@ def test_goal_node_depth_counts_every_other_node_on_large_maps() -> None:
     g.add_node("S", pos=(0.0, 5.0), label=None)            # the start, 5 m above A
     g.add_node("A", pos=(0.0, 0.0), label="lab")
     g.add_node("B", pos=(10.0, 0.0), label="lab")
-    g.add_edge("S", "A", weight=5.0)
     g.add_edge("S", "B", weight=11.0)
     # 600 nodes of another place; o510, the 512th node not labelled "lab" (S first), the last of
     # the first block of 512 that the depth is computed in, lies 2 m from A, all others far away
     for i in range(600):
         g.add_node(f"o{i}", pos=(2.0, 0.0) if i == 510 else (100.0 + 0.1 * i, 100.0), label="hall")
+    # the way to A enters the lab at E, 4 m before A (so A is deep enough past the entry); E is
+    # 2.5 m from a hall node H, too shallow to be a goal itself (added last: o510 stays 512th)
+    g.add_node("E", pos=(0.0, 4.0), label="lab")
+    g.add_node("H", pos=(0.0, 6.5), label="hall")
+    g.add_edge("S", "E", weight=1.0)
+    g.add_edge("E", "A", weight=4.0)
     p = TopoPlanner(g)
     # A is only 2 m deep (< min_depth 3): the goal is B although A is cheaper to reach
     assert goal_node_of(p, "lab", start="S", min_depth=3.0) == "B"
