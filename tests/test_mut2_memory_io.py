@@ -37,24 +37,6 @@ def test_a_member_of_the_wrong_size_names_both_sizes(tmp_path: Path, extra: int)
         DMARM.load(bad)
 
 
-def test_edges_are_limited_to_n_times_n_minus_1_rows(tmp_path: Path) -> None:
-    from map_files import read_map_arrays, write_map_arrays
-
-    mem = DMARM(3, seed=0)
-    for _ in range(6):
-        mem.step(np.full(3, 0.5), pose=(0.0, 0.0))
-    assert mem.n_neurons["episodic"] == 2
-    path = tmp_path / "m.npz"
-    mem.save(path)
-    header, arrays = read_map_arrays(path)
-    ids = arrays["episodic__ids"].tolist()
-    # 2 neurons: at most 2 * 1 = 2 edge rows (n * n = 4 would be the temporal links' limit)
-    arrays["episodic__edges"] = np.array([[ids[0], ids[1], 0]] * 3, dtype=np.int64)
-    over = write_map_arrays(tmp_path / "over.npz", header, arrays)
-    with pytest.raises(MapFormatError, match=r"episodic.edges: 3 rows for 2 neurons \(at most 2\)"):
-        DMARM.load(over)
-
-
 def test_a_loaded_layer_has_the_saved_capacity_when_it_was_full(tmp_path: Path) -> None:
     # capacity 4 and exactly 4 working neurons: the loaded layer needs no larger arrays
     mem = DMARM(2, config={"capacity": 4}, seed=0)

@@ -60,9 +60,8 @@ def test_integer_arrays_must_be_exactly_int64(saved: Path, tmp_path: Path, key: 
         DMARM.load(bad)
 
 
-def test_temporal_links_may_include_self_links_up_to_n_squared(tmp_path: Path) -> None:
-    # the same episodic neuron winning twice in a row links it to itself, so a layer of n
-    # neurons can hold n * n temporal links (edges: at most n * (n - 1), no self-edges)
+def _two_episodic_neurons(tmp_path: Path) -> tuple[dict, dict, list[int]]:
+    """The arrays of a saved map with 2 episodic neurons (one input, six steps) and their ids."""
     mem = DMARM(3, seed=0)
     for _ in range(6):
         mem.step(np.full(3, 0.5), pose=(0.0, 0.0))
@@ -70,7 +69,13 @@ def test_temporal_links_may_include_self_links_up_to_n_squared(tmp_path: Path) -
     path = tmp_path / "m.npz"
     mem.save(path)
     header, arrays = read_map_arrays(path)
-    ids = arrays["episodic__ids"].tolist()
+    return header, arrays, arrays["episodic__ids"].tolist()
+
+
+def test_temporal_links_may_include_self_links_up_to_n_squared(tmp_path: Path) -> None:
+    # the same episodic neuron winning twice in a row links it to itself, so a layer of n
+    # neurons can hold n * n temporal links (edges: at most n * (n - 1), no self-edges)
+    header, arrays, ids = _two_episodic_neurons(tmp_path)
     arrays["episodic__tlinks"] = np.array([[a, b, 1] for a in ids for b in ids], dtype=np.int64)
     full = write_map_arrays(tmp_path / "full.npz", header, arrays)
     loaded = DMARM.load(full)
@@ -78,4 +83,13 @@ def test_temporal_links_may_include_self_links_up_to_n_squared(tmp_path: Path) -
     arrays["episodic__tlinks"] = np.concatenate([arrays["episodic__tlinks"], [[ids[0], ids[1], 1]]])
     over = write_map_arrays(tmp_path / "over.npz", header, arrays)
     with pytest.raises(MapFormatError, match=r"episodic.tlinks: 5 rows for 2 neurons \(at most 4\)"):
+        DMARM.load(over)
+
+
+def test_edges_are_limited_to_n_times_n_minus_1_rows(tmp_path: Path) -> None:
+    header, arrays, ids = _two_episodic_neurons(tmp_path)
+    # 2 neurons: at most 2 * 1 = 2 edge rows (n * n = 4 would be the temporal links' limit)
+    arrays["episodic__edges"] = np.array([[ids[0], ids[1], 0]] * 3, dtype=np.int64)
+    over = write_map_arrays(tmp_path / "over.npz", header, arrays)
+    with pytest.raises(MapFormatError, match=r"episodic.edges: 3 rows for 2 neurons \(at most 2\)"):
         DMARM.load(over)
