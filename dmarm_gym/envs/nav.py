@@ -259,9 +259,8 @@ def goal_node_of(planner: Any, place: str, radius: float = 1.5, heard_only: bool
     # moves goals that even that sign puts at the edge). A goal closer than min_depth to it is at
     # the place's edge (at a junction nobody spoke near, nothing else marks the edge): go that
     # deep past the entry instead.
-    inside = {placed[int(c)][0] for c in cand}
-    entry = next((n for n in path if n in inside or graph.nodes[n].get("label") == place), None)
-    if entry is None or entry == path[0]:
+    entry = next(n for n in path if graph.nodes[n].get("label") == place)   # path[-1] is one
+    if entry == path[0]:
         return path[-1]                                   # starts inside the place
     e = np.asarray(planner.position(entry), dtype=np.float64)
     if math.hypot(*(np.asarray(planner.position(path[-1]), dtype=np.float64) - e)) >= deep:
